@@ -1,0 +1,203 @@
+"""Frames, rotations and the paper's three Euler-angle sets (DESIGN.md §3).
+
+Conventions:
+- F: ground-station frame, x_F downwind, z_F up. B: body, z_B along the propeller axes, x_B towards
+  the upper wing. Quaternion q = [q1, q2, q3, q4], scalar first, rotating F onto B.
+- ``H_BF`` maps F components to B components (v_B = H_BF v_F); its rows are the body axes in F.
+- ``rot_x/rot_y/rot_z`` are the passive (frame) rotations, so a sequence "first about z by psi, then
+  about the new y by theta, then about the new x by phi" is ``rot_x(phi) @ rot_y(theta) @ rot_z(psi)``.
+
+All angles in radians. Each Euler set has a ``*_to_dcm`` (its defining rotation sequence) and a
+``*_from_dcm`` (closed-form inverse with atan2); tests round-trip them.
+"""
+
+from __future__ import annotations
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+Array = NDArray[np.float64]
+
+
+def rot_x(a: float) -> Array:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[1.0, 0.0, 0.0], [0.0, c, s], [0.0, -s, c]])
+
+
+def rot_y(a: float) -> Array:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, 0.0, -s], [0.0, 1.0, 0.0], [s, 0.0, c]])
+
+
+def rot_z(a: float) -> Array:
+    c, s = np.cos(a), np.sin(a)
+    return np.array([[c, s, 0.0], [-s, c, 0.0], [0.0, 0.0, 1.0]])
+
+
+def quat_to_dcm(q: ArrayLike) -> Array:
+    """H_BF of the paper's eq. (rotation) for a unit quaternion [q1..q4], scalar first."""
+    q1, q2, q3, q4 = np.asarray(q, dtype=float)
+    return 2.0 * np.array(
+        [
+            [q1 * q1 + q2 * q2 - 0.5, q2 * q3 + q1 * q4, q2 * q4 - q1 * q3],
+            [q2 * q3 - q1 * q4, q1 * q1 + q3 * q3 - 0.5, q3 * q4 + q1 * q2],
+            [q2 * q4 + q1 * q3, q3 * q4 - q1 * q2, q1 * q1 + q4 * q4 - 0.5],
+        ]
+    )
+
+
+def dcm_to_quat(H: ArrayLike) -> Array:
+    """Unit quaternion (scalar first, q1 >= 0) whose H_BF is ``H`` (Shepperd's method)."""
+    H = np.asarray(H, dtype=float)
+    tr = np.trace(H)
+    cands = np.array([tr, H[0, 0], H[1, 1], H[2, 2]])
+    i = int(np.argmax(cands))
+    if i == 0:
+        w = 0.5 * np.sqrt(1.0 + tr)
+        q = np.array(
+            [
+                w,
+                (H[1, 2] - H[2, 1]) / (4 * w),
+                (H[2, 0] - H[0, 2]) / (4 * w),
+                (H[0, 1] - H[1, 0]) / (4 * w),
+            ]
+        )
+    elif i == 1:
+        x = 0.5 * np.sqrt(1.0 + 2 * H[0, 0] - tr)
+        q = np.array(
+            [
+                (H[1, 2] - H[2, 1]) / (4 * x),
+                x,
+                (H[0, 1] + H[1, 0]) / (4 * x),
+                (H[0, 2] + H[2, 0]) / (4 * x),
+            ]
+        )
+    elif i == 2:
+        y = 0.5 * np.sqrt(1.0 + 2 * H[1, 1] - tr)
+        q = np.array(
+            [
+                (H[2, 0] - H[0, 2]) / (4 * y),
+                (H[0, 1] + H[1, 0]) / (4 * y),
+                y,
+                (H[1, 2] + H[2, 1]) / (4 * y),
+            ]
+        )
+    else:
+        z = 0.5 * np.sqrt(1.0 + 2 * H[2, 2] - tr)
+        q = np.array(
+            [
+                (H[0, 1] - H[1, 0]) / (4 * z),
+                (H[0, 2] + H[2, 0]) / (4 * z),
+                (H[1, 2] + H[2, 1]) / (4 * z),
+                z,
+            ]
+        )
+    q /= np.linalg.norm(q)
+    return q if q[0] >= 0 else -q
+
+
+def spherical(p: ArrayLike) -> tuple[float, float, float]:
+    """Distance d [m], elevation theta_el and azimuth phi_az [rad] of a point in F (paper eq. 1)."""
+    x, y, z = np.asarray(p, dtype=float)
+    return (
+        float(np.sqrt(x * x + y * y + z * z)),
+        float(np.arctan2(z, np.hypot(x, y))),
+        float(np.arctan2(y, x)),
+    )
+
+
+def tether_frame(elevation: float, azimuth: float) -> Array:
+    """H_FL: rows are L_T (outward along the tether), L_N (towards zenith), L_W = L_T x L_N, in F.
+
+    The paper prints a matrix whose rows are a permutation of these with mixed signs; this is the
+    frame its text defines (docs/model.md, deviations).
+    """
+    ce, se, ca, sa = np.cos(elevation), np.sin(elevation), np.cos(azimuth), np.sin(azimuth)
+    return np.array([[ce * ca, ce * sa, se], [-se * ca, -se * sa, ce], [sa, -ca, 0.0]])
+
+
+# --- hover set: Z-Y-X from F to B ---------------------------------------------------------------
+
+
+def hover_euler_to_dcm(angles: ArrayLike) -> Array:
+    """H_BF = rot_x(phi_h) rot_y(theta_h) rot_z(psi_h)."""
+    phi, theta, psi = angles
+    return rot_x(phi) @ rot_y(theta) @ rot_z(psi)
+
+
+def hover_euler_from_dcm(H: ArrayLike) -> Array:
+    """(phi_h, theta_h, psi_h), paper eq. euler-ho, with atan2."""
+    H = np.asarray(H, dtype=float)
+    return np.array(
+        [
+            np.arctan2(H[1, 2], H[2, 2]),
+            np.arcsin(np.clip(-H[0, 2], -1.0, 1.0)),
+            np.arctan2(H[0, 1], H[0, 0]),
+        ]
+    )
+
+
+# --- free-flight set: X-Y-Z from the level-flight attitude ---------------------------------------
+
+#: H_BF of level flight with the nose downwind: x_B up, y_B = -y_F (right wing), z_B = x_F.
+LEVEL_FLIGHT = np.array([[0.0, 0.0, 1.0], [0.0, -1.0, 0.0], [1.0, 0.0, 0.0]])
+
+
+def flight_euler_to_dcm(angles: ArrayLike) -> Array:
+    """H_BF = rot_z(psi_f) rot_y(theta_f) rot_x(phi_f) LEVEL_FLIGHT.
+
+    phi_f turns the nose about x_B (vertical at level flight, heading measured from x_F towards
+    y_F), theta_f raises the nose about y_B (nose up > 0), psi_f rolls about the nose z_B (right wing
+    down > 0).
+    """
+    phi, theta, psi = angles
+    return rot_z(psi) @ rot_y(theta) @ rot_x(phi) @ LEVEL_FLIGHT
+
+
+def flight_euler_from_dcm(H: ArrayLike) -> Array:
+    """(phi_f, theta_f, psi_f) of :func:`flight_euler_to_dcm`.
+
+    The paper (eq. euler-ff) prints theta_f = asin(-H33) and psi_f = atan(H23/H13); its own X-Y-Z
+    sequence gives the opposite signs for both, used here (docs/model.md, deviations).
+    """
+    H = np.asarray(H, dtype=float)
+    return np.array(
+        [
+            np.arctan2(H[2, 1], H[2, 0]),
+            np.arcsin(np.clip(H[2, 2], -1.0, 1.0)),
+            np.arctan2(-H[1, 2], H[0, 2]),
+        ]
+    )
+
+
+# --- taut-tether set: relative to the tether frame L -------------------------------------------
+
+
+def body_from_tether(H_BF: ArrayLike, elevation: float, azimuth: float) -> Array:
+    """H_BL = H_BF H_FL^T (maps L components to B; the paper prints H_FL H_BF)."""
+    return np.asarray(H_BF, dtype=float) @ tether_frame(elevation, azimuth).T
+
+
+def tether_euler_to_dcm(angles: ArrayLike, elevation: float, azimuth: float) -> Array:
+    """H_BF for tether-set angles (phi_L, theta_L, psi_L) at the given position.
+
+    Defining sequence: H_BL = rot_x(-psi_L) rot_y(-theta_L) rot_z(-phi_L), i.e. B is reached from L
+    by turning about L_W by phi_L, then about the new y by theta_L, then about the tether axis x_B by
+    psi_L, each angle positive for a right-handed turn of the body. phi_L = theta_L = 0 means x_B
+    along the tether; the paper's formulas (eq. euler-tt) are exactly the inverse of this.
+    """
+    phi, theta, psi = angles
+    H_BL = rot_x(-psi) @ rot_y(-theta) @ rot_z(-phi)
+    return H_BL @ tether_frame(elevation, azimuth)
+
+
+def tether_euler_from_dcm(H_BF: ArrayLike, elevation: float, azimuth: float) -> Array:
+    """(phi_L, theta_L, psi_L), paper eq. euler-tt with atan2, from H_BF at the given position."""
+    H = body_from_tether(H_BF, elevation, azimuth)
+    return np.array(
+        [
+            np.arctan2(-H[0, 1], H[0, 0]),
+            np.arcsin(np.clip(H[0, 2], -1.0, 1.0)),
+            np.arctan2(-H[1, 2], H[2, 2]),
+        ]
+    )

@@ -1,0 +1,495 @@
+"""The one parameter tree of awe-sitl (DESIGN.md §2, §4).
+
+Every physical and control parameter lives here, in groups of frozen dataclasses. Defaults are the
+paper's tables plus the documented choices for what the paper leaves open (docs/model.md). Each field
+carries its unit, a one-line description and its allowed range in the dataclass metadata, so that
+validation, the TOML file written into every run folder and (later) the MAVLink parameter list all
+come from the same place.
+
+Load with :func:`load_params` (defaults, then a TOML file, then ``group.name=value`` overrides).
+Any bad input raises :class:`ConfigError` whose message is one line naming the key and what is allowed.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import math
+import tomllib
+import typing
+from collections.abc import Iterable, Mapping
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+
+class ConfigError(ValueError):
+    """Bad configuration input; the message is a single line naming the key."""
+
+
+def spec(
+    default: Any,
+    unit: str,
+    doc: str,
+    *,
+    gt: float | None = None,
+    ge: float | None = None,
+    lt: float | None = None,
+    le: float | None = None,
+    choices: tuple[str, ...] | None = None,
+) -> Any:
+    """A dataclass field with unit, description and range (bounds apply to every element)."""
+    meta = {"unit": unit, "doc": doc, "gt": gt, "ge": ge, "lt": lt, "le": le, "choices": choices}
+    return field(default=default, metadata=meta)
+
+
+Vec3 = tuple[float, float, float]
+Mat3 = tuple[Vec3, Vec3, Vec3]
+
+
+@dataclass(frozen=True)
+class Environment:
+    air_density: float = spec(
+        1.225, "kg/m^3", "air density (not in the paper: ISA sea level)", gt=0
+    )
+    gravity: float = spec(9.81, "m/s^2", "gravitational acceleration, acting along -z_F", gt=0)
+
+
+@dataclass(frozen=True)
+class Drone:
+    mass: float = spec(11.3, "kg", "drone mass", gt=0)
+    inertia: Mat3 = spec(
+        ((4.53, 0.0, -1.35), (0.0, 3.28, 0.0), (-1.35, 0.0, 5.49)),
+        "kg m^2",
+        "inertia matrix about the centre of gravity in B (symmetric, positive definite)",
+    )
+    chord: float = spec(0.18, "m", "aerodynamic chord (pitch reference length)", gt=0)
+    span: float = spec(1.17, "m", "wing span (roll and yaw reference length)", gt=0)
+    wing_surface: float = spec(0.21, "m^2", "reference surface S of the lumped coefficients", gt=0)
+    tether_attachment: Vec3 = spec((-1.0, 0.0, 0.0), "m", "tether attachment point in B")
+
+    def check(self) -> None:
+        inertia = np.array(self.inertia, dtype=float)
+        if not np.allclose(inertia, inertia.T, atol=1e-12):
+            raise ConfigError("drone.inertia: must be a symmetric 3x3 matrix (kg m^2)")
+        eig = np.linalg.eigvalsh(inertia)
+        if eig.min() <= 0:
+            raise ConfigError(
+                f"drone.inertia: must be positive definite (smallest eigenvalue {eig.min():.4g})"
+            )
+        # A rigid body's principal moments obey the triangle inequality.
+        if any(2 * e > eig.sum() + 1e-12 for e in eig):
+            raise ConfigError("drone.inertia: principal moments violate the triangle inequality")
+
+
+@dataclass(frozen=True)
+class Propellers:
+    max_speed: float = spec(12000.0, "rpm", "maximum rotor speed", gt=0)
+    thrust_coeff: float = spec(1.1e-6, "N/rpm^2", "thrust coefficient b (thrust = b w^2)", gt=0)
+    drag_coeff: float = spec(2.04e-8, "N m/rpm^2", "drag-torque coefficient c (c w^2)", gt=0)
+    # Rotor j centre in B (x towards the upper wing, y, z). Lower rotors 1, 3; upper rotors 2, 4.
+    positions: tuple[Vec3, Vec3, Vec3, Vec3] = spec(
+        (
+            (-0.395, 0.632, 0.0),
+            (0.585, -0.632, 0.0),
+            (-0.395, -0.632, 0.0),
+            (0.585, 0.632, 0.0),
+        ),
+        "m",
+        "rotor positions in B relative to the centre of gravity",
+    )
+    spin: tuple[float, float, float, float] = spec(
+        (1.0, 1.0, -1.0, -1.0),
+        "-",
+        "spin sign s_j: rotor angular momentum is s_j J_p w_j along z_B, reaction torque -s_j c w^2",
+        ge=-1,
+        le=1,
+    )
+    motor_time_constant: float = spec(0.05, "s", "first-order motor lag (not in the paper)", gt=0)
+    rotor_inertia: float = spec(
+        5.0e-4, "kg m^2", "rotor + motor inertia about its axis (not in the paper)", ge=0
+    )
+
+    def check(self) -> None:
+        if any(abs(s) != 1.0 for s in self.spin):
+            raise ConfigError("propellers.spin: each entry must be +1 or -1")
+
+
+@dataclass(frozen=True)
+class Aero:
+    enabled: bool = spec(True, "-", "aerodynamic forces and moments on/off")
+    table_file: str = spec(
+        "", "-", "coefficient table JSON (empty: the packaged sim/data/aero_coefficients.json)"
+    )
+    cm_alpha: float = spec(-0.8, "1/rad", "pitch stiffness dCm/dalpha about y_B (stable < 0)", le=0)
+    cm0: float = spec(0.0, "-", "pitch moment coefficient at alpha = alpha_m0")
+    alpha_m0: float = spec(
+        0.1745, "rad", "angle of attack of zero pitch moment (aerodynamic trim)", ge=-1, le=1
+    )
+    cn_beta: float = spec(
+        0.25, "1/rad", "weathercock stiffness: yaw moment into the wind per side-slip", ge=0
+    )
+    cl_beta: float = spec(-0.05, "1/rad", "roll moment per side-slip (dihedral effect)", le=0)
+    cl_p: float = spec(-0.5, "-", "roll damping per p b/(2V)", le=0)
+    cm_q: float = spec(-8.0, "-", "pitch damping per q c/(2V)", le=0)
+    cn_r: float = spec(-0.3, "-", "yaw damping per r b/(2V)", le=0)
+    surface_authority: Vec3 = spec(
+        (0.12, 0.6, 0.25),
+        "-",
+        "control-surface moment coefficient per unit deflection about x_B, y_B, z_B "
+        "(x_B, z_B on span, y_B on chord)",
+        ge=0,
+    )
+    min_airspeed: float = spec(
+        0.1,
+        "m/s",
+        "below this apparent speed aerodynamic angles are not defined (forces ~ 0)",
+        gt=0,
+    )
+
+
+@dataclass(frozen=True)
+class Tether:
+    enabled: bool = spec(True, "-", "tether force and drag on/off")
+    max_length: float = spec(500.0, "m", "maximum tether length", gt=0)
+    initial_length: float = spec(5.0, "m", "unrolled tether length at start", gt=0)
+    diameter: float = spec(0.83e-3, "m", "tether diameter", gt=0)
+    max_elongation: float = spec(0.01, "-", "relative elongation at the breaking force", gt=0, lt=1)
+    breaking_force: float = spec(
+        1600.0, "N", "breaking force F_max (not in the paper: 0.83 mm UHMWPE)", gt=0
+    )
+    smoothing_elongation: float = spec(
+        1.0e-4, "-", "eps_0 of the smooth slack law (paper eq. stiffness2)", gt=0, lt=0.01
+    )
+    drag_coeff: float = spec(1.0, "-", "tether section drag coefficient c_D,l", ge=0)
+    drag_factor: float = spec(
+        0.25,
+        "-",
+        "equivalent drag at the drone = factor c_D,l d L / S (1/4 from the moment balance; "
+        "the paper prints 1/8)",
+        ge=0,
+    )
+    damping_time: float = spec(
+        0.0, "s", "Kelvin-Voigt damping time tau: F = k (eps + tau deps/dt) when taut", ge=0
+    )
+
+    def check(self) -> None:
+        if self.initial_length > self.max_length:
+            raise ConfigError(
+                f"tether.initial_length: must be <= tether.max_length ({self.max_length} m)"
+            )
+
+
+@dataclass(frozen=True)
+class Winch:
+    radius: float = spec(0.159, "m", "drum radius r_w", gt=0)
+    inertia: float = spec(0.2, "kg m^2", "drum + motor inertia J", gt=0)
+    friction: float = spec(0.01, "N m s", "viscous friction beta_f", ge=0)
+    max_torque: float = spec(300.0, "N m", "motor torque limit (not in the paper)", gt=0)
+    max_power: float = spec(5000.0, "W", "motor power limit |T w| (not in the paper)", gt=0)
+
+
+@dataclass(frozen=True)
+class Wind:
+    speed: float = spec(7.0, "m/s", "mean wind speed along x_F at the reference height", ge=0)
+    shear_exponent: float = spec(0.0, "-", "power-law shear exponent (0: uniform wind)", ge=0, le=1)
+    reference_height: float = spec(10.0, "m", "height of the mean wind speed", gt=0)
+    min_height: float = spec(
+        1.0, "m", "below this height the sheared wind is held at its value here", gt=0
+    )
+    turbulence_intensity: float = spec(
+        0.0, "-", "std of the turbulent x_F component / mean speed (0: none)", ge=0, le=1
+    )
+    turbulence_length: float = spec(100.0, "m", "integral length scale of the turbulence", gt=0)
+    turbulence_seed: int = spec(0, "-", "seed of the turbulence realisation", ge=0)
+    turbulence_modes: int = spec(64, "-", "number of random Fourier modes", ge=1, le=4096)
+
+
+@dataclass(frozen=True)
+class Ground:
+    enabled: bool = spec(True, "-", "ground contact on/off")
+    stiffness: float = spec(2.0e4, "N/m", "contact stiffness of each landing-gear point", gt=0)
+    damping: float = spec(600.0, "N s/m", "contact damping of each landing-gear point", ge=0)
+    friction: float = spec(0.6, "-", "Coulomb friction coefficient on the pad", ge=0)
+    slip_speed: float = spec(0.01, "m/s", "regularisation speed of the friction law", gt=0)
+    gear_half_x: float = spec(0.5, "m", "contact box corners at x_B = +-this", gt=0)
+    gear_half_y: float = spec(0.6, "m", "contact box corners at y_B = +-this", gt=0)
+    gear_height: float = spec(
+        0.3, "m", "contact box corners at z_B = +-this (the lower four are the landing gear)", gt=0
+    )
+
+
+@dataclass(frozen=True)
+class Simulation:
+    physics_rate: float = spec(1000.0, "Hz", "fixed RK4 step rate of the plant", ge=10, le=100000)
+    log_rate: float = spec(100.0, "Hz", "time-series log rate", gt=0)
+
+    def check(self) -> None:
+        if self.log_rate > self.physics_rate:
+            raise ConfigError(
+                f"simulation.log_rate: must be <= simulation.physics_rate ({self.physics_rate} Hz)"
+            )
+
+
+@dataclass(frozen=True)
+class Steering:
+    """Parameters of the steering-authority analysis (paper table radius_analysis_parameters)."""
+
+    lateral_surface: float = spec(0.21, "m^2", "lateral wings' surface S_right + S_left", gt=0)
+    lateral_lift_coeff: float = spec(1.0, "-", "lateral wings' lift coefficient", gt=0)
+    mass: float = spec(11.0, "kg", "drone mass of the analysis", gt=0)
+    main_surface: float = spec(0.21, "m^2", "upper + lower wing surface (roll-based)", gt=0)
+    main_lift_coeff: float = spec(1.0, "-", "main wings' lift coefficient (roll-based)", gt=0)
+    roll_angle: float = spec(30.0, "deg", "bank angle of roll-based steering", gt=0, le=90)
+    surface_factors: tuple[float, float, float] = spec(
+        (1.0, 2.0, 4.0), "-", "lateral-surface multiples for the sensitivity figure", gt=0
+    )
+    speed_min: float = spec(1.0, "m/s", "lowest front speed of the curves", gt=0)
+    speed_max: float = spec(60.0, "m/s", "highest front speed of the curves", gt=0)
+    speed_step: float = spec(1.0, "m/s", "speed step of the curves", gt=0)
+
+    def check(self) -> None:
+        if self.speed_max <= self.speed_min:
+            raise ConfigError("steering.speed_max: must be > steering.speed_min")
+
+
+@dataclass(frozen=True)
+class PlantDemo:
+    """The default job until a mission can be flown: hang under hover thrust, then fall."""
+
+    height: float = spec(10.0, "m", "initial height of the centre of gravity", gt=0)
+    wind_speed: float = spec(
+        0.0, "m/s", "wind of the demo (replaces wind.speed: open-loop trim drifts in wind)", ge=0
+    )
+    hover_time: float = spec(5.0, "s", "time under hover-trim rotor speeds", ge=0)
+    duration: float = spec(12.0, "s", "total simulated time", gt=0)
+
+    def check(self) -> None:
+        if self.duration <= self.hover_time:
+            raise ConfigError("plant_demo.duration: must be > plant_demo.hover_time")
+
+
+@dataclass(frozen=True)
+class Params:
+    environment: Environment = field(default_factory=Environment)
+    drone: Drone = field(default_factory=Drone)
+    propellers: Propellers = field(default_factory=Propellers)
+    aero: Aero = field(default_factory=Aero)
+    tether: Tether = field(default_factory=Tether)
+    winch: Winch = field(default_factory=Winch)
+    wind: Wind = field(default_factory=Wind)
+    ground: Ground = field(default_factory=Ground)
+    simulation: Simulation = field(default_factory=Simulation)
+    steering: Steering = field(default_factory=Steering)
+    plant_demo: PlantDemo = field(default_factory=PlantDemo)
+
+
+# --------------------------------------------------------------------------------------------------
+# conversion and validation
+
+
+def _type_name(tp: Any) -> str:
+    origin = typing.get_origin(tp)
+    if origin is tuple:
+        args = typing.get_args(tp)
+        if args and typing.get_origin(args[0]) is tuple:
+            return f"a {len(args)}x{len(typing.get_args(args[0]))} matrix of numbers"
+        return f"a list of {len(args)} numbers"
+    return {float: "a number", int: "an integer", bool: "true or false", str: "a string"}[tp]
+
+
+def _coerce(key: str, tp: Any, value: Any) -> Any:
+    """Convert a TOML value to the field type, or raise ConfigError naming the key."""
+    origin = typing.get_origin(tp)
+    bad = ConfigError(f"{key}: expected {_type_name(tp)}, got {value!r}")
+    if origin is tuple:
+        args = typing.get_args(tp)
+        if not isinstance(value, list | tuple) or len(value) != len(args):
+            raise bad
+        try:
+            return tuple(_coerce(key, a, v) for a, v in zip(args, value, strict=True))
+        except ConfigError:
+            raise bad from None
+    if tp is bool:
+        if not isinstance(value, bool):
+            raise bad
+        return value
+    if tp is int:
+        if isinstance(value, bool) or not isinstance(value, int):
+            raise bad
+        return value
+    if tp is float:
+        if isinstance(value, bool) or not isinstance(value, int | float):
+            raise bad
+        if not math.isfinite(value):
+            raise ConfigError(f"{key}: must be a finite number, got {value!r}")
+        return float(value)
+    if tp is str:
+        if not isinstance(value, str):
+            raise bad
+        return value
+    raise TypeError(f"unsupported parameter type {tp}")
+
+
+def _flat(value: Any) -> Iterable[float]:
+    if isinstance(value, tuple):
+        for v in value:
+            yield from _flat(v)
+    elif isinstance(value, int | float) and not isinstance(value, bool):
+        yield value
+
+
+def _check_range(key: str, meta: Mapping[str, Any], value: Any) -> None:
+    unit = meta["unit"]
+    unit_txt = f" {unit}" if unit not in ("", "-") else ""
+    for v in _flat(value):
+        for bound, ok, word in (
+            ("gt", lambda x, b: x > b, ">"),
+            ("ge", lambda x, b: x >= b, ">="),
+            ("lt", lambda x, b: x < b, "<"),
+            ("le", lambda x, b: x <= b, "<="),
+        ):
+            b = meta[bound]
+            if b is not None and not ok(v, b):
+                raise ConfigError(f"{key}: must be {word} {b}{unit_txt}, got {v!r}")
+    if meta["choices"] is not None and value not in meta["choices"]:
+        raise ConfigError(f"{key}: must be one of {', '.join(meta['choices'])}, got {value!r}")
+
+
+def _hints(cls: type) -> dict[str, Any]:
+    return typing.get_type_hints(cls)
+
+
+def _build_group(name: str, cls: type, values: Mapping[str, Any]) -> Any:
+    hints = _hints(cls)
+    known = {f.name: f for f in dataclasses.fields(cls)}
+    for key in values:
+        if key not in known:
+            raise ConfigError(
+                f"{name}.{key}: unknown parameter (known in [{name}]: {', '.join(known)})"
+            )
+    kwargs = {}
+    for fname, f in known.items():
+        key = f"{name}.{fname}"
+        value = _coerce(key, hints[fname], values[fname]) if fname in values else f.default
+        _check_range(key, f.metadata, value)
+        kwargs[fname] = value
+    group = cls(**kwargs)
+    if hasattr(group, "check"):
+        group.check()
+    return group
+
+
+def params_from_dict(data: Mapping[str, Any]) -> Params:
+    """Build a validated tree from nested ``{group: {name: value}}`` (missing keys = defaults)."""
+    groups = {f.name: f for f in dataclasses.fields(Params)}
+    hints = _hints(Params)
+    for name, values in data.items():
+        if name not in groups:
+            raise ConfigError(f"{name}: unknown parameter group (known: {', '.join(groups)})")
+        if not isinstance(values, Mapping):
+            raise ConfigError(f"{name}: expected a table [{name}] of parameters")
+    built = {name: _build_group(name, hints[name], data.get(name, {})) for name in groups}
+    return Params(**built)
+
+
+def params_to_dict(params: Params) -> dict[str, dict[str, Any]]:
+    """Nested plain-data form of the tree (tuples become lists)."""
+
+    def plain(v: Any) -> Any:
+        return [plain(x) for x in v] if isinstance(v, tuple) else v
+
+    return {
+        g.name: {
+            f.name: plain(getattr(getattr(params, g.name), f.name))
+            for f in dataclasses.fields(getattr(params, g.name))
+        }
+        for g in dataclasses.fields(params)
+    }
+
+
+def _parse_override(text: str) -> tuple[str, str, Any]:
+    if "=" not in text:
+        raise ConfigError(f"--set {text!r}: expected group.name=value")
+    key, raw = text.split("=", 1)
+    key = key.strip()
+    parts = key.split(".")
+    if len(parts) != 2 or not all(parts):
+        raise ConfigError(f"--set {key}: expected group.name=value")
+    raw = raw.strip()
+    try:
+        value = tomllib.loads(f"v = {raw}")["v"]
+    except tomllib.TOMLDecodeError:
+        value = raw  # a bare word is taken as a string
+    return parts[0], parts[1], value
+
+
+def load_params(config: str | Path | None = None, overrides: Iterable[str] = ()) -> Params:
+    """Defaults, then the TOML file ``config``, then ``group.name=value`` overrides."""
+    data: dict[str, dict[str, Any]] = {}
+    if config is not None:
+        path = Path(config)
+        try:
+            text = path.read_text()
+        except OSError as exc:
+            raise ConfigError(f"--config {path}: cannot read ({exc.strerror})") from None
+        try:
+            loaded = tomllib.loads(text)
+        except tomllib.TOMLDecodeError as exc:
+            raise ConfigError(f"--config {path}: not valid TOML ({exc})") from None
+        for name, values in loaded.items():
+            if not isinstance(values, dict):
+                raise ConfigError(f"{name}: expected a table [{name}] of parameters")
+            data[name] = dict(values)
+    for text in overrides:
+        group, name, value = _parse_override(text)
+        data.setdefault(group, {})[name] = value
+    return params_from_dict(data)
+
+
+def _toml_value(v: Any) -> str:
+    if isinstance(v, bool):
+        return "true" if v else "false"
+    if isinstance(v, int):
+        return str(v)
+    if isinstance(v, float):
+        return repr(v)
+    if isinstance(v, str):
+        return '"' + v.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(v, list | tuple):
+        return "[" + ", ".join(_toml_value(x) for x in v) + "]"
+    raise TypeError(f"cannot write {v!r} as TOML")
+
+
+def params_to_toml(params: Params) -> str:
+    """The tree as TOML, each value with its unit and description as a comment."""
+    lines = ["# awe-sitl parameter tree (effective values of this run)", ""]
+    for g in dataclasses.fields(params):
+        group = getattr(params, g.name)
+        lines.append(f"[{g.name}]")
+        for f in dataclasses.fields(group):
+            value = _toml_value(getattr(group, f.name))
+            lines.append(f"{f.name} = {value}  # [{f.metadata['unit']}] {f.metadata['doc']}")
+        lines.append("")
+    return "\n".join(lines)
+
+
+def describe_params() -> list[dict[str, Any]]:
+    """One row per parameter: key, default, unit, description, bounds (for docs and GCS lists)."""
+    rows = []
+    defaults = Params()
+    for g in dataclasses.fields(defaults):
+        group = getattr(defaults, g.name)
+        for f in dataclasses.fields(group):
+            m = f.metadata
+            rows.append(
+                {
+                    "key": f"{g.name}.{f.name}",
+                    "default": getattr(group, f.name),
+                    "unit": m["unit"],
+                    "doc": m["doc"],
+                    **{b: m[b] for b in ("gt", "ge", "lt", "le") if m[b] is not None},
+                }
+            )
+    return rows

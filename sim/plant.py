@@ -1,0 +1,604 @@
+"""The full nonlinear plant (paper section "System model") and its fixed-step RK4 integrator.
+
+State x (SI units, float64, length ``N_STATE``):
+    0-2   p_F      position of the centre of gravity in F [m]
+    3-5   U, V, W  velocity in B [m/s]
+    6-8   P, Q, R  body rates about x_B, y_B, z_B [rad/s]
+    9-12  q        quaternion F -> B, scalar first (renormalised after every step)
+    13-16 w_j      rotor speeds [rad/s] (first-order motor lag)
+    17    lambda   drum angle [rad] (tether length L = L_0 + r_w lambda)
+    18    lambda'  drum speed [rad/s] (> 0 reels out)
+    19    E_w      mechanical energy taken by the winch machine, integral of T lambda' dt [J]
+
+Inputs u (length ``N_INPUT``):
+    0-3   rotor speed commands [rad/s] (clamped to [0, w_max])
+    4-6   control-surface deflections for moments about x_B, y_B, z_B [-1, 1]
+    7     winch machine torque command T [N m] (> 0 brakes reel-out; drive limits applied)
+"""
+
+from __future__ import annotations
+
+import math
+from typing import NamedTuple
+
+import numpy as np
+from numba import njit
+from numpy.typing import NDArray
+
+from awe_core.params import Params
+from sim.aero_tables import AeroTables, load_aero_tables
+from sim.aerodynamics import aero_force_moment
+from sim.ground import contact_force_moment
+from sim.propellers import hover_trim_speeds, si_coefficients
+from sim.tether import equivalent_drag_coefficient, tether_tension
+from sim.vec import add, cross, dot, quat_dcm, scale, to_body, to_frame
+from sim.winch import applied_torque, drum_acceleration
+from sim.wind import turbulence_modes, wind_velocity
+
+Array = NDArray[np.float64]
+
+N_STATE = 20
+N_INPUT = 8
+POS, VEL, RATES, QUAT, ROTORS = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 13), slice(13, 17)
+DRUM_ANGLE, DRUM_SPEED, WINCH_ENERGY = 17, 18, 19
+ROTOR_CMD, SURFACES, WINCH_TORQUE = slice(0, 4), slice(4, 7), 7
+
+#: Names of the diagnostic outputs computed with every derivative (index = position).
+DIAGNOSTICS = (
+    "airspeed",  # m/s
+    "alpha",  # rad
+    "beta",  # rad
+    "cL",
+    "cD",  # includes the tether's equivalent drag
+    "cS",
+    "tether_force",  # N
+    "tether_length",  # m
+    "elongation",  # relative
+    "distance",  # m, ground station to attachment point
+    "reel_speed",  # m/s, r_w lambda'
+    "winch_torque",  # N m, after the drive limits
+    "winch_power",  # W, T lambda' (> 0 generating)
+    "wind_x",  # m/s in F
+    "wind_y",
+    "wind_z",
+    "aero_fx",  # N in B
+    "aero_fy",
+    "aero_fz",
+    "aero_mx",  # N m in B
+    "aero_my",
+    "aero_mz",
+    "thrust",  # N, total along z_B
+    "ground_normal",  # N
+    "tether_cd",  # equivalent tether drag coefficient
+)
+N_DIAG = len(DIAGNOSTICS)
+D = {name: i for i, name in enumerate(DIAGNOSTICS)}
+
+
+class PlantConstants(NamedTuple):
+    """Everything the compiled kernel needs, in SI units (built once from the parameter tree)."""
+
+    mass: float
+    gravity: float
+    rho: float
+    inertia: Array
+    inertia_inv: Array
+    rotor_pos: Array
+    spin: Array
+    b: float
+    c: float
+    omega_max: float
+    tau_motor: float
+    rotor_inertia: float
+    aero_on: float  # 1.0 on, 0.0 off
+    surface: float
+    chord: float
+    span: float
+    cL: Array
+    cD: Array
+    cS: Array
+    alpha0: float
+    dalpha: float
+    beta0: float
+    dbeta: float
+    moment_coeffs: Array
+    authority: Array
+    tether_on: float  # 1.0 on, 0.0 off
+    attachment: Array
+    breaking_force: float
+    max_elongation: float
+    smoothing_elongation: float
+    damping_time: float
+    tether_cd: float
+    tether_diameter: float
+    drag_factor: float
+    initial_length: float
+    drum_radius: float
+    drum_inertia: float
+    drum_friction: float
+    max_torque: float
+    max_power: float
+    wind_speed: float
+    shear_exponent: float
+    reference_height: float
+    min_height: float
+    sigma: float
+    modes: Array
+    ground_on: float  # 1.0 on, 0.0 off
+    gear: Array
+    ground_stiffness: float
+    ground_damping: float
+    friction: float
+    slip_speed: float
+
+
+def plant_constants(params: Params, tables: AeroTables) -> PlantConstants:
+    """Pack the parameter tree and coefficient tables for the kernel."""
+    b, c, omega_max = si_coefficients(params.propellers)
+    inertia = np.ascontiguousarray(params.drone.inertia, dtype=float)
+    a, t, w, g = params.aero, params.tether, params.wind, params.ground
+    # the corners of the airframe's bounding box touch the ground (the lower four carry it on the pad)
+    gear = np.array(
+        [
+            [sx * g.gear_half_x, sy * g.gear_half_y, sz * g.gear_height]
+            for sz in (-1.0, 1.0)
+            for sx in (1.0, -1.0)
+            for sy in (1.0, -1.0)
+        ]
+    )
+    return PlantConstants(
+        mass=params.drone.mass,
+        gravity=params.environment.gravity,
+        rho=params.environment.air_density,
+        inertia=inertia,
+        inertia_inv=np.ascontiguousarray(np.linalg.inv(inertia)),
+        rotor_pos=np.ascontiguousarray(params.propellers.positions, dtype=float),
+        spin=np.array(params.propellers.spin, dtype=float),
+        b=b,
+        c=c,
+        omega_max=omega_max,
+        tau_motor=params.propellers.motor_time_constant,
+        rotor_inertia=params.propellers.rotor_inertia,
+        aero_on=float(a.enabled),
+        surface=params.drone.wing_surface,
+        chord=params.drone.chord,
+        span=params.drone.span,
+        cL=tables.cL,
+        cD=tables.cD,
+        cS=tables.cS,
+        alpha0=float(tables.alpha[0]),
+        dalpha=float(tables.alpha[1] - tables.alpha[0]),
+        beta0=float(tables.beta[0]),
+        dbeta=float(tables.beta[1] - tables.beta[0]),
+        moment_coeffs=np.array(
+            [a.cm0, a.cm_alpha, a.alpha_m0, a.cn_beta, a.cl_beta, a.cl_p, a.cm_q, a.cn_r]
+        ),
+        authority=np.array(a.surface_authority, dtype=float),
+        tether_on=float(t.enabled),
+        attachment=np.array(params.drone.tether_attachment, dtype=float),
+        breaking_force=t.breaking_force,
+        max_elongation=t.max_elongation,
+        smoothing_elongation=t.smoothing_elongation,
+        damping_time=t.damping_time,
+        tether_cd=t.drag_coeff,
+        tether_diameter=t.diameter,
+        drag_factor=t.drag_factor,
+        initial_length=t.initial_length,
+        drum_radius=params.winch.radius,
+        drum_inertia=params.winch.inertia,
+        drum_friction=params.winch.friction,
+        max_torque=params.winch.max_torque,
+        max_power=params.winch.max_power,
+        wind_speed=w.speed,
+        shear_exponent=w.shear_exponent,
+        reference_height=w.reference_height,
+        min_height=w.min_height,
+        sigma=w.turbulence_intensity * w.speed,
+        modes=turbulence_modes(w),
+        ground_on=float(g.enabled),
+        gear=gear,
+        ground_stiffness=g.stiffness,
+        ground_damping=g.damping,
+        friction=g.friction,
+        slip_speed=g.slip_speed,
+    )
+
+
+#: Fields kept as their own arrays when packed; every other field goes into one float vector.
+_SEPARATE_FIELDS = ("cL", "cD", "cS", "modes")
+
+
+def pack_constants(C: PlantConstants) -> tuple[Array, Array, Array, Array, Array]:
+    """(scalars, cL, cD, cS, modes): the constants as five arrays, in field order.
+
+    Passing a NamedTuple of 52 fields into compiled code costs ~4 us of unboxing per call, five
+    arrays ~0.4 us; :func:`unpack_constants` rebuilds the NamedTuple inside compiled code.
+    """
+    flat = [
+        np.ravel(np.asarray(getattr(C, name), dtype=float))
+        for name in PlantConstants._fields
+        if name not in _SEPARATE_FIELDS
+    ]
+    return (
+        np.concatenate(flat),
+        np.ascontiguousarray(C.cL),
+        np.ascontiguousarray(C.cD),
+        np.ascontiguousarray(C.cS),
+        np.ascontiguousarray(C.modes),
+    )
+
+
+@njit(cache=True, error_model="numpy")
+def unpack_constants(s: Array, cL: Array, cD: Array, cS: Array, modes: Array) -> PlantConstants:
+    """Inverse of :func:`pack_constants` (field order of :class:`PlantConstants`)."""
+    return PlantConstants(
+        s[0],
+        s[1],
+        s[2],  # mass, gravity, rho
+        s[3:12].reshape((3, 3)),
+        s[12:21].reshape((3, 3)),  # inertia, inverse
+        s[21:33].reshape((4, 3)),
+        s[33:37],  # rotor positions, spin
+        s[37],
+        s[38],
+        s[39],
+        s[40],
+        s[41],  # b, c, omega_max, tau_motor, rotor_inertia
+        s[42],
+        s[43],
+        s[44],
+        s[45],  # aero_on, surface, chord, span
+        cL,
+        cD,
+        cS,
+        s[46],
+        s[47],
+        s[48],
+        s[49],  # alpha0, dalpha, beta0, dbeta
+        s[50:58],
+        s[58:61],  # moment_coeffs, authority
+        s[61],
+        s[62:65],  # tether_on, attachment
+        s[65],
+        s[66],
+        s[67],
+        s[68],  # breaking force, max/smoothing elongation, damping time
+        s[69],
+        s[70],
+        s[71],
+        s[72],  # tether cd, diameter, drag factor, initial length
+        s[73],
+        s[74],
+        s[75],
+        s[76],
+        s[77],  # drum radius, inertia, friction, max torque/power
+        s[78],
+        s[79],
+        s[80],
+        s[81],
+        s[82],  # wind speed, shear, ref. height, min height, sigma
+        modes,
+        s[83],
+        s[84:108].reshape((8, 3)),  # ground_on, contact points
+        s[108],
+        s[109],
+        s[110],
+        s[111],  # ground stiffness, damping, friction, slip speed
+    )
+
+
+@njit(cache=True, error_model="numpy")
+def rk4_steps_packed(
+    x: Array,
+    u: Array,
+    t: float,
+    dt: float,
+    n: int,
+    s: Array,
+    cL: Array,
+    cD: Array,
+    cS: Array,
+    modes: Array,
+) -> None:
+    """:func:`rk4_steps` on packed constants (the cheap entry point from Python)."""
+    rk4_steps(x, u, t, dt, n, unpack_constants(s, cL, cD, cS, modes))
+
+
+@njit(cache=True, error_model="numpy")
+def derivative_packed(
+    x: Array,
+    u: Array,
+    t: float,
+    s: Array,
+    cL: Array,
+    cD: Array,
+    cS: Array,
+    modes: Array,
+    dx: Array,
+    diag: Array,
+) -> None:
+    """:func:`derivative` on packed constants."""
+    derivative(x, u, t, unpack_constants(s, cL, cD, cS, modes), dx, diag)
+
+
+#: Shortest tether length used in the elongation (avoids dividing by zero on a fully reeled drum).
+MIN_TETHER_LENGTH = 0.1
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def derivative(x: Array, u: Array, t: float, C: PlantConstants, dx: Array, diag: Array) -> None:
+    """dx/dt of the plant at (x, u, t); fills ``dx`` and the diagnostics ``diag``."""
+    q1, q2, q3, q4 = x[9], x[10], x[11], x[12]
+    H = quat_dcm(q1, q2, q3, q4)
+    pos = (x[0], x[1], x[2])
+    vb = (x[3], x[4], x[5])
+    wb = (x[6], x[7], x[8])
+    vf = to_frame(H, vb)
+
+    force = to_body(H, (0.0, 0.0, -C.mass * C.gravity))
+    moment = (0.0, 0.0, 0.0)
+
+    # propellers: thrust b w^2 along z_B at r_j, reaction torque -s_j (c w^2 + J_p w'), momentum h
+    thrust_total = 0.0
+    h_rotor = 0.0
+    yaw_reaction = 0.0
+    for j in range(4):
+        w = x[13 + j]
+        cmd = min(max(u[j], 0.0), C.omega_max)
+        wdot = (cmd - w) / C.tau_motor
+        dx[13 + j] = wdot
+        thrust = C.b * w * w
+        thrust_total += thrust
+        moment = add(moment, (C.rotor_pos[j, 1] * thrust, -C.rotor_pos[j, 0] * thrust, 0.0))
+        yaw_reaction -= C.spin[j] * (C.c * w * w + C.rotor_inertia * wdot)
+        h_rotor += C.spin[j] * C.rotor_inertia * w
+    force = add(force, (0.0, 0.0, thrust_total))
+    moment = add(moment, (0.0, 0.0, yaw_reaction))
+
+    # wind and aerodynamics
+    wind = wind_velocity(
+        pos[0],
+        pos[1],
+        pos[2],
+        t,
+        C.wind_speed,
+        C.shear_exponent,
+        C.reference_height,
+        C.min_height,
+        C.sigma,
+        C.modes,
+    )
+    length = C.initial_length + C.drum_radius * x[DRUM_ANGLE]
+    extra_cd = 0.0
+    if C.tether_on > 0.0:
+        extra_cd = equivalent_drag_coefficient(
+            C.tether_cd, C.tether_diameter, max(length, 0.0), C.surface, C.drag_factor
+        )
+    aero = (0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+    fa = (0.0, 0.0, 0.0)
+    ma = (0.0, 0.0, 0.0)
+    if C.aero_on > 0.0:
+        v_air = to_body(H, (vf[0] - wind[0], vf[1] - wind[1], vf[2] - wind[2]))
+        fa, ma, aero = aero_force_moment(
+            v_air[0],
+            v_air[1],
+            v_air[2],
+            wb[0],
+            wb[1],
+            wb[2],
+            u[4],
+            u[5],
+            u[6],
+            C.rho,
+            C.surface,
+            C.chord,
+            C.span,
+            extra_cd,
+            C.cL,
+            C.cD,
+            C.cS,
+            C.alpha0,
+            C.dalpha,
+            C.beta0,
+            C.dbeta,
+            C.moment_coeffs,
+            C.authority,
+        )
+        force = add(force, fa)
+        moment = add(moment, ma)
+
+    # tether: force along the attachment point -> ground station direction
+    tension = 0.0
+    distance = 0.0
+    elongation = 0.0
+    drum_speed = x[DRUM_SPEED]
+    if C.tether_on > 0.0:
+        r_att = (C.attachment[0], C.attachment[1], C.attachment[2])
+        pa = add(pos, to_frame(H, r_att))
+        distance = math.sqrt(dot(pa, pa))
+        if distance > 1e-9:
+            va = add(vf, to_frame(H, cross(wb, r_att)))
+            length_eff = max(length, MIN_TETHER_LENGTH)
+            elongation = distance / length_eff - 1.0
+            distance_rate = dot(pa, va) / distance
+            elongation_rate = distance_rate / length_eff - distance * C.drum_radius * drum_speed / (
+                length_eff * length_eff
+            )
+            tension = tether_tension(
+                elongation,
+                elongation_rate,
+                C.breaking_force,
+                C.max_elongation,
+                C.smoothing_elongation,
+                C.damping_time,
+            )
+            ft = to_body(H, scale(-tension / distance, pa))
+            force = add(force, ft)
+            moment = add(moment, cross(r_att, ft))
+
+    # ground contact
+    normal = 0.0
+    if C.ground_on > 0.0:
+        fg, mg, normal = contact_force_moment(
+            pos,
+            vf,
+            wb,
+            H,
+            C.gear,
+            C.ground_stiffness,
+            C.ground_damping,
+            C.friction,
+            C.slip_speed,
+        )
+        force = add(force, fg)
+        moment = add(moment, mg)
+
+    # winch drum
+    torque = applied_torque(u[7], drum_speed, C.max_torque, C.max_power)
+    dx[DRUM_ANGLE] = drum_speed
+    dx[DRUM_SPEED] = drum_acceleration(
+        tension, torque, drum_speed, C.drum_radius, C.drum_inertia, C.drum_friction
+    )
+    dx[WINCH_ENERGY] = torque * drum_speed
+
+    # rigid body (paper eq. dynamic): m (v' + w x v) = F,  I w' + w x (I w + h) = M
+    wxv = cross(wb, vb)
+    for i in range(3):
+        dx[3 + i] = force[i] / C.mass - wxv[i]
+    J = C.inertia
+    Iw = (
+        J[0, 0] * wb[0] + J[0, 1] * wb[1] + J[0, 2] * wb[2],
+        J[1, 0] * wb[0] + J[1, 1] * wb[1] + J[1, 2] * wb[2],
+        J[2, 0] * wb[0] + J[2, 1] * wb[1] + J[2, 2] * wb[2] + h_rotor,
+    )
+    gyro = cross(wb, Iw)
+    rhs = (moment[0] - gyro[0], moment[1] - gyro[1], moment[2] - gyro[2])
+    Ii = C.inertia_inv
+    for i in range(3):
+        dx[6 + i] = Ii[i, 0] * rhs[0] + Ii[i, 1] * rhs[1] + Ii[i, 2] * rhs[2]
+    # quaternion kinematics q' = 1/2 Omega(w) q
+    P, Q, R = wb
+    dx[9] = 0.5 * (-P * q2 - Q * q3 - R * q4)
+    dx[10] = 0.5 * (P * q1 + R * q3 - Q * q4)
+    dx[11] = 0.5 * (Q * q1 - R * q2 + P * q4)
+    dx[12] = 0.5 * (R * q1 + Q * q2 - P * q3)
+    dx[0], dx[1], dx[2] = vf
+
+    diag[0:6] = aero
+    diag[6] = tension
+    diag[7] = length
+    diag[8] = elongation
+    diag[9] = distance
+    diag[10] = C.drum_radius * drum_speed
+    diag[11] = torque
+    diag[12] = torque * drum_speed
+    diag[13], diag[14], diag[15] = wind
+    diag[16], diag[17], diag[18] = fa
+    diag[19], diag[20], diag[21] = ma
+    diag[22] = thrust_total
+    diag[23] = normal
+    diag[24] = extra_cd
+
+
+@njit(cache=True, error_model="numpy")
+def rk4_steps(x: Array, u: Array, t: float, dt: float, n: int, C: PlantConstants) -> None:
+    """Advance x in place by n fixed RK4 steps of dt with inputs held; renormalise q each step."""
+    k = np.empty((4, N_STATE))
+    xs = np.empty(N_STATE)
+    diag = np.empty(N_DIAG)
+    # stage offsets and weights of the classical RK4 tableau (one call site keeps the inlined
+    # derivative compact)
+    offsets = (0.0, 0.5, 0.5, 1.0)
+    weights = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0)
+    for step in range(n):
+        ts = t + step * dt
+        for stage in range(4):
+            if stage == 0:
+                for i in range(N_STATE):
+                    xs[i] = x[i]
+            else:
+                h = offsets[stage] * dt
+                for i in range(N_STATE):
+                    xs[i] = x[i] + h * k[stage - 1, i]
+            derivative(xs, u, ts + offsets[stage] * dt, C, k[stage], diag)
+        for i in range(N_STATE):
+            x[i] += dt * (
+                weights[0] * k[0, i]
+                + weights[1] * k[1, i]
+                + weights[2] * k[2, i]
+                + weights[3] * k[3, i]
+            )
+        qn = math.sqrt(x[9] * x[9] + x[10] * x[10] + x[11] * x[11] + x[12] * x[12])
+        for i in range(9, 13):
+            x[i] /= qn
+
+
+class Plant:
+    """The plant as a pure stepping function: ``x_next = plant.step(x, u, t, n_steps)``.
+
+    The step size is fixed by ``simulation.physics_rate`` (1 kHz by default).
+    """
+
+    def __init__(self, params: Params, tables: AeroTables | None = None) -> None:
+        self.params = params
+        self.tables = (
+            tables if tables is not None else load_aero_tables(params.aero.table_file or None)
+        )
+        self.constants = plant_constants(params, self.tables)
+        self.packed = pack_constants(self.constants)
+        self.dt = 1.0 / params.simulation.physics_rate
+
+    def step(self, x: Array, u: Array, t: float, n_steps: int = 1) -> Array:
+        """State after ``n_steps`` RK4 steps from time t [s] with inputs u held."""
+        x_next = np.array(x, dtype=float)
+        rk4_steps_packed(
+            x_next, np.asarray(u, dtype=float), float(t), self.dt, int(n_steps), *self.packed
+        )
+        return x_next
+
+    def derivative(self, x: Array, u: Array, t: float) -> tuple[Array, Array]:
+        """(dx/dt, diagnostics) at (x, u, t)."""
+        dx = np.empty(N_STATE)
+        diag = np.empty(N_DIAG)
+        derivative_packed(
+            np.asarray(x, dtype=float),
+            np.asarray(u, dtype=float),
+            float(t),
+            *self.packed,
+            dx,
+            diag,
+        )
+        return dx, diag
+
+    def diagnostics(self, x: Array, u: Array, t: float) -> dict[str, float]:
+        """Named diagnostic outputs (aero angles and coefficients, tether, winch, wind...)."""
+        _, diag = self.derivative(x, u, t)
+        return {name: float(diag[i]) for i, name in enumerate(DIAGNOSTICS)}
+
+
+def initial_state(
+    params: Params,
+    position: tuple[float, float, float] | None = None,
+    quaternion: tuple[float, float, float, float] = (1.0, 0.0, 0.0, 0.0),
+    rotor_speeds: Array | None = None,
+    tether_length: float | None = None,
+) -> Array:
+    """A state at rest: on the pad by default (level hover attitude, rotors stopped).
+
+    ``tether_length`` sets the drum angle so that L equals it (default: tether.initial_length).
+    """
+    x = np.zeros(N_STATE)
+    x[POS] = position if position is not None else (0.0, 0.0, params.ground.gear_height)
+    x[QUAT] = np.asarray(quaternion, dtype=float) / np.linalg.norm(quaternion)
+    if rotor_speeds is not None:
+        x[ROTORS] = rotor_speeds
+    if tether_length is not None:
+        x[DRUM_ANGLE] = (tether_length - params.tether.initial_length) / params.winch.radius
+    return x
+
+
+def hover_inputs(params: Params) -> Array:
+    """Inputs that hold hover trim: trim rotor speeds, surfaces neutral, no winch torque."""
+    u = np.zeros(N_INPUT)
+    u[ROTOR_CMD] = hover_trim_speeds(params)
+    return u

@@ -1,0 +1,24 @@
+"""Shared fixtures: parameter trees with parts of the plant switched off."""
+
+from __future__ import annotations
+
+import pytest
+from hypothesis import settings
+
+from awe_core.params import Params, load_params
+
+# The first call of a compiled kernel includes its compilation: no per-example deadline.
+settings.register_profile("awe", deadline=None)
+settings.load_profile("awe")
+
+
+def make_params(*overrides: str) -> Params:
+    return load_params(overrides=overrides)
+
+
+@pytest.fixture
+def bare_params() -> Params:
+    """Rigid body only: no aerodynamics, tether, ground or wind."""
+    return make_params(
+        "aero.enabled=false", "tether.enabled=false", "ground.enabled=false", "wind.speed=0"
+    )

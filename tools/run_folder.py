@@ -1,0 +1,87 @@
+"""Run folders: one per run, holding the effective parameter tree, the logs, the summary and plots."""
+
+from __future__ import annotations
+
+import csv
+import datetime as _dt
+import json
+import math
+from collections.abc import Sequence
+from pathlib import Path
+from typing import Any, TextIO
+
+from awe_core.params import Params, params_to_toml
+
+
+def create_run_folder(out: Path | None, job: str, params: Params) -> Path:
+    """Make the run folder (``out`` or ``runs/<date>-<time>-<job>``) and write params.toml into it."""
+    if out is None:
+        stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
+        out = Path("runs") / f"{stamp}-{job}"
+        n = 1
+        while out.exists():
+            n += 1
+            out = Path("runs") / f"{stamp}-{job}-{n}"
+    out.mkdir(parents=True, exist_ok=True)
+    (out / "params.toml").write_text(params_to_toml(params))
+    return out
+
+
+def _json_safe(value: Any) -> Any:
+    if isinstance(value, float) and not math.isfinite(value):
+        return None
+    if isinstance(value, dict):
+        return {k: _json_safe(v) for k, v in value.items()}
+    if isinstance(value, list | tuple):
+        return [_json_safe(v) for v in value]
+    return value
+
+
+def write_json(path: Path, data: dict[str, Any]) -> None:
+    """Write JSON atomically (temporary file, then rename), non-finite floats as null."""
+    tmp = path.with_suffix(path.suffix + ".tmp")
+    tmp.write_text(json.dumps(_json_safe(data), indent=2) + "\n")
+    tmp.replace(path)
+
+
+class TimeSeriesLog:
+    """A CSV time-series log written row by row and flushed every ``flush_every`` rows, so a crash
+    loses at most that many rows. Use as a context manager."""
+
+    def __init__(self, path: Path, columns: Sequence[str], flush_every: int = 100) -> None:
+        self.path = path
+        self.columns = list(columns)
+        self.flush_every = flush_every
+        self._file: TextIO = path.open("w", newline="")
+        self._writer = csv.writer(self._file)
+        self._writer.writerow(self.columns)
+        self._rows = 0
+
+    def write(self, row: Sequence[float]) -> None:
+        if len(row) != len(self.columns):
+            raise ValueError(f"log row has {len(row)} values, expected {len(self.columns)}")
+        self._writer.writerow([f"{v:.9g}" for v in row])
+        self._rows += 1
+        if self._rows % self.flush_every == 0:
+            self._file.flush()
+
+    def close(self) -> None:
+        self._file.close()
+
+    def __enter__(self) -> TimeSeriesLog:
+        return self
+
+    def __exit__(self, *exc: object) -> None:
+        self.close()
+
+
+def read_log(path: Path) -> dict[str, list[float]]:
+    """Columns of a TimeSeriesLog CSV as lists of floats."""
+    with path.open(newline="") as f:
+        reader = csv.reader(f)
+        header = next(reader)
+        cols: dict[str, list[float]] = {name: [] for name in header}
+        for row in reader:
+            for name, value in zip(header, row, strict=True):
+                cols[name].append(float(value))
+    return cols
