@@ -93,3 +93,12 @@ def test_cli_reports_bad_input_in_one_line_with_status_2(args, tmp_path):
     assert len(lines) == 1, proc.stderr
     assert lines[0].startswith("awe-sitl: error: ")
     assert "Traceback" not in proc.stderr
+
+
+def test_parameter_reference_in_docs_is_current():
+    from pathlib import Path
+
+    from awe_core.params import params_markdown
+
+    doc = Path(__file__).resolve().parents[1] / "docs" / "parameters.md"
+    assert doc.read_text() == params_markdown(), "regenerate: awe-sitl params --markdown"

@@ -8,7 +8,7 @@ import sys
 from collections.abc import Sequence
 from pathlib import Path
 
-from awe_core.params import ConfigError, Params, load_params, params_to_toml
+from awe_core.params import ConfigError, Params, load_params, params_markdown, params_to_toml
 
 MISSIONS = ("plant-demo",)
 
@@ -41,6 +41,9 @@ def build_parser() -> argparse.ArgumentParser:
     steering = sub.add_parser("steering", help="steering-authority analysis (paper section 3)")
     _common(steering)
     params = sub.add_parser("params", help="print the effective parameter tree as TOML")
+    params.add_argument(
+        "--markdown", action="store_true", help="print the parameter reference table instead"
+    )
     _common(params, with_out=False)
     tables = sub.add_parser("aero-tables", help="plot the aerodynamic coefficient tables")
     _common(tables)
@@ -97,7 +100,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"awe-sitl: error: {exc}", file=sys.stderr)
         return 2
     if args.command == "params":
-        sys.stdout.write(params_to_toml(params))
+        sys.stdout.write(params_markdown() if args.markdown else params_to_toml(params))
         return 0
     handlers = {"run": _cmd_run, "steering": _cmd_steering, "aero-tables": _cmd_aero_tables}
     try:

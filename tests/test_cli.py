@@ -1,0 +1,54 @@
+"""The awe-sitl command end to end (run folder, JSON on stdout, progress on stderr)."""
+
+from __future__ import annotations
+
+import json
+import math
+import subprocess
+import sys
+
+from awe_core.params import load_params
+
+
+def awe_sitl(*args: str, cwd) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "tools.cli", *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=300,
+    )
+
+
+def test_plant_demo_writes_a_complete_run_folder(tmp_path):
+    out = tmp_path / "demo"
+    proc = awe_sitl(
+        "run", "--out", str(out), "--json", "--set", "plant_demo.duration=8", cwd=tmp_path
+    )
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads(proc.stdout)
+    assert "%" in proc.stderr  # progress went to stderr
+    for name in ("params.toml", "log.csv", "plant_demo.png", "summary.json"):
+        assert (out / name).stat().st_size > 0
+    assert load_params(out / "params.toml").plant_demo.duration == 8
+    assert summary["max_hover_speed_mps"] < 1e-3  # open-loop trim holds still in still air
+    # the fall takes at least the vacuum time (motor lag, drag) but not much longer
+    assert (
+        summary["vacuum_fall_time_s"]
+        <= summary["fall_time_s"]
+        < 1.1 * summary["vacuum_fall_time_s"]
+    )
+    assert summary["impact_speed_mps"] < math.sqrt(2 * 9.81 * summary["drop_height_m"])
+    assert abs(summary["final_height_m"] - 0.3) < 0.01 and summary["final_speed_mps"] < 1e-3
+    assert summary["max_tether_force_n"] < 1.0  # slack throughout
+
+
+def test_steering_json_has_the_documented_keys(tmp_path):
+    proc = awe_sitl("steering", "--out", str(tmp_path / "s"), "--json", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(proc.stdout)
+    for key in ("r_parallel_m", "v_lim_mps", "speeds_mps", "r_top_m", "r_bottom_m"):
+        assert key in result
+    assert abs(result["r_parallel_m"] - 2 * 11 / (1.225 * 0.21)) < 1e-6
+    assert len(result["speeds_mps"]) == len(result["r_top_m"]) == len(result["r_bottom_m"])
+    assert (tmp_path / "s" / "steering_radius_vs_speed.png").exists()
