@@ -106,7 +106,9 @@ class Propellers:
         ge=-1,
         le=1,
     )
-    motor_time_constant: float = spec(0.05, "s", "first-order motor lag (not in the paper)", gt=0)
+    motor_time_constant: float = spec(
+        0.02, "s", "first-order motor lag (not in the paper; fast enough for the rate pole 40)", gt=0
+    )
     rotor_inertia: float = spec(
         5.0e-4, "kg m^2", "rotor + motor inertia about its axis (not in the paper)", ge=0
     )
@@ -233,6 +235,57 @@ class Simulation:
 
 
 @dataclass(frozen=True)
+class Control:
+    """Flight-software control: the paper's pole table (table controllers_poles) and the limits.
+
+    Poles are continuous-time closed-loop pole magnitudes [rad/s]; every gain is computed from them
+    in code (firmware_py/gains.py, docs/control.md).
+    """
+
+    rate_hz: float = spec(250.0, "Hz", "fixed rate of the flight-software loop", ge=10, le=2000)
+    pole_rates: float = spec(40.0, "rad/s", "low-level rotation (body-rate) loop pole", gt=0)
+    pole_thrust: float = spec(20.0, "rad/s", "low-level thrust (vertical-speed) loop pole", gt=0)
+    pole_hover_attitude: float = spec(5.0, "rad/s", "hover attitude and altitude pole", gt=0)
+    pole_hover_speed: float = spec(1.0, "rad/s", "hover horizontal speed loop pole", gt=0)
+    pole_hover_position: float = spec(0.2, "rad/s", "hover horizontal position loop pole", gt=0)
+    pole_flight_altitude: float = spec(
+        10.0, "rad/s", "free-flight altitude pole (paper); see docs/control.md", gt=0
+    )
+    pole_tethered_attitude: float = spec(5.0, "rad/s", "taut-tether attitude pole", gt=0)
+    lqr_angle_weight: float = spec(
+        100.0, "1/rad^2", "free-flight LQR state weight on each Euler-angle error", gt=0
+    )
+    lqr_rate_weight: float = spec(1.0, "s^2/rad^2", "free-flight LQR weight on body rates", ge=0)
+    lqr_input_weight: float = spec(
+        1.0, "s^2/rad^2", "free-flight LQR weight on the rate references", gt=0
+    )
+    max_tilt: float = spec(0.6, "rad", "hover: largest tilt of the thrust axis", gt=0, lt=1.5)
+    max_hover_speed: float = spec(5.0, "m/s", "hover: largest horizontal speed reference", gt=0)
+    max_climb_rate: float = spec(3.0, "m/s", "largest climb rate reference", gt=0)
+    max_descent_rate: float = spec(1.5, "m/s", "largest descent rate reference", gt=0)
+    max_body_rate: float = spec(2.0, "rad/s", "largest body-rate reference", gt=0)
+    disturbance_time_constant: float = spec(
+        0.3, "s", "low-pass time constant of the disturbance-acceleration observer", gt=0
+    )
+    flight_speed: float = spec(28.0, "m/s", "free-flight airspeed reference", gt=0)
+    flight_speed_gain: float = spec(
+        0.5, "1/s", "free flight: thrust per airspeed error, as acceleration per m/s", gt=0
+    )
+
+
+@dataclass(frozen=True)
+class LowForce:
+    """Winch low-force controller (paper section "Low tether force")."""
+
+    extra_length: float = spec(3.0, "m", "Delta L: tether kept this much longer than |p|", ge=0)
+    natural_frequency: float = spec(
+        3.0, "rad/s", "closed-loop natural frequency of the length loop", gt=0
+    )
+    damping_ratio: float = spec(1.0, "-", "closed-loop damping ratio of the length loop", gt=0)
+    rate_hz: float = spec(100.0, "Hz", "fixed rate of the winch controller", ge=1, le=2000)
+
+
+@dataclass(frozen=True)
 class Steering:
     """Parameters of the steering-authority analysis (paper table radius_analysis_parameters)."""
 
@@ -281,6 +334,8 @@ class Params:
     wind: Wind = field(default_factory=Wind)
     ground: Ground = field(default_factory=Ground)
     simulation: Simulation = field(default_factory=Simulation)
+    control: Control = field(default_factory=Control)
+    low_force: LowForce = field(default_factory=LowForce)
     steering: Steering = field(default_factory=Steering)
     plant_demo: PlantDemo = field(default_factory=PlantDemo)
 

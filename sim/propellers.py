@@ -1,34 +1,14 @@
-"""Propeller geometry and the ω² ↔ thrust/moment map (derived from rotor positions, DESIGN §4)."""
+"""Hover trim of the four rotors (the omega^2 map itself lives in awe_core.rotor_geometry)."""
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 from numpy.typing import NDArray
 
-from awe_core.params import Params, Propellers
+from awe_core.params import Params
+from awe_core.rotor_geometry import RPM_TO_RAD_S, allocation_matrix, si_coefficients
 
-RPM_TO_RAD_S = 2.0 * math.pi / 60.0
-
-
-def si_coefficients(props: Propellers) -> tuple[float, float, float]:
-    """(b [N/(rad/s)^2], c [N m/(rad/s)^2], w_max [rad/s]) from the paper's rpm-based values."""
-    per_rpm2 = 1.0 / RPM_TO_RAD_S**2
-    return (
-        props.thrust_coeff * per_rpm2,
-        props.drag_coeff * per_rpm2,
-        props.max_speed * RPM_TO_RAD_S,
-    )
-
-
-def allocation_matrix(props: Propellers) -> NDArray[np.float64]:
-    """A with [U1, dU_p2, dU_p3, dU_p4] = A w^2 (w in rad/s): thrust along z_B, moment r x F plus
-    the reaction torque -s_j c w_j^2 about z_B."""
-    b, c, _ = si_coefficients(props)
-    pos = np.array(props.positions)
-    spin = np.array(props.spin)
-    return np.vstack([b * np.ones(4), b * pos[:, 1], -b * pos[:, 0], -spin * c])
+__all__ = ["RPM_TO_RAD_S", "hover_trim_speeds", "si_coefficients"]
 
 
 def hover_trim_speeds(params: Params) -> NDArray[np.float64]:

@@ -1,0 +1,61 @@
+"""Attitude kinematics for the controllers: Euler-rate <-> body-rate maps and attitude errors."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from numpy.typing import ArrayLike, NDArray
+
+Array = NDArray[np.float64]
+
+
+def wrap_angle(a: float) -> float:
+    """Angle wrapped to (-pi, pi]."""
+    return math.atan2(math.sin(a), math.cos(a))
+
+
+def hover_body_rates(angles: ArrayLike, euler_rates: ArrayLike) -> Array:
+    """Body rates of the hover set (Z-Y-X): w = E(phi, theta) [phi', theta', psi']."""
+    phi, theta, _ = angles
+    d_phi, d_theta, d_psi = euler_rates
+    sp, cp, st, ct = math.sin(phi), math.cos(phi), math.sin(theta), math.cos(theta)
+    return np.array(
+        [d_phi - st * d_psi, cp * d_theta + sp * ct * d_psi, -sp * d_theta + cp * ct * d_psi]
+    )
+
+
+def flight_body_rates(angles: ArrayLike, euler_rates: ArrayLike) -> Array:
+    """Body rates of the free-flight set: H = R_z(psi) R_y(theta) R_x(phi) H_0 gives
+    w = phi' [c_psi c_theta, -s_psi c_theta, s_theta] + theta' [s_psi, c_psi, 0] + psi' e_z."""
+    _, theta, psi = angles
+    d_phi, d_theta, d_psi = euler_rates
+    s_psi, c_psi, s_th, c_th = math.sin(psi), math.cos(psi), math.sin(theta), math.cos(theta)
+    return np.array(
+        [
+            c_psi * c_th * d_phi + s_psi * d_theta,
+            -s_psi * c_th * d_phi + c_psi * d_theta,
+            s_th * d_phi + d_psi,
+        ]
+    )
+
+
+def rotation_error(H: ArrayLike, H_ref: ArrayLike) -> Array:
+    """Rotation vector [rad] in B that turns the body onto the reference attitude (both H_BF).
+
+    For small errors it is the body-rate direction times angle to reach H_ref.
+    """
+    E = np.asarray(H_ref) @ np.asarray(H).T  # maps current-body components to reference-body ones
+    # axis-angle of the passive rotation E: E = I - sin(a) [n x] + (1 - cos a) [n x]^2
+    cos_a = max(-1.0, min(1.0, 0.5 * (np.trace(E) - 1.0)))
+    angle = math.acos(cos_a)
+    v = 0.5 * np.array([E[1, 2] - E[2, 1], E[2, 0] - E[0, 2], E[0, 1] - E[1, 0]])
+    s = math.sin(angle)
+    if s < 1e-9:
+        if cos_a > 0:
+            return v
+        # 180 degrees: axis from the symmetric part
+        M = 0.5 * (E + np.eye(3))
+        n = M[:, int(np.argmax(np.diag(M)))]
+        return math.pi * n / np.linalg.norm(n)
+    return angle * v / s

@@ -1,0 +1,36 @@
+"""The estimator's output: what every controller reads (F and B frames, SI units)."""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+Array = NDArray[np.float64]
+
+
+@dataclass(frozen=True, slots=True)
+class VehicleState:
+    """Full vehicle state, as the paper assumes it known (estimator = pass-through for now).
+
+    position, velocity, acceleration: centre of gravity in F [m, m/s, m/s^2] (acceleration as an
+    IMU plus attitude would give it); H: H_BF; rates: body rates P, Q, R [rad/s]; air_velocity:
+    velocity relative to the air in B [m/s].
+    """
+
+    t: float
+    position: Array
+    velocity: Array
+    acceleration: Array
+    H: Array
+    rates: Array
+    air_velocity: Array
+
+    @property
+    def airspeed(self) -> float:
+        return float(np.linalg.norm(self.air_velocity))
+
+    @property
+    def height(self) -> float:
+        return float(self.position[2])
