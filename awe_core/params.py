@@ -107,7 +107,10 @@ class Propellers:
         le=1,
     )
     motor_time_constant: float = spec(
-        0.02, "s", "first-order motor lag (not in the paper; fast enough for the rate pole 40)", gt=0
+        0.02,
+        "s",
+        "first-order motor lag (not in the paper; fast enough for the rate pole 40)",
+        gt=0,
     )
     rotor_inertia: float = spec(
         5.0e-4, "kg m^2", "rotor + motor inertia about its axis (not in the paper)", ge=0
@@ -264,10 +267,40 @@ class Control:
     max_climb_rate: float = spec(3.0, "m/s", "largest climb rate reference", gt=0)
     max_descent_rate: float = spec(1.5, "m/s", "largest descent rate reference", gt=0)
     max_body_rate: float = spec(2.0, "rad/s", "largest body-rate reference", gt=0)
+    max_hover_yaw_rate: float = spec(
+        0.3,
+        "rad/s",
+        "hover: largest yaw-rate reference (rotor drag torques give only a few N m about z_B)",
+        gt=0,
+    )
     disturbance_time_constant: float = spec(
         0.3, "s", "low-pass time constant of the disturbance-acceleration observer", gt=0
     )
     flight_speed: float = spec(28.0, "m/s", "free-flight airspeed reference", gt=0)
+    flight_path_separation: float = spec(
+        4.0, "-", "free flight: altitude loop this many times slower than the climb-rate loop", ge=2
+    )
+    max_sideslip: float = spec(
+        0.25, "rad", "free flight: largest side-slip (heading lead) for yaw-based turns", gt=0
+    )
+    course_gain: float = spec(
+        1.0, "-", "free flight: heading lead per rad of course error (then limited)", gt=0
+    )
+    design_cl0: float = spec(0.32, "-", "flight software's lift model: cL at alpha = 0")
+    design_cla: float = spec(9.3, "1/rad", "flight software's lift model: dcL/dalpha", gt=0)
+    waypoint_radius: float = spec(25.0, "m", "free flight: a waypoint is reached within this", gt=0)
+    waypoint_lookahead: float = spec(
+        60.0, "m", "free flight: the course aims this far ahead along the current leg", gt=0
+    )
+    transition_time: float = spec(
+        4.0, "s", "hover -> flight: time to pitch the nose over by 90 deg", gt=0
+    )
+    back_transition_time: float = spec(
+        3.0, "s", "flight -> hover: time to pitch the nose up by 90 deg", gt=0
+    )
+    transition_min_airspeed: float = spec(
+        22.0, "m/s", "hover -> flight: free flight engages above this airspeed", gt=0
+    )
     flight_speed_gain: float = spec(
         0.5, "1/s", "free flight: thrust per airspeed error, as acceleration per m/s", gt=0
     )

@@ -12,11 +12,14 @@ import numpy as np
 from numpy.typing import NDArray
 
 from awe_core.params import Params
+from firmware_py.disturbance import DisturbanceObserver
+from firmware_py.free_flight import FlightSetpoint, FreeFlightController
 from firmware_py.gains import Gains
 from firmware_py.hover_control import HoverController, HoverSetpoint
 from firmware_py.mixer import ControlAllocator, dynamic_pressure
 from firmware_py.modes import FlightMode
 from firmware_py.rate_control import RateController
+from firmware_py.transition import TransitionController
 from firmware_py.vehicle_state import VehicleState
 
 Array = NDArray[np.float64]
@@ -24,7 +27,7 @@ Array = NDArray[np.float64]
 #: Landing: descent speed near the pad [m/s] and the height below which it applies [m].
 LANDING_SPEED = 0.4
 LANDING_SLOW_HEIGHT = 4.0
-#: Touchdown: within this height of resting on the gear [m], slower than this [m/s], for this long [s].
+#: Touchdown: within this height of resting on the gear [m], slower than this [m/s], this long [s].
 TOUCHDOWN_HEIGHT = 0.08
 TOUCHDOWN_SPEED = 0.15
 TOUCHDOWN_TIME = 0.5
@@ -44,6 +47,9 @@ class Telemetry:
     rotor_speeds: Array = field(default_factory=lambda: np.zeros(4))
     surfaces: Array = field(default_factory=lambda: np.zeros(3))
     moment_scale: float = 1.0
+    disturbance: Array = field(default_factory=lambda: np.zeros(3))
+    transition_angle: float = 0.0
+    waypoint_index: int = 0
     landed: bool = True
 
 
@@ -55,12 +61,22 @@ class FlightSoftware:
         self.dt = 1.0 / c.rate_hz
         self.rate_loop = RateController(params.drone.inertia, self.gains.rates, c.max_body_rate)
         self.allocator = ControlAllocator(params)
+        self.observer = DisturbanceObserver(
+            params.drone.mass,
+            params.environment.gravity,
+            c.disturbance_time_constant,
+            params.propellers.motor_time_constant,
+        )
         self.hover = HoverController(params, self.gains)
+        self.flight = FreeFlightController(params, self.gains)
+        self.transition = TransitionController(params, self.gains)
         self.mode = FlightMode.IDLE
         self.armed = False
         self.setpoint = HoverSetpoint()
+        self.flight_setpoint = FlightSetpoint(altitude=30.0, airspeed=c.flight_speed)
         self.pad = np.array([0.0, 0.0, params.ground.gear_height])
         self.landed = True
+        self.delivered_thrust = 0.0
         self._touchdown_timer = 0.0
         self.telemetry = Telemetry()
 
@@ -75,12 +91,10 @@ class FlightSoftware:
 
     def takeoff(self, state: VehicleState, height: float) -> None:
         self.arm()
-        self.goto(state, np.array([state.position[0], state.position[1], height]),
-                  self._yaw(state))
+        self.goto(state, np.array([state.position[0], state.position[1], height]), _yaw(state))
 
     def goto(self, state: VehicleState, position: Array, yaw: float) -> None:
-        if self.mode not in (FlightMode.HOVER,):
-            self.hover.reset(state)
+        """Hover to ``position`` [m] in F with heading ``yaw`` [rad] of the upper wing x_B."""
         self.mode = FlightMode.HOVER
         self.setpoint = HoverSetpoint(position=np.array(position, dtype=float), yaw=yaw)
 
@@ -92,9 +106,22 @@ class FlightSoftware:
             position=np.array([target[0], target[1], state.position[2]]), yaw=self.setpoint.yaw
         )
 
-    @staticmethod
-    def _yaw(state: VehicleState) -> float:
-        return math.atan2(state.H[0, 1], state.H[0, 0])
+    def transition_to_flight(self, state: VehicleState, setpoint: FlightSetpoint) -> None:
+        """Pitch over from hover towards the side the upper wing faces away from, then fly."""
+        self.flight_setpoint = setpoint
+        self.transition.start(state, forward=True)
+        self.mode = FlightMode.TRANSITION_FORWARD
+
+    def fly(self, setpoint: FlightSetpoint) -> None:
+        """New free-flight set-point (waypoints, altitude, airspeed)."""
+        self.flight_setpoint = setpoint
+        if self.mode == FlightMode.FREE_FLIGHT:
+            self.flight.reset()
+
+    def transition_to_hover(self, state: VehicleState) -> None:
+        """Pitch up from free flight, slow down and hover where the speed has decayed."""
+        self.transition.start(state, forward=False)
+        self.mode = FlightMode.TRANSITION_BACK
 
     # --- the fixed-rate step ----------------------------------------------------------------
 
@@ -105,56 +132,86 @@ class FlightSoftware:
         tm = self.telemetry
         self._update_landed(state, dt)
         if not self.armed or self.mode == FlightMode.IDLE:
-            tm.mode = FlightMode.IDLE
-            tm.rotor_speeds = np.zeros(4)
-            tm.surfaces = np.zeros(3)
-            tm.thrust = 0.0
-            tm.landed = self.landed
-            return tm
+            self.delivered_thrust = 0.0
+            return self._output(state, 0.0, np.zeros(3), np.zeros(3), ground=True)
 
-        sp = self.setpoint
+        if self.landed and self.mode == FlightMode.HOVER:
+            self.observer.reset(self.delivered_thrust)  # the pad's reaction is no disturbance
+        dist = self.observer.update(state.acceleration, state.H, self.delivered_thrust, dt)
+        tm.disturbance = dist
+
         if self.mode == FlightMode.LAND:
             height = state.position[2] - self.pad[2]
-            speed = LANDING_SPEED if height < LANDING_SLOW_HEIGHT else self.params.control.max_descent_rate
-            sp.position[2] = state.position[2]
-            sp.velocity = np.array([0.0, 0.0, -speed])
+            c = self.params.control
+            speed = LANDING_SPEED if height < LANDING_SLOW_HEIGHT else c.max_descent_rate
+            self.setpoint.position[2] = state.position[2]
+            self.setpoint.velocity = np.array([0.0, 0.0, -speed])
             if self.landed:
                 self.disarm()
                 return self.step(state)
             if state.position[2] < self.pad[2] + TOUCHDOWN_HEIGHT:
                 # ground contact: stop fighting the pad's reaction, spool down until landed
-                return self._spool_down(state)
-        if self.landed and self.mode == FlightMode.HOVER:
-            self.hover.observer.reset(self.hover.last_thrust)  # ground reaction is no disturbance
-        out = self.hover.update(state, sp, dt)
-        moment = self.rate_loop.update(out.rate_ref, state.rates)
-        qbar = dynamic_pressure(self.params.environment.air_density, state.airspeed)
-        alloc = self.allocator.allocate(out.thrust, moment, qbar)
-        self.hover.last_thrust = alloc.thrust  # the observer must see what the rotors deliver
+                thrust = 0.5 * self.params.drone.mass * self.params.environment.gravity
+                return self._output(state, thrust, np.zeros(3), np.zeros(3), ground=True)
 
-        tm.mode = self.mode
-        tm.thrust = alloc.thrust
-        tm.moment = moment
-        tm.rate_ref = out.rate_ref
+        if self.mode in (FlightMode.HOVER, FlightMode.LAND):
+            out = self.hover.update(state, self.setpoint, dist)
+            tm.angles_ref = out.angles_ref
+            tm.position_ref = self.setpoint.position.copy()
+            tm.velocity_ref = out.velocity_ref
+            return self._output(state, out.thrust, out.rate_ref, None)
+
+        if self.mode in (FlightMode.TRANSITION_FORWARD, FlightMode.TRANSITION_BACK):
+            out = self.transition.update(state, dist, dt)
+            tm.transition_angle = out.sigma
+            result = self._output(state, out.thrust, out.rate_ref, None)
+            if out.done:
+                self._end_transition(state)
+            return result
+
+        out = self.flight.update(state, self.flight_setpoint, dist)
         tm.angles_ref = out.angles_ref
-        tm.position_ref = sp.position.copy()
-        tm.velocity_ref = out.velocity_ref
-        tm.rotor_speeds = alloc.rotor_speeds
-        tm.surfaces = alloc.surfaces
-        tm.moment_scale = alloc.moment_scale
-        tm.landed = self.landed
-        return tm
+        tm.waypoint_index = out.waypoint_index
+        tm.position_ref = np.array([math.nan, math.nan, self.flight_setpoint.altitude])
+        return self._output(state, out.thrust, out.rate_ref, None)
 
-    def _spool_down(self, state: VehicleState) -> Telemetry:
+    def _end_transition(self, state: VehicleState) -> None:
+        if self.mode == FlightMode.TRANSITION_FORWARD:
+            if state.airspeed >= self.params.control.transition_min_airspeed:
+                self.flight.reset()
+                self.mode = FlightMode.FREE_FLIGHT
+        else:  # near the hover attitude: the hover cascade brakes what speed is left
+            self.mode = FlightMode.HOVER
+            self.setpoint = HoverSetpoint(position=state.position.copy(), yaw=_yaw(state))
+
+    def _output(
+        self,
+        state: VehicleState,
+        thrust: float,
+        rate_ref: Array,
+        moment: Array | None,
+        ground: bool = False,
+    ) -> Telemetry:
+        """Rate loop (unless ``moment`` is given) and allocation; fills the telemetry."""
         tm = self.telemetry
-        thrust = 0.5 * self.params.drone.mass * self.params.environment.gravity
-        alloc = self.allocator.allocate(thrust, np.zeros(3), 0.0)
+        if moment is None:
+            rate_ref = self.rate_loop.limit(rate_ref)
+            moment = self.rate_loop.update(rate_ref, state.rates)
+        if ground and thrust == 0.0:
+            rotor_speeds, surfaces, delivered, scale = np.zeros(4), np.zeros(3), 0.0, 1.0
+        else:
+            qbar = dynamic_pressure(self.params.environment.air_density, state.airspeed)
+            alloc = self.allocator.allocate(thrust, moment, qbar)
+            rotor_speeds, surfaces = alloc.rotor_speeds, alloc.surfaces
+            delivered, scale = alloc.thrust, alloc.moment_scale
+        self.delivered_thrust = delivered  # the observer must see what the rotors deliver
         tm.mode = self.mode
-        tm.thrust = alloc.thrust
-        tm.moment = np.zeros(3)
-        tm.rate_ref = np.zeros(3)
-        tm.rotor_speeds = alloc.rotor_speeds
-        tm.surfaces = np.zeros(3)
+        tm.thrust = delivered
+        tm.moment = moment
+        tm.rate_ref = rate_ref
+        tm.rotor_speeds = rotor_speeds
+        tm.surfaces = surfaces
+        tm.moment_scale = scale
         tm.landed = self.landed
         return tm
 
@@ -169,3 +226,8 @@ class FlightSoftware:
                 self.landed = False
         if self._touchdown_timer >= TOUCHDOWN_TIME:
             self.landed = True
+
+
+def _yaw(state: VehicleState) -> float:
+    """Hover-set yaw: heading of the upper wing x_B in the horizontal plane [rad]."""
+    return math.atan2(state.H[0, 1], state.H[0, 0])

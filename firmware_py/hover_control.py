@@ -16,7 +16,6 @@ from numpy.typing import NDArray
 from awe_core.frames import hover_euler_from_dcm
 from awe_core.params import Params
 from firmware_py.attitude import hover_body_rates, wrap_angle
-from firmware_py.disturbance import DisturbanceObserver
 from firmware_py.gains import Gains
 from firmware_py.vehicle_state import VehicleState
 
@@ -56,21 +55,14 @@ class HoverController:
         self.max_speed = c.max_hover_speed
         self.max_climb = c.max_climb_rate
         self.max_descent = c.max_descent_rate
-        self.observer = DisturbanceObserver(
-            self.mass, self.g, c.disturbance_time_constant, params.propellers.motor_time_constant
-        )
-        self.last_thrust = self.mass * self.g
+        self.max_yaw_rate = c.max_hover_yaw_rate
 
-    def reset(self, state: VehicleState, thrust: float | None = None) -> None:
-        """Bumpless start from the current state (keeps the observer's estimate if any)."""
-        self.last_thrust = self.mass * self.g if thrust is None else thrust
-        self.observer.reset(self.last_thrust, self.observer.estimate)
-
-    def update(self, state: VehicleState, sp: HoverSetpoint, dt: float) -> HoverOutput:
+    def update(self, state: VehicleState, sp: HoverSetpoint, disturbance: Array) -> HoverOutput:
+        """Thrust and rate reference; ``disturbance`` is the observed external acceleration in F."""
         g = self.gains
         p, v = state.position, state.velocity
         z_axis = state.H[2]
-        dist = self.observer.update(state.acceleration, z_axis, self.last_thrust, dt)
+        dist = disturbance
 
         # horizontal: position -> speed -> acceleration
         v_ref = np.array(sp.velocity, dtype=float)
@@ -92,19 +84,17 @@ class HoverController:
         horizontal = math.hypot(f[0], f[1])
         if horizontal > f[2] * math.tan(self.max_tilt):
             f[:2] *= f[2] * math.tan(self.max_tilt) / horizontal
-        thrust = float(f @ z_axis)
-        self.last_thrust = max(thrust, 0.0)
+        thrust = max(float(f @ z_axis), 0.0)
 
         n = f / np.linalg.norm(f)
         psi_ref = sp.yaw
         a = n[0] * math.cos(psi_ref) + n[1] * math.sin(psi_ref)
         b = -n[0] * math.sin(psi_ref) + n[1] * math.cos(psi_ref)
-        angles_ref = np.array(
-            [math.asin(max(-1.0, min(1.0, -b))), math.atan2(a, n[2]), psi_ref]
-        )
+        angles_ref = np.array([math.asin(max(-1.0, min(1.0, -b))), math.atan2(a, n[2]), psi_ref])
         angles = hover_euler_from_dcm(state.H)
         err = angles_ref - angles
         err[2] = wrap_angle(err[2])
         euler_rates = g.hover_attitude * err + np.array([0.0, 0.0, sp.yaw_rate])
+        euler_rates[2] = max(-self.max_yaw_rate, min(self.max_yaw_rate, euler_rates[2]))
         rate_ref = hover_body_rates(angles, euler_rates)
-        return HoverOutput(self.last_thrust, rate_ref, angles_ref, v_ref, a_ref)
+        return HoverOutput(thrust, rate_ref, angles_ref, v_ref, a_ref)

@@ -19,8 +19,13 @@ class RateController:
         self.gain = gain
         self.max_rate = max_rate
 
+    def limit(self, rate_ref: ArrayLike) -> Array:
+        """The reference clipped to the largest body rate [rad/s]."""
+        return np.clip(np.asarray(rate_ref, dtype=float), -self.max_rate, self.max_rate)
+
     def update(self, rate_ref: ArrayLike, rates: ArrayLike) -> Array:
-        """Body moment [N m] for body-rate reference and measurement [rad/s]."""
+        """Body moment [N m] for a (limited) body-rate reference and measurement [rad/s]."""
         w = np.asarray(rates, dtype=float)
-        w_ref = np.clip(np.asarray(rate_ref, dtype=float), -self.max_rate, self.max_rate)
-        return self.inertia @ (self.gain * (w_ref - w)) + np.cross(w, self.inertia @ w)
+        return self.inertia @ (self.gain * (np.asarray(rate_ref) - w)) + np.cross(
+            w, self.inertia @ w
+        )

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from awe_core.params import ConfigError, Params, load_params, params_markdown, params_to_toml
 
-MISSIONS = ("plant-demo",)
+MISSIONS = ("hover-demo", "plant-demo")
 
 
 def _common(p: argparse.ArgumentParser, with_out: bool = True) -> None:
@@ -35,7 +35,7 @@ def build_parser() -> argparse.ArgumentParser:
     )
     sub = parser.add_subparsers(dest="command", required=True)
     run = sub.add_parser("run", help="fly a job and write a run folder")
-    run.add_argument("--mission", choices=MISSIONS, default="plant-demo")
+    run.add_argument("--mission", choices=MISSIONS, default="hover-demo")
     run.add_argument("--quiet", action="store_true", help="no progress on stderr")
     _common(run)
     steering = sub.add_parser("steering", help="steering-authority analysis (paper section 3)")
@@ -51,13 +51,15 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def _cmd_run(args: argparse.Namespace, params: Params) -> int:
+    from tools.missions.hover_demo import run_hover_demo
     from tools.missions.plant_demo import run_plant_demo
     from tools.run_folder import create_run_folder, write_json
 
     out = create_run_folder(args.out, args.mission, params)
     if not args.quiet:
         print(f"awe-sitl: run folder {out}", file=sys.stderr)
-    summary = run_plant_demo(params, out, progress=not args.quiet)
+    job = {"hover-demo": run_hover_demo, "plant-demo": run_plant_demo}[args.mission]
+    summary = job(params, out, progress=not args.quiet)
     summary["run_folder"] = str(out)
     write_json(out / "summary.json", summary)
     if args.json:

@@ -13,6 +13,7 @@ from collections.abc import Callable
 
 import numpy as np
 
+from awe_core.frames import quat_to_dcm
 from awe_core.params import ConfigError, Params
 from firmware_py.flight_software import FlightSoftware, Telemetry
 from firmware_py.vehicle_state import VehicleState
@@ -20,7 +21,6 @@ from groundstation.low_force import LowForceController
 from sim.plant import (
     DRUM_ANGLE,
     DRUM_SPEED,
-    D,
     N_INPUT,
     POS,
     QUAT,
@@ -29,10 +29,10 @@ from sim.plant import (
     SURFACES,
     VEL,
     WINCH_TORQUE,
+    D,
     Plant,
     initial_state,
 )
-from awe_core.frames import quat_to_dcm
 
 
 def _period(params: Params, rate_hz: float, key: str) -> int:
@@ -104,9 +104,10 @@ class ClosedLoop:
                 self.u[SURFACES] = self.telemetry.surfaces
             if k % self.winch_period == 0:
                 vel = quat_to_dcm(self.x[QUAT]).T @ self.x[VEL]
-                length = self.params.tether.initial_length + self.params.winch.radius * self.x[
-                    DRUM_ANGLE
-                ]
+                length = (
+                    self.params.tether.initial_length
+                    + self.params.winch.radius * self.x[DRUM_ANGLE]
+                )
                 self.u[WINCH_TORQUE] = self.winch.update(
                     length,
                     self.params.winch.radius * self.x[DRUM_SPEED],

@@ -1,0 +1,106 @@
+"""Transitions between hover and free flight: the nose pitches over (or back up) by 90 degrees along
+a ramp, tracked with an attitude-error (rotation-vector) law that no Euler set's singularity can
+reach, while the thrust holds the altitude together with the observed aerodynamic force.
+
+Attitudes along the ramp, sigma from 0 (hover) to pi/2 (level flight), for the flight direction f
+(horizontal unit vector) and up = z_F:
+    x_B = -f cos(sigma) + up sin(sigma),   z_B = up cos(sigma) + f sin(sigma),   y_B = z_B x x_B.
+So in hover the upper wing (x_B) faces away from the flight direction, and at sigma = pi/2 the nose
+z_B points along f with x_B up.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from awe_core.params import Params
+from firmware_py.attitude import rotation_error
+from firmware_py.gains import Gains
+from firmware_py.vehicle_state import VehicleState
+
+Array = NDArray[np.float64]
+
+UP = np.array([0.0, 0.0, 1.0])
+
+
+def ramp_attitude(direction: Array, sigma: float) -> Array:
+    """H_BF on the transition ramp at pitch-over angle sigma [rad] for flight direction f."""
+    f = np.array([direction[0], direction[1], 0.0])
+    f /= np.linalg.norm(f)
+    x_b = -f * math.cos(sigma) + UP * math.sin(sigma)
+    z_b = UP * math.cos(sigma) + f * math.sin(sigma)
+    y_b = np.cross(z_b, x_b)
+    return np.vstack([x_b, y_b, z_b])
+
+
+@dataclass(frozen=True, slots=True)
+class TransitionOutput:
+    thrust: float
+    rate_ref: Array
+    sigma: float
+    done: bool
+
+
+class TransitionController:
+    """Pitch-over (forward) or pitch-up (back) along the ramp at constant angular rate."""
+
+    def __init__(self, params: Params, gains: Gains) -> None:
+        self.params = params
+        self.gains = gains
+        self.mass = params.drone.mass
+        self.g = params.environment.gravity
+        self.direction = np.array([1.0, 0.0, 0.0])
+        self.sigma = 0.0
+        self.target = math.pi / 2
+        self.rate = 0.0
+        self.altitude = 0.0
+
+    def start(self, state: VehicleState, forward: bool) -> None:
+        """Begin from the current attitude: forward from hover, or back from level flight."""
+        H = state.H
+        c = self.params.control
+        self.altitude = float(state.position[2])
+        if forward:
+            f = -H[0]  # hover: the flight direction is opposite the upper wing
+            self.sigma, self.target = 0.0, math.pi / 2
+            self.rate = (math.pi / 2) / c.transition_time
+        else:
+            f = H[2]  # level flight: the nose
+            self.sigma, self.target = math.pi / 2, 0.0
+            self.rate = -(math.pi / 2) / c.back_transition_time
+        horizontal = np.array([f[0], f[1], 0.0])
+        if np.linalg.norm(horizontal) < 1e-6:
+            horizontal = np.array([1.0, 0.0, 0.0])
+        self.direction = horizontal / np.linalg.norm(horizontal)
+
+    def update(self, state: VehicleState, disturbance: Array, dt: float) -> TransitionOutput:
+        """Thrust and rate reference; ``disturbance``: observed external acceleration in F."""
+        g = self.gains
+        nose = state.H[2]
+        dist = disturbance
+        step = self.rate * dt
+        if (self.target - self.sigma) * self.rate > 0:
+            self.sigma = (
+                min(self.sigma + step, self.target)
+                if self.rate > 0
+                else max(self.sigma + step, self.target)
+            )
+        H_ref = ramp_attitude(self.direction, self.sigma)
+        H_next = ramp_attitude(
+            self.direction, self.sigma + (step if self.sigma != self.target else 0.0)
+        )
+        feed_forward = rotation_error(H_ref, H_next) / dt
+        rate_ref = g.hover_attitude * rotation_error(state.H, H_ref) + feed_forward
+
+        # altitude hold: vertical thrust component plus the observed aerodynamic force
+        w_ref = g.hover_altitude * (self.altitude - state.position[2])
+        a_z = g.thrust * (w_ref - state.velocity[2])
+        vertical = max(nose[2], 0.2)
+        thrust = self.mass * (self.g + a_z - dist[2]) / vertical
+        thrust = min(max(thrust, 0.2 * self.mass * self.g), 2.0 * self.mass * self.g)
+        done = self.sigma == self.target
+        return TransitionOutput(thrust, rate_ref, self.sigma, done)

@@ -1,0 +1,131 @@
+"""Figures of a flight from its time-series log (positions, attitude, rates, rotors, path, tether)."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+from firmware_py.modes import FlightMode
+from tools.run_folder import read_log
+
+
+def _figure(rows: int, height: float = 2.4) -> tuple[Figure, list]:
+    fig = Figure(figsize=(10, height * rows))
+    FigureCanvasAgg(fig)
+    axes = fig.subplots(rows, 1, sharex=True)
+    return fig, list(np.atleast_1d(axes))
+
+
+def _shade_modes(ax, t: np.ndarray, mode: np.ndarray) -> None:
+    """Background bands for the flight modes other than hover."""
+    colours = {
+        FlightMode.TRANSITION_FORWARD: "#ffe9b3",
+        FlightMode.FREE_FLIGHT: "#d9f0ff",
+        FlightMode.TRANSITION_BACK: "#ffe9b3",
+        FlightMode.LAND: "#e6ffe6",
+    }
+    for m, colour in colours.items():
+        on = mode == m
+        if not on.any():
+            continue
+        edges = np.flatnonzero(np.diff(np.r_[0, on.astype(int), 0]))
+        for a, b in zip(edges[::2], edges[1::2], strict=True):
+            ax.axvspan(t[a], t[b - 1], color=colour, lw=0)
+
+
+def _save(fig: Figure, path: Path, title: str) -> Path:
+    fig.axes[0].set_title(title)
+    for ax in fig.axes:
+        ax.grid(True, alpha=0.3)
+        if ax.get_legend_handles_labels()[0]:
+            ax.legend(loc="upper right", fontsize=7, ncol=2)
+    fig.axes[-1].set_xlabel("time [s]")
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    return path
+
+
+def plot_flight(log_path: Path, out_dir: Path) -> list[Path]:
+    """Write position.png, attitude.png, rates.png, rotors.png, path.png, tether.png."""
+    log = {k: np.asarray(v) for k, v in read_log(log_path).items()}
+    t, mode = log["t"], log["mode"]
+    written = []
+
+    fig, axes = _figure(3)
+    for ax, c in zip(axes, "xyz", strict=True):
+        _shade_modes(ax, t, mode)
+        ax.plot(t, log[c], label=c)
+        ax.plot(t, log[f"{c}_ref"], "--", label=f"{c} reference")
+        ax.set_ylabel(f"{c}_F [m]")
+    written.append(
+        _save(
+            fig,
+            out_dir / "position.png",
+            "Position and hover set-points (bands: transition, free flight, landing)",
+        )
+    )
+
+    fig, axes = _figure(3)
+    names = (("roll_h", "roll"), ("pitch_h", "pitch"), ("yaw_h", "yaw"))
+    hover = np.isin(mode, (FlightMode.HOVER, FlightMode.LAND))
+    for ax, (key, label) in zip(axes, names, strict=True):
+        _shade_modes(ax, t, mode)
+        ax.plot(t, np.degrees(log[key]), label=f"{label} (hover set)")
+        ref = np.where(hover, np.degrees(log[f"{key}_ref"]), np.nan)
+        ax.plot(t, ref, "--", label=f"{label} reference (hover)")
+        ax.set_ylabel(f"{label} [deg]")
+    axes[0].plot(t, np.degrees(log["transition_angle"]), ":", label="transition angle")
+    written.append(_save(fig, out_dir / "attitude.png", "Attitude (hover Euler set)"))
+
+    fig, axes = _figure(3)
+    for ax, c in zip(axes, "pqr", strict=True):
+        _shade_modes(ax, t, mode)
+        ax.plot(t, log[c], label=c)
+        ax.plot(t, log[f"{c}_ref"], "--", label=f"{c} reference")
+        ax.set_ylabel(f"{c} [rad/s]")
+    written.append(_save(fig, out_dir / "rates.png", "Body rates and rate-loop references"))
+
+    fig, axes = _figure(2)
+    _shade_modes(axes[0], t, mode)
+    for j in range(1, 5):
+        axes[0].plot(t, log[f"rotor{j}_rpm"], lw=0.8, label=f"rotor {j}")
+    axes[0].axhline(12000, color="k", ls=":", lw=1)
+    axes[0].set_ylabel("rotor speed [rpm]")
+    for c in "xyz":
+        axes[1].plot(t, log[f"surface_{c}"], lw=0.8, label=f"surface, moment about {c}_B")
+    axes[1].set_ylabel("deflection [-]")
+    written.append(_save(fig, out_dir / "rotors.png", "Rotor speeds and control surfaces"))
+
+    fig, axes = _figure(2)
+    _shade_modes(axes[0], t, mode)
+    axes[0].plot(t, log["tether_length"] - log["distance"], label="slack L - d")
+    axes[0].set_ylabel("[m]")
+    axes[1].plot(t, log["tether_force"], label="tether force")
+    axes[1].plot(t, log["winch_torque"], label="winch torque [N m]")
+    axes[1].set_ylabel("[N]")
+    written.append(_save(fig, out_dir / "tether.png", "Tether and winch (low force)"))
+
+    fig = Figure(figsize=(11, 5))
+    FigureCanvasAgg(fig)
+    ax1 = fig.add_subplot(1, 2, 1)
+    ax1.plot(log["x"], log["y"], lw=0.8)
+    ax1.plot([0], [0], "k^", label="ground station / pad")
+    ax1.set_aspect("equal", adjustable="datalim")
+    ax1.set_xlabel("x_F (downwind) [m]")
+    ax1.set_ylabel("y_F [m]")
+    ax1.legend(fontsize=8)
+    ax1.grid(True, alpha=0.3)
+    ax2 = fig.add_subplot(1, 2, 2, projection="3d")
+    ax2.plot(log["x"], log["y"], log["z"], lw=0.8)
+    ax2.set_xlabel("x_F [m]")
+    ax2.set_ylabel("y_F [m]")
+    ax2.set_zlabel("z_F [m]")
+    fig.suptitle("Flight path")
+    fig.tight_layout()
+    path = out_dir / "path.png"
+    fig.savefig(path, dpi=100)
+    written.append(path)
+    return written
