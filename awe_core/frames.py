@@ -13,10 +13,19 @@ All angles in radians. Each Euler set has a ``*_to_dcm`` (its defining rotation 
 
 from __future__ import annotations
 
+import math
+
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
 Array = NDArray[np.float64]
+
+
+def cross(a: ArrayLike, b: ArrayLike) -> Array:
+    """a x b for 3-vectors (np.cross costs ~15 us a call; this ~1 us)."""
+    a0, a1, a2 = a
+    b0, b1, b2 = b
+    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
 
 
 def rot_x(a: float) -> Array:
@@ -36,7 +45,7 @@ def rot_z(a: float) -> Array:
 
 def quat_to_dcm(q: ArrayLike) -> Array:
     """H_BF of the paper's eq. (rotation) for a unit quaternion [q1..q4], scalar first."""
-    q1, q2, q3, q4 = np.asarray(q, dtype=float)
+    q1, q2, q3, q4 = np.asarray(q, dtype=float).tolist()
     return 2.0 * np.array(
         [
             [q1 * q1 + q2 * q2 - 0.5, q2 * q3 + q1 * q4, q2 * q4 - q1 * q3],
@@ -127,13 +136,9 @@ def hover_euler_to_dcm(angles: ArrayLike) -> Array:
 
 def hover_euler_from_dcm(H: ArrayLike) -> Array:
     """(phi_h, theta_h, psi_h), paper eq. euler-ho, with atan2."""
-    H = np.asarray(H, dtype=float)
+    (h00, h01, h02), (_, _, h12), (_, _, h22) = np.asarray(H, dtype=float).tolist()
     return np.array(
-        [
-            np.arctan2(H[1, 2], H[2, 2]),
-            np.arcsin(np.clip(-H[0, 2], -1.0, 1.0)),
-            np.arctan2(H[0, 1], H[0, 0]),
-        ]
+        [math.atan2(h12, h22), math.asin(max(-1.0, min(1.0, -h02))), math.atan2(h01, h00)]
     )
 
 
@@ -160,13 +165,9 @@ def flight_euler_from_dcm(H: ArrayLike) -> Array:
     The paper (eq. euler-ff) prints theta_f = asin(-H33) and psi_f = atan(H23/H13); its own X-Y-Z
     sequence gives the opposite signs for both, used here (docs/model.md, deviations).
     """
-    H = np.asarray(H, dtype=float)
+    (_, _, h02), (_, _, h12), (h20, h21, h22) = np.asarray(H, dtype=float).tolist()
     return np.array(
-        [
-            np.arctan2(H[2, 1], H[2, 0]),
-            np.arcsin(np.clip(H[2, 2], -1.0, 1.0)),
-            np.arctan2(-H[1, 2], H[0, 2]),
-        ]
+        [math.atan2(h21, h20), math.asin(max(-1.0, min(1.0, h22))), math.atan2(-h12, h02)]
     )
 
 

@@ -23,6 +23,7 @@ class DisturbanceObserver:
         self.motor_lag = motor_lag
         self.estimate = np.zeros(3)  # in F
         self.estimate_body = np.zeros(3)
+        self._body = [0.0, 0.0, 0.0]
         self.thrust = 0.0  # model of the delivered thrust [N]
 
     def reset(self, thrust: float) -> None:
@@ -30,18 +31,32 @@ class DisturbanceObserver:
         self.thrust = thrust
         self.estimate = np.zeros(3)
         self.estimate_body = np.zeros(3)
+        self._body = [0.0, 0.0, 0.0]
 
     def update(
         self, acceleration: ArrayLike, H: ArrayLike, thrust_command: float, dt: float
     ) -> Array:
         """Update with the measured acceleration in F [m/s^2], H_BF and the thrust delivered by the
         previous step's command [N]; returns the disturbance acceleration estimate in F."""
-        H = np.asarray(H)
+        (h00, h01, h02), (h10, h11, h12), (h20, h21, h22) = np.asarray(H).tolist()
         # thrust ~ w^2 follows its command roughly with twice the motor time constant
         self.thrust += min(1.0, dt / (2.0 * self.motor_lag)) * (thrust_command - self.thrust)
-        residual_b = H @ (np.asarray(acceleration) + np.array([0.0, 0.0, self.gravity]))
-        residual_b[2] -= self.thrust / self.mass
+        ax, ay, az = np.asarray(acceleration).tolist()
+        az += self.gravity  # specific force in F
+        residual = (
+            h00 * ax + h01 * ay + h02 * az,
+            h10 * ax + h11 * ay + h12 * az,
+            h20 * ax + h21 * ay + h22 * az - self.thrust / self.mass,
+        )
         k = min(1.0, dt / self.time_constant)
-        self.estimate_body += k * (residual_b - self.estimate_body)
-        self.estimate = H.T @ self.estimate_body
+        eb = [e + k * (r - e) for e, r in zip(self._body, residual, strict=True)]
+        self._body = eb
+        self.estimate_body = np.array(eb)
+        self.estimate = np.array(
+            [
+                h00 * eb[0] + h10 * eb[1] + h20 * eb[2],
+                h01 * eb[0] + h11 * eb[1] + h21 * eb[2],
+                h02 * eb[0] + h12 * eb[1] + h22 * eb[2],
+            ]
+        )
         return self.estimate

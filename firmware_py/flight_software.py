@@ -217,7 +217,7 @@ class FlightSoftware:
 
     def _update_landed(self, state: VehicleState, dt: float) -> None:
         near = state.position[2] < self.pad[2] + TOUCHDOWN_HEIGHT
-        slow = float(np.linalg.norm(state.velocity)) < TOUCHDOWN_SPEED
+        slow = math.hypot(*state.velocity.tolist()) < TOUCHDOWN_SPEED
         if near and slow:
             self._touchdown_timer += dt
         else:

@@ -153,6 +153,7 @@ class FreeFlightController:
     def _euler_rates(angles: Array, rates: Array) -> Array:
         """Euler rates of the free-flight set from body rates (inverse of flight_body_rates)."""
         _, theta, psi = angles
+        p, q, r = rates.tolist()
         s_psi, c_psi, s_th, c_th = math.sin(psi), math.cos(psi), math.sin(theta), math.cos(theta)
-        E = np.array([[c_psi * c_th, s_psi, 0.0], [-s_psi * c_th, c_psi, 0.0], [s_th, 0.0, 1.0]])
-        return np.linalg.solve(E, rates)
+        d_phi = (c_psi * p - s_psi * q) / c_th
+        return np.array([d_phi, s_psi * p + c_psi * q, r - s_th * d_phi])

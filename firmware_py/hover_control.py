@@ -58,43 +58,61 @@ class HoverController:
         self.max_yaw_rate = c.max_hover_yaw_rate
 
     def update(self, state: VehicleState, sp: HoverSetpoint, disturbance: Array) -> HoverOutput:
-        """Thrust and rate reference; ``disturbance`` is the observed external acceleration in F."""
+        """Thrust and rate reference; ``disturbance`` is the observed external acceleration in F.
+
+        Written on plain floats: it runs every flight-software step."""
         g = self.gains
-        p, v = state.position, state.velocity
-        z_axis = state.H[2]
-        dist = disturbance
+        px, py, pz = state.position.tolist()
+        vx, vy, vz = state.velocity.tolist()
+        dx, dy, dz = disturbance.tolist()
+        tx, ty, tz = sp.position.tolist()
+        fx_ff, fy_ff, fz_ff = sp.velocity.tolist()
 
         # horizontal: position -> speed -> acceleration
-        v_ref = np.array(sp.velocity, dtype=float)
+        vrx, vry = fx_ff, fy_ff
         if sp.track_position:
-            v_ref[:2] += g.hover_position * (sp.position[:2] - p[:2])
-        speed = math.hypot(v_ref[0], v_ref[1])
+            vrx += g.hover_position * (tx - px)
+            vry += g.hover_position * (ty - py)
+        speed = math.hypot(vrx, vry)
         if speed > self.max_speed:
-            v_ref[:2] *= self.max_speed / speed
-        a_ref = np.zeros(3)
-        a_ref[:2] = g.hover_speed * (v_ref[:2] - v[:2])
+            vrx *= self.max_speed / speed
+            vry *= self.max_speed / speed
+        ax = g.hover_speed * (vrx - vx)
+        ay = g.hover_speed * (vry - vy)
         # vertical: altitude -> vertical speed (thrust loop)
-        w_ref = sp.velocity[2] + g.hover_altitude * (sp.position[2] - p[2])
+        w_ref = fz_ff + g.hover_altitude * (tz - pz)
         w_ref = min(max(w_ref, -self.max_descent), self.max_climb)
-        v_ref[2] = w_ref
-        a_ref[2] = g.thrust * (w_ref - v[2])
+        az = g.thrust * (w_ref - vz)
 
-        f = self.mass * (a_ref - dist + np.array([0.0, 0.0, self.g]))
-        f[2] = max(f[2], 0.1 * self.mass * self.g)
-        horizontal = math.hypot(f[0], f[1])
-        if horizontal > f[2] * math.tan(self.max_tilt):
-            f[:2] *= f[2] * math.tan(self.max_tilt) / horizontal
-        thrust = max(float(f @ z_axis), 0.0)
+        m = self.mass
+        fx, fy = m * (ax - dx), m * (ay - dy)
+        fz = max(m * (az - dz + self.g), 0.1 * m * self.g)
+        horizontal = math.hypot(fx, fy)
+        limit = fz * math.tan(self.max_tilt)
+        if horizontal > limit:
+            fx *= limit / horizontal
+            fy *= limit / horizontal
+        zx, zy, zz = state.H[2].tolist()
+        thrust = max(fx * zx + fy * zy + fz * zz, 0.0)
 
-        n = f / np.linalg.norm(f)
+        norm = math.sqrt(fx * fx + fy * fy + fz * fz)
         psi_ref = sp.yaw
-        a = n[0] * math.cos(psi_ref) + n[1] * math.sin(psi_ref)
-        b = -n[0] * math.sin(psi_ref) + n[1] * math.cos(psi_ref)
-        angles_ref = np.array([math.asin(max(-1.0, min(1.0, -b))), math.atan2(a, n[2]), psi_ref])
-        angles = hover_euler_from_dcm(state.H)
-        err = angles_ref - angles
-        err[2] = wrap_angle(err[2])
-        euler_rates = g.hover_attitude * err + np.array([0.0, 0.0, sp.yaw_rate])
-        euler_rates[2] = max(-self.max_yaw_rate, min(self.max_yaw_rate, euler_rates[2]))
-        rate_ref = hover_body_rates(angles, euler_rates)
-        return HoverOutput(thrust, rate_ref, angles_ref, v_ref, a_ref)
+        c, s = math.cos(psi_ref), math.sin(psi_ref)
+        a = (fx * c + fy * s) / norm
+        b = (-fx * s + fy * c) / norm
+        phi_ref = math.asin(max(-1.0, min(1.0, -b)))
+        theta_ref = math.atan2(a, fz / norm)
+        phi, theta, psi = hover_euler_from_dcm(state.H).tolist()
+        k = g.hover_attitude
+        yaw_rate = k * wrap_angle(psi_ref - psi) + sp.yaw_rate
+        yaw_rate = max(-self.max_yaw_rate, min(self.max_yaw_rate, yaw_rate))
+        rate_ref = hover_body_rates(
+            (phi, theta, psi), (k * (phi_ref - phi), k * (theta_ref - theta), yaw_rate)
+        )
+        return HoverOutput(
+            thrust,
+            rate_ref,
+            np.array([phi_ref, theta_ref, psi_ref]),
+            np.array([vrx, vry, w_ref]),
+            np.array([ax, ay, az]),
+        )

@@ -9,6 +9,7 @@ is kept before thrust (as PX4's control allocator desaturates).
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -41,6 +42,8 @@ class ControlAllocator:
         self.w2_max = w_max * w_max
         d, a = params.drone, params.aero
         # surface moment per unit deflection and per Pa of dynamic pressure
+        self._per_thrust = self.per_thrust.tolist()
+        self._per_moment = self.per_moment.tolist()
         self.surface_gain = np.array(
             [
                 d.wing_surface * d.span * a.surface_authority[0],
@@ -48,18 +51,25 @@ class ControlAllocator:
                 d.wing_surface * d.span * a.surface_authority[2],
             ]
         )
+        self._surface_gain = self.surface_gain.tolist()
 
-    def _thrust_interval(self, m: Array) -> tuple[float, float]:
-        lo = np.max(-m / self.per_thrust)
-        hi = np.min((self.w2_max - m) / self.per_thrust)
-        return float(lo), float(hi)
+    def _thrust_interval(self, m: list[float]) -> tuple[float, float]:
+        """Thrusts [N] for which every rotor's w^2 = t a_j + m_j stays in [0, w_max^2]."""
+        a0, a1, a2, a3 = self._per_thrust
+        m0, m1, m2, m3 = m
+        w = self.w2_max
+        lo = max(-m0 / a0, -m1 / a1, -m2 / a2, -m3 / a3)
+        hi = min((w - m0) / a0, (w - m1) / a1, (w - m2) / a2, (w - m3) / a3)
+        return lo, hi
 
-    def _largest_feasible_scale(self, fixed: Array, scaled: Array, thrust: float | None) -> float:
+    def _largest_feasible_scale(
+        self, fixed: list[float], scaled: list[float], thrust: float | None
+    ) -> float:
         """Largest s in [0, 1] for which fixed + s * scaled admits a thrust (``thrust`` itself if
         given) inside [0, w_max^2] on every rotor (bisection; feasibility is monotone in s)."""
 
         def ok(s: float) -> bool:
-            lo, hi = self._thrust_interval(fixed + s * scaled)
+            lo, hi = self._thrust_interval([f + s * g for f, g in zip(fixed, scaled, strict=True)])
             return lo <= hi if thrust is None else lo <= thrust <= hi
 
         if ok(1.0):
@@ -75,35 +85,42 @@ class ControlAllocator:
 
         Priority when the rotors saturate: roll and pitch moments (about x_B, y_B) first, then the
         thrust, then the moment about z_B (which rotors make only through their drag torque).
+        Written on plain floats: it runs every flight-software step.
         """
-        moment = np.asarray(moment, dtype=float)
-        surfaces = np.zeros(3)
+        mx, my, mz = np.asarray(moment, dtype=float).tolist()
+        surfaces = [0.0, 0.0, 0.0]
         if dynamic_pressure > 0.0:
-            authority = dynamic_pressure * self.surface_gain
-            surfaces = np.clip(moment / authority, -1.0, 1.0)
-            moment = moment - surfaces * authority
-        m_tilt = self.per_moment[:, :2] @ moment[:2]
-        m_yaw = self.per_moment[:, 2] * moment[2]
-        # 1. keep thrust and tilt moments, shrink the z moment as far as needed
-        yaw_scale = self._largest_feasible_scale(m_tilt, m_yaw, thrust)
-        if yaw_scale == 0.0 and not self._feasible(m_tilt, thrust):
-            # 2. not even without z moment: keep the tilt moments, move the thrust
-            yaw_scale = self._largest_feasible_scale(m_tilt, m_yaw, None)
-        m = m_tilt + yaw_scale * m_yaw
-        scale = yaw_scale if moment[2] != 0.0 else 1.0
+            rest = []
+            for i, (mi, gain) in enumerate(zip((mx, my, mz), self._surface_gain, strict=True)):
+                authority = dynamic_pressure * gain
+                surfaces[i] = max(-1.0, min(1.0, mi / authority))
+                rest.append(mi - surfaces[i] * authority)
+            mx, my, mz = rest
+        m_tilt = [r[0] * mx + r[1] * my for r in self._per_moment]
+        m_yaw = [r[2] * mz for r in self._per_moment]
+        m = [a + b for a, b in zip(m_tilt, m_yaw, strict=True)]
+        scale = 1.0
         lo, hi = self._thrust_interval(m)
-        if lo > hi:  # 3. no thrust satisfies the tilt moments: shrink them
-            tilt_scale = self._largest_feasible_scale(np.zeros(4), m_tilt, None)
-            m = tilt_scale * m_tilt
-            scale = tilt_scale
+        if not lo <= thrust <= hi:
+            # 1. keep thrust and tilt moments, shrink the z moment as far as needed
+            yaw_scale = self._largest_feasible_scale(m_tilt, m_yaw, thrust)
+            if yaw_scale == 0.0:
+                # 2. not even without z moment: keep the tilt moments, move the thrust
+                yaw_scale = self._largest_feasible_scale(m_tilt, m_yaw, None)
+            m = [a + yaw_scale * b for a, b in zip(m_tilt, m_yaw, strict=True)]
+            scale = yaw_scale if mz != 0.0 else 1.0
             lo, hi = self._thrust_interval(m)
+            if lo > hi:  # 3. no thrust satisfies the tilt moments: shrink them
+                scale = self._largest_feasible_scale([0.0] * 4, m_tilt, None)
+                m = [scale * a for a in m_tilt]
+                lo, hi = self._thrust_interval(m)
         u1 = min(max(thrust, lo), hi)
-        w2 = np.clip(u1 * self.per_thrust + m, 0.0, self.w2_max)
-        return Allocation(np.sqrt(w2), surfaces, u1, scale)
-
-    def _feasible(self, m: Array, thrust: float) -> bool:
-        lo, hi = self._thrust_interval(m)
-        return lo <= thrust <= hi
+        w2_max = self.w2_max
+        speeds = []
+        for a, mj in zip(self._per_thrust, m, strict=True):
+            w2 = u1 * a + mj
+            speeds.append(0.0 if w2 <= 0.0 else math.sqrt(w2 if w2 < w2_max else w2_max))
+        return Allocation(np.array(speeds), np.array(surfaces), u1, scale)
 
     def wrench(self, rotor_speeds: Array) -> Array:
         """[U1, M_x, M_y, M_z] of the rotors at these speeds (the design model's forward map)."""

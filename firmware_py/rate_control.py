@@ -16,16 +16,29 @@ Array = NDArray[np.float64]
 class RateController:
     def __init__(self, inertia: ArrayLike, gain: float, max_rate: float) -> None:
         self.inertia = np.asarray(inertia, dtype=float)
+        self._inertia = self.inertia.tolist()
+        self._inertia = self.inertia.tolist()
         self.gain = gain
         self.max_rate = max_rate
 
     def limit(self, rate_ref: ArrayLike) -> Array:
         """The reference clipped to the largest body rate [rad/s]."""
-        return np.clip(np.asarray(rate_ref, dtype=float), -self.max_rate, self.max_rate)
+        m = self.max_rate
+        return np.array([min(max(w, -m), m) for w in np.asarray(rate_ref, dtype=float).tolist()])
 
     def update(self, rate_ref: ArrayLike, rates: ArrayLike) -> Array:
         """Body moment [N m] for a (limited) body-rate reference and measurement [rad/s]."""
-        w = np.asarray(rates, dtype=float)
-        return self.inertia @ (self.gain * (np.asarray(rate_ref) - w)) + np.cross(
-            w, self.inertia @ w
+        p, q, r = np.asarray(rates, dtype=float).tolist()
+        pr, qr, rr = np.asarray(rate_ref, dtype=float).tolist()
+        k = self.gain
+        ex, ey, ez = k * (pr - p), k * (qr - q), k * (rr - r)
+        (a, b, c), (d, e, f), (g, h, i) = self._inertia
+        # I k (w_ref - w) + w x (I w), written out (this runs every step)
+        hx, hy, hz = a * p + b * q + c * r, d * p + e * q + f * r, g * p + h * q + i * r
+        return np.array(
+            [
+                a * ex + b * ey + c * ez + q * hz - r * hy,
+                d * ex + e * ey + f * ez + r * hx - p * hz,
+                g * ex + h * ey + i * ez + p * hy - q * hx,
+            ]
         )

@@ -17,6 +17,7 @@ from dataclasses import dataclass
 import numpy as np
 from numpy.typing import NDArray
 
+from awe_core.frames import cross
 from awe_core.params import Params
 from firmware_py.attitude import rotation_error
 from firmware_py.gains import Gains
@@ -33,7 +34,7 @@ def ramp_attitude(direction: Array, sigma: float) -> Array:
     f /= np.linalg.norm(f)
     x_b = -f * math.cos(sigma) + UP * math.sin(sigma)
     z_b = UP * math.cos(sigma) + f * math.sin(sigma)
-    y_b = np.cross(z_b, x_b)
+    y_b = cross(z_b, x_b)
     return np.vstack([x_b, y_b, z_b])
 
 

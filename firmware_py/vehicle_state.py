@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -29,7 +30,7 @@ class VehicleState:
 
     @property
     def airspeed(self) -> float:
-        return float(np.linalg.norm(self.air_velocity))
+        return math.hypot(*self.air_velocity.tolist())
 
     @property
     def height(self) -> float:

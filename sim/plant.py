@@ -321,6 +321,52 @@ def derivative_packed(
     derivative(x, u, t, unpack_constants(s, cL, cD, cS, modes), dx, diag)
 
 
+#: Layout of :func:`measure_packed`'s output: position, velocity and acceleration in F, H_BF (row
+#: major), body rates, air-relative velocity in B.
+MEAS_POS, MEAS_VEL, MEAS_ACC, MEAS_H, MEAS_RATES, MEAS_AIR = (
+    slice(0, 3),
+    slice(3, 6),
+    slice(6, 9),
+    slice(9, 18),
+    slice(18, 21),
+    slice(21, 24),
+)
+N_MEAS = 24
+
+
+@njit(cache=True, error_model="numpy")
+def measure_packed(
+    x: Array,
+    u: Array,
+    t: float,
+    s: Array,
+    cL: Array,
+    cD: Array,
+    cS: Array,
+    modes: Array,
+    out: Array,
+    diag: Array,
+) -> None:
+    """The true state as ideal sensors would give it (layout MEAS_*), plus the diagnostics."""
+    dx = np.empty(N_STATE)
+    derivative(x, u, t, unpack_constants(s, cL, cD, cS, modes), dx, diag)
+    H = quat_dcm(x[9], x[10], x[11], x[12])
+    vb = (x[3], x[4], x[5])
+    wb = (x[6], x[7], x[8])
+    vf = to_frame(H, vb)
+    wxv = cross(wb, vb)
+    acc = to_frame(H, (dx[3] + wxv[0], dx[4] + wxv[1], dx[5] + wxv[2]))
+    air = to_body(H, (vf[0] - diag[13], vf[1] - diag[14], vf[2] - diag[15]))
+    for i in range(3):
+        out[i] = x[i]
+        out[3 + i] = vf[i]
+        out[6 + i] = acc[i]
+        out[18 + i] = x[6 + i]
+        out[21 + i] = air[i]
+        for j in range(3):
+            out[9 + 3 * i + j] = H[i][j]
+
+
 #: Shortest tether length used in the elongation (avoids dividing by zero on a fully reeled drum).
 MIN_TETHER_LENGTH = 0.1
 
@@ -569,6 +615,20 @@ class Plant:
             diag,
         )
         return dx, diag
+
+    def measure(self, x: Array, u: Array, t: float) -> tuple[Array, Array]:
+        """(ideal measurements in the MEAS_* layout, diagnostics) at (x, u, t)."""
+        out = np.empty(N_MEAS)
+        diag = np.empty(N_DIAG)
+        measure_packed(
+            np.asarray(x, dtype=float),
+            np.asarray(u, dtype=float),
+            float(t),
+            *self.packed,
+            out,
+            diag,
+        )
+        return out, diag
 
     def diagnostics(self, x: Array, u: Array, t: float) -> dict[str, float]:
         """Named diagnostic outputs (aero angles and coefficients, tether, winch, wind...)."""

@@ -23,7 +23,15 @@ def awe_sitl(*args: str, cwd) -> subprocess.CompletedProcess:
 def test_plant_demo_writes_a_complete_run_folder(tmp_path):
     out = tmp_path / "demo"
     proc = awe_sitl(
-        "run", "--out", str(out), "--json", "--set", "plant_demo.duration=8", cwd=tmp_path
+        "run",
+        "--mission",
+        "plant-demo",
+        "--out",
+        str(out),
+        "--json",
+        "--set",
+        "plant_demo.duration=8",
+        cwd=tmp_path,
     )
     assert proc.returncode == 0, proc.stderr
     summary = json.loads(proc.stdout)

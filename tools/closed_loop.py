@@ -13,7 +13,6 @@ from collections.abc import Callable
 
 import numpy as np
 
-from awe_core.frames import quat_to_dcm
 from awe_core.params import ConfigError, Params
 from firmware_py.flight_software import FlightSoftware, Telemetry
 from firmware_py.vehicle_state import VehicleState
@@ -21,13 +20,15 @@ from groundstation.low_force import LowForceController
 from sim.plant import (
     DRUM_ANGLE,
     DRUM_SPEED,
+    MEAS_ACC,
+    MEAS_AIR,
+    MEAS_H,
+    MEAS_POS,
+    MEAS_RATES,
+    MEAS_VEL,
     N_INPUT,
-    POS,
-    QUAT,
-    RATES,
     ROTOR_CMD,
     SURFACES,
-    VEL,
     WINCH_TORQUE,
     D,
     Plant,
@@ -59,36 +60,43 @@ class ClosedLoop:
         self.step_count = 0
         self.telemetry = Telemetry()
         self.diag: dict[str, float] = {}
-        self._dx = np.zeros_like(self.x)
         self._diag = np.zeros(len(D))
+        self._diag_dict: dict[str, float] | None = None
+        self._state: VehicleState | None = None
+        self._state_step = -1
 
     @property
     def t(self) -> float:
         return self.step_count * self.plant.dt
 
     def vehicle_state(self) -> VehicleState:
-        """Pass-through estimator: the true state (the paper assumes full state knowledge)."""
-        x = self.x
-        dx, diag = self.plant.derivative(x, self.u, self.t)
-        self._diag = diag
-        H = quat_to_dcm(x[QUAT])
-        w = x[RATES]
-        v_b = x[VEL]
-        accel = H.T @ (dx[VEL] + np.cross(w, v_b))
-        wind = np.array([diag[D["wind_x"]], diag[D["wind_y"]], diag[D["wind_z"]]])
-        vel = H.T @ v_b
+        """Pass-through estimator: the true state (the paper assumes full state knowledge).
+
+        Computed once per plant step count (the flight software and the mission share it)."""
+        if self._state_step == self.step_count and self._state is not None:
+            return self._state
+        self._state = self._estimate()
+        self._state_step = self.step_count
+        self._diag_dict = None
+        return self._state
+
+    def _estimate(self) -> VehicleState:
+        m, self._diag = self.plant.measure(self.x, self.u, self.t)
         return VehicleState(
             t=self.t,
-            position=x[POS].copy(),
-            velocity=vel,
-            acceleration=accel,
-            H=H,
-            rates=w.copy(),
-            air_velocity=H @ (vel - wind),
+            position=m[MEAS_POS],
+            velocity=m[MEAS_VEL],
+            acceleration=m[MEAS_ACC],
+            H=m[MEAS_H].reshape(3, 3),
+            rates=m[MEAS_RATES],
+            air_velocity=m[MEAS_AIR],
         )
 
     def diagnostics(self) -> dict[str, float]:
-        return {name: float(self._diag[i]) for name, i in D.items()}
+        """Named plant outputs at the last estimated state."""
+        if self._diag_dict is None:
+            self._diag_dict = dict(zip(D, self._diag.tolist(), strict=True))
+        return self._diag_dict
 
     def advance(self, on_tick: Callable[[VehicleState, Telemetry], None] | None = None) -> None:
         """Run one flight-software period: controllers at their instants, plant in between."""
@@ -103,16 +111,17 @@ class ClosedLoop:
                 self.u[ROTOR_CMD] = self.telemetry.rotor_speeds
                 self.u[SURFACES] = self.telemetry.surfaces
             if k % self.winch_period == 0:
-                vel = quat_to_dcm(self.x[QUAT]).T @ self.x[VEL]
-                length = (
-                    self.params.tether.initial_length
-                    + self.params.winch.radius * self.x[DRUM_ANGLE]
+                # the winch controller sees the drone's last estimated state (as over a link)
+                drone = self.vehicle_state() if k % self.fsw_period == 0 else self._state
+                assert drone is not None
+                length = self.params.tether.initial_length + self.params.winch.radius * float(
+                    self.x[DRUM_ANGLE]
                 )
                 self.u[WINCH_TORQUE] = self.winch.update(
                     length,
-                    self.params.winch.radius * self.x[DRUM_SPEED],
-                    tuple(self.x[POS]),
-                    tuple(vel),
+                    self.params.winch.radius * float(self.x[DRUM_SPEED]),
+                    tuple(drone.position.tolist()),
+                    tuple(drone.velocity.tolist()),
                 )
             nxt = min(
                 end,

@@ -53,14 +53,14 @@ class TimeSeriesLog:
         self.columns = list(columns)
         self.flush_every = flush_every
         self._file: TextIO = path.open("w", newline="")
-        self._writer = csv.writer(self._file)
-        self._writer.writerow(self.columns)
+        csv.writer(self._file).writerow(self.columns)
+        self._format = ",".join(["%.9g"] * len(self.columns)) + "\r\n"
         self._rows = 0
 
     def write(self, row: Sequence[float]) -> None:
         if len(row) != len(self.columns):
             raise ValueError(f"log row has {len(row)} values, expected {len(self.columns)}")
-        self._writer.writerow([f"{v:.9g}" for v in row])
+        self._file.write(self._format % tuple(row))
         self._rows += 1
         if self._rows % self.flush_every == 0:
             self._file.flush()

@@ -130,8 +130,8 @@ class HoverDemo:
 
     def _reached(self, target: np.ndarray) -> Callable[[ClosedLoop, VehicleState, float], bool]:
         def done(loop: ClosedLoop, s: VehicleState, t: float) -> bool:
-            close = float(np.linalg.norm(s.position - target)) < REACHED_DISTANCE
-            slow = float(np.linalg.norm(s.velocity)) < REACHED_SPEED
+            close = math.dist(s.position.tolist(), target.tolist()) < REACHED_DISTANCE
+            slow = math.hypot(*s.velocity.tolist()) < REACHED_SPEED
             self._settled = self._settled + loop.fsw.dt if close and slow else 0.0
             return self._settled >= SETTLE_TIME
 
@@ -220,8 +220,8 @@ class HoverDemo:
                 loop.advance()
                 state = loop.vehicle_state()
                 self.step_time += loop.fsw.dt
-                self._measure(state)
-                if loop.step_count >= next_log:
+                if loop.step_count >= next_log:  # metrics and log at the log rate
+                    self._measure(state, log_every * loop.plant.dt)
                     log.write(self._row(state))
                     next_log += log_every
                 if step.done(loop, state, self.step_time):
@@ -241,7 +241,7 @@ class HoverDemo:
                 print(f"hover-demo: t = {self.loop.t:7.1f} s  {step.name}", file=sys.stderr)
             step.start(self.loop, state)
 
-    def _measure(self, s: VehicleState) -> None:
+    def _measure(self, s: VehicleState, interval: float) -> None:
         loop = self.loop
         tm = loop.telemetry
         name = self.steps[self.step_index].name
