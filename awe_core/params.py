@@ -107,9 +107,10 @@ class Propellers:
         le=1,
     )
     motor_time_constant: float = spec(
-        0.02,
+        0.01,
         "s",
-        "first-order motor lag (not in the paper; fast enough for the rate pole 40)",
+        "first-order motor lag (not in the paper, whose rotor speeds are inputs: the rate pole 40 "
+        "needs motors several times faster; docs/control.md)",
         gt=0,
     )
     rotor_inertia: float = spec(

@@ -12,6 +12,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from awe_core.params import Params
+from awe_core.rotor_geometry import si_coefficients
 from firmware_py.disturbance import DisturbanceObserver
 from firmware_py.free_flight import FlightSetpoint, FreeFlightController
 from firmware_py.gains import Gains
@@ -21,6 +22,7 @@ from firmware_py.modes import FlightMode
 from firmware_py.rate_control import RateController
 from firmware_py.transition import TransitionController
 from firmware_py.vehicle_state import VehicleState
+from firmware_py.yaw_shaping import YawMomentShaper
 
 Array = NDArray[np.float64]
 
@@ -61,6 +63,14 @@ class FlightSoftware:
         self.dt = 1.0 / c.rate_hz
         self.rate_loop = RateController(params.drone.inertia, self.gains.rates, c.max_body_rate)
         self.allocator = ControlAllocator(params)
+        _, drag_coeff, _ = si_coefficients(params.propellers)
+        self.yaw_shaper = YawMomentShaper(
+            params.propellers.rotor_inertia,
+            drag_coeff,
+            params.propellers.motor_time_constant,
+            self.dt,
+        )
+        self._rotor_speeds = np.zeros(4)
         self.observer = DisturbanceObserver(
             params.drone.mass,
             params.environment.gravity,
@@ -201,10 +211,13 @@ class FlightSoftware:
             rotor_speeds, surfaces, delivered, scale = np.zeros(4), np.zeros(3), 0.0, 1.0
         else:
             qbar = dynamic_pressure(self.params.environment.air_density, state.airspeed)
-            alloc = self.allocator.allocate(thrust, moment, qbar)
+            shaped = moment.copy()
+            shaped[2] = self.yaw_shaper.shape(float(moment[2]), float(np.mean(self._rotor_speeds)))
+            alloc = self.allocator.allocate(thrust, shaped, qbar)
             rotor_speeds, surfaces = alloc.rotor_speeds, alloc.surfaces
             delivered, scale = alloc.thrust, alloc.moment_scale
         self.delivered_thrust = delivered  # the observer must see what the rotors deliver
+        self._rotor_speeds = rotor_speeds
         tm.mode = self.mode
         tm.thrust = delivered
         tm.moment = moment

@@ -57,6 +57,24 @@ class HoverController:
         self.max_descent = c.max_descent_rate
         self.max_yaw_rate = c.max_hover_yaw_rate
 
+    def attitude_rates(
+        self,
+        state: VehicleState,
+        phi_ref: float,
+        theta_ref: float,
+        psi_ref: float,
+        yaw_rate: float = 0.0,
+    ) -> Array:
+        """Attitude loop (pole ``hover_attitude``) on the hover Euler set: Euler-rate references
+        k (angle_ref - angle), mapped to body rates; the yaw rate is limited."""
+        phi, theta, psi = hover_euler_from_dcm(state.H).tolist()
+        k = self.gains.hover_attitude
+        d_psi = k * wrap_angle(psi_ref - psi) + yaw_rate
+        d_psi = max(-self.max_yaw_rate, min(self.max_yaw_rate, d_psi))
+        return hover_body_rates(
+            (phi, theta, psi), (k * (phi_ref - phi), k * (theta_ref - theta), d_psi)
+        )
+
     def update(self, state: VehicleState, sp: HoverSetpoint, disturbance: Array) -> HoverOutput:
         """Thrust and rate reference; ``disturbance`` is the observed external acceleration in F.
 
@@ -102,13 +120,7 @@ class HoverController:
         b = (-fx * s + fy * c) / norm
         phi_ref = math.asin(max(-1.0, min(1.0, -b)))
         theta_ref = math.atan2(a, fz / norm)
-        phi, theta, psi = hover_euler_from_dcm(state.H).tolist()
-        k = g.hover_attitude
-        yaw_rate = k * wrap_angle(psi_ref - psi) + sp.yaw_rate
-        yaw_rate = max(-self.max_yaw_rate, min(self.max_yaw_rate, yaw_rate))
-        rate_ref = hover_body_rates(
-            (phi, theta, psi), (k * (phi_ref - phi), k * (theta_ref - theta), yaw_rate)
-        )
+        rate_ref = self.attitude_rates(state, phi_ref, theta_ref, psi_ref, sp.yaw_rate)
         return HoverOutput(
             thrust,
             rate_ref,

@@ -9,7 +9,6 @@ is kept before thrust (as PX4's control allocator desaturates).
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass
 
 import numpy as np
@@ -27,6 +26,7 @@ class Allocation:
     surfaces: Array  # deflections in [-1, 1] about x_B, y_B, z_B
     thrust: float  # N, what the rotors will deliver
     moment_scale: float  # 1 when the moments were not reduced
+    moment: Array  # N m, what rotors and surfaces will deliver (design model)
 
 
 class ControlAllocator:
@@ -39,10 +39,12 @@ class ControlAllocator:
         if np.any(self.per_thrust <= 0):
             raise ValueError("rotor geometry: every rotor must add thrust")
         _, _, w_max = si_coefficients(params.propellers)
+        self.w_max = w_max
         self.w2_max = w_max * w_max
         d, a = params.drone, params.aero
         # surface moment per unit deflection and per Pa of dynamic pressure
         self._per_thrust = self.per_thrust.tolist()
+        self._moment_rows = A[1:].tolist()
         self._per_moment = self.per_moment.tolist()
         self.surface_gain = np.array(
             [
@@ -116,11 +118,16 @@ class ControlAllocator:
                 lo, hi = self._thrust_interval(m)
         u1 = min(max(thrust, lo), hi)
         w2_max = self.w2_max
-        speeds = []
-        for a, mj in zip(self._per_thrust, m, strict=True):
-            w2 = u1 * a + mj
-            speeds.append(0.0 if w2 <= 0.0 else math.sqrt(w2 if w2 < w2_max else w2_max))
-        return Allocation(np.array(speeds), np.array(surfaces), u1, scale)
+        w2s = [
+            min(max(u1 * a + mj, 0.0), w2_max) for a, mj in zip(self._per_thrust, m, strict=True)
+        ]
+        delivered = [
+            sum(row[j] * w2s[j] for j in range(4)) + sj * gain * dynamic_pressure
+            for row, sj, gain in zip(self._moment_rows, surfaces, self._surface_gain, strict=True)
+        ]
+        return Allocation(
+            np.sqrt(np.array(w2s)), np.array(surfaces), u1, scale, np.array(delivered)
+        )
 
     def wrench(self, rotor_speeds: Array) -> Array:
         """[U1, M_x, M_y, M_z] of the rotors at these speeds (the design model's forward map)."""

@@ -123,7 +123,7 @@ def test_motor_lag_reaches_63_percent_after_one_time_constant(bare_params):
     x = initial_state(bare_params, position=(0.0, 0.0, 0.0))
     u = np.zeros(N_INPUT)
     u[ROTOR_CMD] = 600.0
-    x = plant.step(x, u, 0.0, 20)  # tau = 0.02 s
+    x = plant.step(x, u, 0.0, 10)  # tau = 0.01 s
     np.testing.assert_allclose(x[ROTORS], 600.0 * (1 - math.exp(-1)), rtol=1e-6)
 
 

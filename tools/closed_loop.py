@@ -48,10 +48,17 @@ def _period(params: Params, rate_hz: float, key: str) -> int:
 class ClosedLoop:
     """Plant + flight software + winch low-force controller, stepped together."""
 
-    def __init__(self, params: Params, x0: np.ndarray | None = None) -> None:
+    def __init__(
+        self,
+        params: Params,
+        x0: np.ndarray | None = None,
+        flight_software: FlightSoftware | None = None,
+    ) -> None:
+        """``flight_software``: anything with ``dt`` and ``step(state) -> Telemetry`` (tests use
+        it to close single loops); default: the full flight software."""
         self.params = params
         self.plant = Plant(params)
-        self.fsw = FlightSoftware(params)
+        self.fsw = FlightSoftware(params) if flight_software is None else flight_software
         self.winch = LowForceController(params.low_force, params.winch)
         self.fsw_period = _period(params, params.control.rate_hz, "control.rate_hz")
         self.winch_period = _period(params, params.low_force.rate_hz, "low_force.rate_hz")
