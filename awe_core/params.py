@@ -299,6 +299,9 @@ class Control:
     back_transition_time: float = spec(
         3.0, "s", "flight -> hover: time to pitch the nose up by 90 deg", gt=0
     )
+    hover_engage_airspeed: float = spec(
+        10.0, "m/s", "flight -> hover: the hover cascade engages below this airspeed", gt=0
+    )
     transition_min_airspeed: float = spec(
         22.0, "m/s", "hover -> flight: free flight engages above this airspeed", gt=0
     )

@@ -70,7 +70,7 @@ class FlightSoftware:
             params.propellers.motor_time_constant,
             self.dt,
         )
-        self._rotor_speeds = np.zeros(4)
+        self._rotor_speeds = [0.0, 0.0, 0.0, 0.0]
         self.observer = DisturbanceObserver(
             params.drone.mass,
             params.environment.gravity,
@@ -190,7 +190,8 @@ class FlightSoftware:
             if state.airspeed >= self.params.control.transition_min_airspeed:
                 self.flight.reset()
                 self.mode = FlightMode.FREE_FLIGHT
-        else:  # near the hover attitude: the hover cascade brakes what speed is left
+        elif state.airspeed < self.params.control.hover_engage_airspeed:
+            # at the hover attitude and slow: the hover cascade brakes what speed is left
             self.mode = FlightMode.HOVER
             self.setpoint = HoverSetpoint(position=state.position.copy(), yaw=_yaw(state))
 
@@ -212,12 +213,12 @@ class FlightSoftware:
         else:
             qbar = dynamic_pressure(self.params.environment.air_density, state.airspeed)
             shaped = moment.copy()
-            shaped[2] = self.yaw_shaper.shape(float(moment[2]), float(np.mean(self._rotor_speeds)))
+            shaped[2] = self.yaw_shaper.shape(float(moment[2]), sum(self._rotor_speeds) / 4.0)
             alloc = self.allocator.allocate(thrust, shaped, qbar)
             rotor_speeds, surfaces = alloc.rotor_speeds, alloc.surfaces
             delivered, scale = alloc.thrust, alloc.moment_scale
         self.delivered_thrust = delivered  # the observer must see what the rotors deliver
-        self._rotor_speeds = rotor_speeds
+        self._rotor_speeds = rotor_speeds.tolist()
         tm.mode = self.mode
         tm.thrust = delivered
         tm.moment = moment

@@ -70,6 +70,18 @@ class ControlAllocator:
         """Largest s in [0, 1] for which fixed + s * scaled admits a thrust (``thrust`` itself if
         given) inside [0, w_max^2] on every rotor (bisection; feasibility is monotone in s)."""
 
+        if thrust is not None:  # every rotor bounds s linearly: closed form
+            best = 1.0
+            for a, f, g in zip(self._per_thrust, fixed, scaled, strict=True):
+                base = thrust * a + f
+                if base < 0.0 or base > self.w2_max:
+                    return 0.0
+                if g > 0.0:
+                    best = min(best, (self.w2_max - base) / g)
+                elif g < 0.0:
+                    best = min(best, base / -g)
+            return max(best, 0.0)
+
         def ok(s: float) -> bool:
             lo, hi = self._thrust_interval([f + s * g for f, g in zip(fixed, scaled, strict=True)])
             return lo <= hi if thrust is None else lo <= thrust <= hi
