@@ -26,7 +26,6 @@ class Allocation:
     surfaces: Array  # deflections in [-1, 1] about x_B, y_B, z_B
     thrust: float  # N, what the rotors will deliver
     moment_scale: float  # 1 when the moments were not reduced
-    moment: Array  # N m, what rotors and surfaces will deliver (design model)
 
 
 class ControlAllocator:
@@ -39,13 +38,11 @@ class ControlAllocator:
         if np.any(self.per_thrust <= 0):
             raise ValueError("rotor geometry: every rotor must add thrust")
         _, _, w_max = si_coefficients(params.propellers)
-        self.w_max = w_max
         self.w2_max = w_max * w_max
+        self._per_thrust = self.per_thrust.tolist()
+        self._per_moment = self.per_moment.tolist()
         d, a = params.drone, params.aero
         # surface moment per unit deflection and per Pa of dynamic pressure
-        self._per_thrust = self.per_thrust.tolist()
-        self._moment_rows = A[1:].tolist()
-        self._per_moment = self.per_moment.tolist()
         self.surface_gain = np.array(
             [
                 d.wing_surface * d.span * a.surface_authority[0],

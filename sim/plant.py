@@ -602,25 +602,10 @@ class Plant:
         )
         return x_next
 
-    def derivative(self, x: Array, u: Array, t: float) -> tuple[Array, Array]:
-        """(dx/dt, diagnostics) at (x, u, t)."""
-        dx = np.empty(N_STATE)
+    def _evaluate(self, kernel, size: int, x: Array, u: Array, t: float) -> tuple[Array, Array]:
+        out = np.empty(size)
         diag = np.empty(N_DIAG)
-        derivative_packed(
-            np.asarray(x, dtype=float),
-            np.asarray(u, dtype=float),
-            float(t),
-            *self.packed,
-            dx,
-            diag,
-        )
-        return dx, diag
-
-    def measure(self, x: Array, u: Array, t: float) -> tuple[Array, Array]:
-        """(ideal measurements in the MEAS_* layout, diagnostics) at (x, u, t)."""
-        out = np.empty(N_MEAS)
-        diag = np.empty(N_DIAG)
-        measure_packed(
+        kernel(
             np.asarray(x, dtype=float),
             np.asarray(u, dtype=float),
             float(t),
@@ -629,6 +614,14 @@ class Plant:
             diag,
         )
         return out, diag
+
+    def derivative(self, x: Array, u: Array, t: float) -> tuple[Array, Array]:
+        """(dx/dt, diagnostics) at (x, u, t)."""
+        return self._evaluate(derivative_packed, N_STATE, x, u, t)
+
+    def measure(self, x: Array, u: Array, t: float) -> tuple[Array, Array]:
+        """(ideal measurements in the MEAS_* layout, diagnostics) at (x, u, t)."""
+        return self._evaluate(measure_packed, N_MEAS, x, u, t)
 
     def diagnostics(self, x: Array, u: Array, t: float) -> dict[str, float]:
         """Named diagnostic outputs (aero angles and coefficients, tether, winch, wind...)."""

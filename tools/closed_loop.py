@@ -8,7 +8,6 @@ between (zero-order hold, as over a real link).
 
 from __future__ import annotations
 
-import math
 from collections.abc import Callable
 
 import numpy as np
@@ -139,7 +138,3 @@ class ClosedLoop:
             self.step_count = nxt
             if not np.all(np.isfinite(self.x)):
                 raise FloatingPointError(f"plant state not finite at t = {self.t:.3f} s")
-
-
-def heading(state: VehicleState) -> float:
-    return math.atan2(state.H[0, 1], state.H[0, 0])
