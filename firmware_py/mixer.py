@@ -130,13 +130,7 @@ class ControlAllocator:
         w2s = [
             min(max(u1 * a + mj, 0.0), w2_max) for a, mj in zip(self._per_thrust, m, strict=True)
         ]
-        delivered = [
-            sum(row[j] * w2s[j] for j in range(4)) + sj * gain * dynamic_pressure
-            for row, sj, gain in zip(self._moment_rows, surfaces, self._surface_gain, strict=True)
-        ]
-        return Allocation(
-            np.sqrt(np.array(w2s)), np.array(surfaces), u1, scale, np.array(delivered)
-        )
+        return Allocation(np.sqrt(np.array(w2s)), np.array(surfaces), u1, scale)
 
     def wrench(self, rotor_speeds: Array) -> Array:
         """[U1, M_x, M_y, M_z] of the rotors at these speeds (the design model's forward map)."""
