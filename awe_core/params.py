@@ -323,6 +323,79 @@ class LowForce:
 
 
 @dataclass(frozen=True)
+class WinchControl:
+    """Winch generation and taut-tether reentry laws (paper section "Ground station control")."""
+
+    generation_lift_coeff: float = spec(
+        1.8, "-", "generation law: lumped lift coefficient C_L of the traction phase", gt=0
+    )
+    generation_glide_ratio: float = spec(
+        8.0, "-", "generation law: equivalent glide ratio E_eq (tether drag included)", gt=0
+    )
+    min_force: float = spec(150.0, "N", "generation: lower tether-force limit", ge=0)
+    max_force: float = spec(
+        1100.0, "N", "generation/reentry: upper tether-force limit (below breaking)", gt=0
+    )
+    force_limit_gain: float = spec(
+        0.05, "N m/N", "torque per N by which the force leaves its limits", gt=0
+    )
+    reentry_speed: float = spec(
+        -3.0, "m/s", "taut-tether reentry: reel-speed reference (< 0 reels in)", lt=0
+    )
+    reentry_speed_gain: float = spec(
+        40.0, "N m s/m", "taut-tether reentry: torque per m/s of reel-speed error", gt=0
+    )
+    rate_hz: float = spec(100.0, "Hz", "fixed rate of the winch controller", ge=1, le=2000)
+
+    def check(self) -> None:
+        if self.min_force >= self.max_force:
+            raise ConfigError("winch_control.min_force: must be < winch_control.max_force")
+
+
+@dataclass(frozen=True)
+class Supervisor:
+    """Phase state machine (paper section "Supervisory controller and transition management")."""
+
+    strategy: str = spec(
+        "free-flight",
+        "-",
+        "reentry strategy",
+        choices=("free-flight", "rotation", "climb-descend"),
+    )
+    cycles: int = spec(2, "-", "pumping cycles before landing", ge=1, le=1000)
+    cut_in_wind: float = spec(4.0, "m/s", "take-off only at or above this wind speed", ge=0)
+    cut_out_wind: float = spec(14.0, "m/s", "land when the wind exceeds this", gt=0)
+    takeoff_altitude: float = spec(30.0, "m", "hover altitude after take-off", gt=0)
+    start_distance: float = spec(
+        100.0, "m", "distance from the ground station of the generation start point", gt=0
+    )
+    start_elevation: float = spec(
+        0.436, "rad", "elevation of the generation start point (25 deg)", gt=0, lt=1.5
+    )
+    traction_end_length: float = spec(
+        200.0, "m", "traction ends when the tether reaches this length", gt=0
+    )
+    reentry_end_length: float = spec(
+        110.0, "m", "reentry ends when the tether is back to this length", gt=0
+    )
+    tethered_min_airspeed: float = spec(
+        18.0, "m/s", "transition -> taut tether: engage above this airspeed", gt=0
+    )
+    landing_glide_altitude: float = spec(
+        50.0, "m", "landing: glide down to about this altitude before the transition", gt=0
+    )
+    rate_hz: float = spec(20.0, "Hz", "fixed rate of the supervisor", ge=1, le=1000)
+
+    def check(self) -> None:
+        if self.cut_in_wind >= self.cut_out_wind:
+            raise ConfigError("supervisor.cut_in_wind: must be < supervisor.cut_out_wind")
+        if self.reentry_end_length >= self.traction_end_length:
+            raise ConfigError(
+                "supervisor.reentry_end_length: must be < supervisor.traction_end_length"
+            )
+
+
+@dataclass(frozen=True)
 class Steering:
     """Parameters of the steering-authority analysis (paper table radius_analysis_parameters)."""
 
@@ -373,6 +446,8 @@ class Params:
     simulation: Simulation = field(default_factory=Simulation)
     control: Control = field(default_factory=Control)
     low_force: LowForce = field(default_factory=LowForce)
+    winch_control: WinchControl = field(default_factory=WinchControl)
+    supervisor: Supervisor = field(default_factory=Supervisor)
     steering: Steering = field(default_factory=Steering)
     plant_demo: PlantDemo = field(default_factory=PlantDemo)
 
