@@ -323,6 +323,19 @@ class LowForce:
 
 
 @dataclass(frozen=True)
+class Tethered:
+    """Taut-tether flight: figure of eight by switching target points (paper section
+    "Taut-tether flight controller")."""
+
+    target_azimuth: float = spec(0.52, "rad", "azimuth of the side target points (+-)", gt=0)
+    target_elevation: float = spec(0.38, "rad", "elevation of the target points", gt=0, lt=1.5)
+    switch_azimuth: float = spec(
+        0.35, "rad", "the target switches side when |azimuth| exceeds this", gt=0
+    )
+    thrust: float = spec(0.0, "N", "rotor thrust along the nose in taut-tether flight", ge=0)
+
+
+@dataclass(frozen=True)
 class WinchControl:
     """Winch generation and taut-tether reentry laws (paper section "Ground station control")."""
 
@@ -446,6 +459,7 @@ class Params:
     simulation: Simulation = field(default_factory=Simulation)
     control: Control = field(default_factory=Control)
     low_force: LowForce = field(default_factory=LowForce)
+    tethered: Tethered = field(default_factory=Tethered)
     winch_control: WinchControl = field(default_factory=WinchControl)
     supervisor: Supervisor = field(default_factory=Supervisor)
     steering: Steering = field(default_factory=Steering)

@@ -40,6 +40,25 @@ def flight_body_rates(angles: ArrayLike, euler_rates: ArrayLike) -> Array:
     )
 
 
+def tether_body_rates(angles: ArrayLike, euler_rates: ArrayLike) -> Array:
+    """Body rates (relative to the tether frame L) of the taut-tether set, whose defining sequence is
+    H_BL = R_x(-psi) R_y(-theta) R_z(-phi) (awe_core.frames.tether_euler_to_dcm):
+    w = -psi' e_x - theta' [0, c_psi, s_psi] - phi' [s_theta, -s_psi c_theta, c_psi c_theta].
+
+    The paper's matrix (eq. rot_tethered) is this map with the x and z body axes exchanged; the
+    kinematics of the sequence as defined here are used (docs/control.md)."""
+    _, theta, psi = angles
+    d_phi, d_theta, d_psi = euler_rates
+    s_psi, c_psi, s_th, c_th = math.sin(psi), math.cos(psi), math.sin(theta), math.cos(theta)
+    return np.array(
+        [
+            -d_psi - s_th * d_phi,
+            -c_psi * d_theta + s_psi * c_th * d_phi,
+            -s_psi * d_theta - c_psi * c_th * d_phi,
+        ]
+    )
+
+
 def rotation_error(H: ArrayLike, H_ref: ArrayLike) -> Array:
     """Rotation vector [rad] in B that turns the body onto the reference attitude (both H_BF).
 

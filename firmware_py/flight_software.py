@@ -20,6 +20,7 @@ from firmware_py.hover_control import HoverController, HoverSetpoint
 from firmware_py.mixer import ControlAllocator, dynamic_pressure
 from firmware_py.modes import FlightMode
 from firmware_py.rate_control import RateController
+from firmware_py.tethered_control import TetheredController
 from firmware_py.transition import TransitionController
 from firmware_py.vehicle_state import VehicleState
 from firmware_py.yaw_shaping import YawMomentShaper
@@ -52,6 +53,9 @@ class Telemetry:
     disturbance: Array = field(default_factory=lambda: np.zeros(3))
     transition_angle: float = 0.0
     waypoint_index: int = 0
+    tethered_angles: Array = field(default_factory=lambda: np.zeros(3))
+    velocity_angle: float = 0.0
+    velocity_angle_ref: float = 0.0
     landed: bool = True
 
 
@@ -80,6 +84,8 @@ class FlightSoftware:
         self.hover = HoverController(params, self.gains)
         self.flight = FreeFlightController(params, self.gains)
         self.transition = TransitionController(params, self.gains)
+        self.tethered = TetheredController(params, self.gains)
+        self._after_transition = FlightMode.FREE_FLIGHT
         self.mode = FlightMode.IDLE
         self.armed = False
         self.setpoint = HoverSetpoint()
@@ -116,11 +122,20 @@ class FlightSoftware:
             position=np.array([target[0], target[1], state.position[2]]), yaw=self.setpoint.yaw
         )
 
-    def transition_to_flight(self, state: VehicleState, setpoint: FlightSetpoint) -> None:
-        """Pitch over from hover towards the side the upper wing faces away from, then fly."""
+    def transition_to_flight(
+        self, state: VehicleState, setpoint: FlightSetpoint, tethered: bool = False
+    ) -> None:
+        """Pitch over from hover towards the side the upper wing faces away from, then fly free
+        (``setpoint``) or, with ``tethered``, on the taut tether."""
         self.flight_setpoint = setpoint
         self.transition.start(state, forward=True)
+        self._after_transition = FlightMode.TETHERED if tethered else FlightMode.FREE_FLIGHT
         self.mode = FlightMode.TRANSITION_FORWARD
+
+    def fly_tethered(self, state: VehicleState) -> None:
+        """Taut-tether flight towards the figure-of-eight target points."""
+        self.tethered.reset(state)
+        self.mode = FlightMode.TETHERED
 
     def fly(self, setpoint: FlightSetpoint) -> None:
         """New free-flight set-point (waypoints, altitude, airspeed)."""
@@ -179,6 +194,14 @@ class FlightSoftware:
                 self._end_transition(state)
             return result
 
+        if self.mode == FlightMode.TETHERED:
+            out_t = self.tethered.update(state)
+            tm.angles_ref = np.array([0.0, 0.0, out_t.nu_ref])
+            tm.tethered_angles = out_t.angles
+            tm.velocity_angle = out_t.nu
+            tm.velocity_angle_ref = out_t.nu_ref
+            return self._output(state, out_t.thrust, out_t.rate_ref, None)
+
         out = self.flight.update(state, self.flight_setpoint, dist)
         tm.angles_ref = out.angles_ref
         tm.waypoint_index = out.waypoint_index
@@ -188,8 +211,11 @@ class FlightSoftware:
     def _end_transition(self, state: VehicleState) -> None:
         if self.mode == FlightMode.TRANSITION_FORWARD:
             if state.airspeed >= self.params.control.transition_min_airspeed:
-                self.flight.reset()
-                self.mode = FlightMode.FREE_FLIGHT
+                if self._after_transition == FlightMode.TETHERED:
+                    self.fly_tethered(state)
+                else:
+                    self.flight.reset()
+                    self.mode = FlightMode.FREE_FLIGHT
         elif state.airspeed < self.params.control.hover_engage_airspeed:
             # at the hover attitude and slow: the hover cascade brakes what speed is left
             self.mode = FlightMode.HOVER

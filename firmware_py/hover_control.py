@@ -113,13 +113,17 @@ class HoverController:
         zx, zy, zz = state.H[2].tolist()
         thrust = max(fx * zx + fy * zy + fz * zz, 0.0)
 
-        norm = math.sqrt(fx * fx + fy * fy + fz * fz)
+        # The attitude follows the direction of the force with its vertical part at least half the
+        # weight: while braking a climb the thrust is small, and its direction would otherwise be
+        # set by small horizontal demands (tilt references jumping between the limits).
+        fz_dir = max(fz, 0.5 * m * self.g)
+        norm = math.sqrt(fx * fx + fy * fy + fz_dir * fz_dir)
         psi_ref = sp.yaw
         c, s = math.cos(psi_ref), math.sin(psi_ref)
         a = (fx * c + fy * s) / norm
         b = (-fx * s + fy * c) / norm
         phi_ref = math.asin(max(-1.0, min(1.0, -b)))
-        theta_ref = math.atan2(a, fz / norm)
+        theta_ref = math.atan2(a, fz_dir / norm)
         rate_ref = self.attitude_rates(state, phi_ref, theta_ref, psi_ref, sp.yaw_rate)
         return HoverOutput(
             thrust,

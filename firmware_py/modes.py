@@ -12,3 +12,4 @@ class FlightMode(IntEnum):
     TRANSITION_FORWARD = 3  # pitch over from hover into free flight
     FREE_FLIGHT = 4  # free flight: LQR attitude, altitude and waypoint navigation
     TRANSITION_BACK = 5  # pitch up from free flight into hover
+    TETHERED = 6  # taut-tether crosswind flight towards switching target points

@@ -1,0 +1,238 @@
+"""Winch generation and taut-tether reentry laws (paper section "Ground station control").
+
+Sign conventions (the plant's, ``sim/winch.py``): drum angle lambda [rad], reel speed
+v = r_w lambda' [m/s] (> 0 reels out), machine torque T [N m] (> 0 brakes reel-out), drum equation
+
+    J lambda'' = F r_w - T - beta_f lambda'.
+
+Both controllers are static maps from the measured tether force F [N] and reel speed v [m/s] to a
+torque command, meant to be called at ``winch_control.rate_hz`` with the command held in between.
+
+Generation: the quasi-steady optimal traction law T = k lambda'^2 with the corrected constant
+k = 4 C_F r_w^3 (:func:`generation_constant`), wrapped in a lower and an upper force limit
+(as WinchControllers.jl: lower force limit / square-root speed law / upper force limit).
+
+Reentry with taut tether: speed control on a negative reel-speed reference, inside the same force
+limits.
+
+How the limits work. A torque-driven drum turning at constant speed obeys F r_w = T + beta_f lambda'
+exactly, whatever the kite or the tether does, so a force limit F_lim is held by the torque
+T_hold = F_lim r_w - beta_f lambda'. Each limit is the force controller
+
+    T_hold(F_lim) = F_lim r_w - beta_f lambda' + K_f (F_lim - F)        (K_f = force_limit_gain)
+
+whose steady state is F = F_lim exactly; K_f only speeds up the transients (with it the net drum
+torque is (F - F_lim)(r_w + K_f)). The command is the speed law (or speed controller) clamped from
+below by T_hold(F_min) and from above by T_hold(F_max), the upper limit having the last word. In
+steady state this selects exactly as the three states of WinchControllers.jl do (speed law for
+F_min <= F <= F_max, a force controller at each limit) and it is continuous, so the hand-over
+between the three is bumpless.
+
+Which way the force moves: in the quasi-steady model F = C_F (v_w cos(theta) cos(phi) - v)^2 a faster
+reel-out gives a lower force. To raise the force the winch must reel out slower, i.e. brake MORE
+(larger T); to lower it, brake less. At a constant drum speed F = (T + beta_f lambda') / r_w, so the
+force follows the torque directly.
+
+A lower force limit alone can reel in without bound when the tether is slack (F ~ 0 while the limit
+keeps braking), so both controllers also bound the reel-in speed: the torque is clamped from above by
+the speed controller on v_floor = -max_reel_in_speed (docs/winch.md). Everything ends in
+:func:`groundstation.low_force.limit_torque` (machine torque and power limits).
+"""
+
+from __future__ import annotations
+
+import math
+from enum import IntEnum
+
+from awe_core.params import Params, Winch, WinchControl
+from groundstation.low_force import limit_torque
+
+
+class WinchLimit(IntEnum):
+    """Which part of a winch law set the last torque command (for logs)."""
+
+    NONE = 0  # the speed law (generation) or the speed controller (reentry)
+    LOWER_FORCE = 1  # lower force limit (force controller on min_force)
+    UPPER_FORCE = 2  # upper force limit (force controller on max_force)
+    REEL_IN_SPEED = 3  # reel-in speed bound (speed controller on -max_reel_in_speed)
+    DRIVE = 4  # machine torque or power limit
+
+
+def traction_force_coefficient(params: Params) -> float:
+    """Quasi-steady traction coefficient C_F [N s^2/m^2] of the generation law.
+
+    F = C_F (v_w cos(theta) cos(phi) - v_r)^2 with C_F = 1/2 rho S C_L E^2 (1 + 1/E^2)^(3/2)
+    = 1/2 rho S C_R (1 + E^2), C_R = sqrt(C_L^2 + C_D^2), E = C_L / C_D: rho = air density
+    [kg/m^3], S = drone.wing_surface [m^2], C_L = winch_control.generation_lift_coeff [-],
+    E = winch_control.generation_glide_ratio [-] (equivalent, tether drag included).
+    """
+    rho = params.environment.air_density
+    surface = params.drone.wing_surface
+    lift = params.winch_control.generation_lift_coeff
+    glide = params.winch_control.generation_glide_ratio
+    return 0.5 * rho * surface * lift * glide**2 * (1.0 + 1.0 / glide**2) ** 1.5
+
+
+def generation_constant(params: Params) -> float:
+    """Gain k [N m s^2] of the optimal traction law T = k lambda'^2 (lambda' in rad/s, T in N m).
+
+    Quasi-steady massless kite: F = C_F (v_w cos(theta) cos(phi) - v_r)^2 (see
+    :func:`traction_force_coefficient`). The traction power F v_r is maximal at
+    v_r = v_w cos(theta) cos(phi) / 3, where the bracket equals 2 v_r, so F = 4 C_F v_r^2 whatever the
+    wind and the tether angles. With v_r = r_w lambda' and T = F r_w at constant drum speed:
+
+        T = 4 C_F r_w^3 lambda'^2,   k = 4 C_F r_w^3   [N s^2/m^2 * m^3 = N m s^2].
+
+    The paper prints k = 2 rho S C_L r_w^2 E, whose unit is kg m = N s^2: k lambda'^2 would be a
+    force, not a torque, and it misses one power of r_w and one of E. For large E the corrected gain
+    is about 2 rho S C_L E^2 r_w^3 (the (1 + 1/E^2)^(3/2) factor is 1.024 at E = 8).
+    """
+    return 4.0 * traction_force_coefficient(params) * params.winch.radius**3
+
+
+def optimal_operating_point(
+    params: Params, wind_speed: float, elevation: float, azimuth: float = 0.0
+) -> tuple[float, float, float]:
+    """Quasi-steady optimum of the traction phase: reel-out speed [m/s], force [N], power [W].
+
+    ``wind_speed`` [m/s] at the drone, ``elevation`` and ``azimuth`` [rad] of the tether (azimuth from
+    the downwind direction). v_r* = v_w cos(theta) cos(phi) / 3, F* = 4 C_F v_r*^2,
+    P* = F* v_r* = (4/27) C_F (v_w cos(theta) cos(phi))^3 (Loyd's pumping optimum).
+    """
+    c_f = traction_force_coefficient(params)
+    effective = wind_speed * math.cos(elevation) * math.cos(azimuth)
+    speed = max(effective, 0.0) / 3.0
+    force = 4.0 * c_f * speed * speed
+    return speed, force, force * speed
+
+
+class _ForceLimitedWinch:
+    """Shared pieces: the force-limit torques, the reel-in bound and the drive limits."""
+
+    def __init__(self, params: Params, max_reel_in_speed: float) -> None:
+        if not max_reel_in_speed >= 0.0:
+            raise ValueError("max_reel_in_speed must be >= 0 (m/s)")
+        self.winch: Winch = params.winch
+        self.config: WinchControl = params.winch_control
+        self.max_reel_in_speed = max_reel_in_speed
+        self.limit = WinchLimit.NONE
+        self.torque = 0.0
+
+    def reset(self) -> None:
+        """Forget the last command (the laws are static: nothing else to re-initialise)."""
+        self.limit = WinchLimit.NONE
+        self.torque = 0.0
+
+    def force_hold_torque(self, force_limit: float, tether_force: float, reel_speed: float) -> float:
+        """Torque [N m] of the force controller on ``force_limit`` [N] (steady state F = limit).
+
+        F_lim r_w - beta_f lambda' + K_f (F_lim - F): the feedforward holds the limit at constant
+        drum speed, the proportional term brakes more when F < F_lim and less when F > F_lim.
+        """
+        drum_speed = reel_speed / self.winch.radius
+        return (
+            force_limit * self.winch.radius
+            - self.winch.friction * drum_speed
+            + self.config.force_limit_gain * (force_limit - tether_force)
+        )
+
+    def speed_torque(self, speed_reference: float, tether_force: float, reel_speed: float) -> float:
+        """Torque [N m] of the speed controller on ``speed_reference`` [m/s].
+
+        F r_w - beta_f lambda' - k_s (v_ref - v), k_s = reentry_speed_gain [N m s/m]: the measured
+        force and the friction are fed forward, so that the drum obeys (J / r_w) v' = -k_s (v - v_ref)
+        (time constant J / (r_w k_s), 31 ms for the defaults) and settles at v_ref exactly.
+        """
+        drum_speed = reel_speed / self.winch.radius
+        return (
+            tether_force * self.winch.radius
+            - self.winch.friction * drum_speed
+            - self.config.reentry_speed_gain * (speed_reference - reel_speed)
+        )
+
+    def _limited(self, torque: float, tether_force: float, reel_speed: float) -> float:
+        """Apply lower force limit, reel-in bound, upper force limit, drive limits (in this order)."""
+        limit = WinchLimit.NONE
+        lower = self.force_hold_torque(self.config.min_force, tether_force, reel_speed)
+        if lower > torque:
+            torque, limit = lower, WinchLimit.LOWER_FORCE
+        floor = self.speed_torque(-self.max_reel_in_speed, tether_force, reel_speed)
+        if floor < torque:
+            torque, limit = floor, WinchLimit.REEL_IN_SPEED
+        upper = self.force_hold_torque(self.config.max_force, tether_force, reel_speed)
+        if upper < torque:
+            torque, limit = upper, WinchLimit.UPPER_FORCE
+        drum_speed = reel_speed / self.winch.radius
+        limited = limit_torque(torque, drum_speed, self.winch)
+        if limited != torque:
+            limit = WinchLimit.DRIVE
+        self.limit = limit
+        self.torque = limited
+        return limited
+
+
+class GenerationController(_ForceLimitedWinch):
+    """Traction phase: T = k lambda'^2 inside the force limits; torque [N m], > 0 brakes reel-out.
+
+    Speed law: T_law = k lambda'^2 - beta_f lambda' for lambda' > 0 (so that the total braking torque
+    on the drum, machine plus bearing friction, is k lambda'^2 and the equilibrium is exactly
+    F = 4 C_F v_r^2), and 0 for lambda' <= 0, so that the tether pays out from rest. Around it the
+    lower force limit (brake more when F < min_force), the reel-in bound (never reel in faster than
+    ``max_reel_in_speed``, default |winch_control.reentry_speed| = 3 m/s; 0 means: when the force
+    cannot be held the winch stops instead of reeling in) and the upper force limit (brake less when
+    F > max_force), then the machine's torque and power limits.
+    """
+
+    def __init__(self, params: Params, *, max_reel_in_speed: float | None = None) -> None:
+        if max_reel_in_speed is None:
+            max_reel_in_speed = abs(params.winch_control.reentry_speed)
+        super().__init__(params, max_reel_in_speed)
+        self.gain = generation_constant(params)  # N m s^2
+
+    def law_torque(self, reel_speed: float) -> float:
+        """Speed-law torque [N m] for the reel speed [m/s], before any limit."""
+        drum_speed = reel_speed / self.winch.radius
+        if drum_speed <= 0.0:
+            return 0.0
+        return max(self.gain * drum_speed * drum_speed - self.winch.friction * drum_speed, 0.0)
+
+    def update(self, tether_force: float, reel_speed: float) -> float:
+        """Torque command [N m] for the measured tether force [N] and reel speed [m/s]."""
+        return self._limited(self.law_torque(reel_speed), tether_force, reel_speed)
+
+
+class ReentryController(_ForceLimitedWinch):
+    """Taut-tether reentry: speed control on L'_ref < 0 inside the force limits; torque [N m].
+
+    The paper's law T = -k_reentry (L'_ref - L') (k_reentry = reentry_speed_gain [N m s/m]) brakes
+    when the tether reels in slower than L'_ref. Alone it settles at L' = L'_ref + F r_w / k_reentry
+    (0.8 m/s short of -3 m/s at 200 N); with ``force_feedforward`` (default) the measured force and the
+    friction are fed forward (:meth:`speed_torque`) and it settles at L'_ref. The upper force limit
+    makes the winch reel in slower, or pay out, rather than let the force exceed max_force; the lower
+    force limit reels in faster to keep min_force, but never faster than ``max_reel_in_speed``
+    (default 2 |L'_ref|). A tether that stays slack is the supervisor's business (low-force
+    controller).
+    """
+
+    def __init__(
+        self,
+        params: Params,
+        *,
+        speed_reference: float | None = None,
+        max_reel_in_speed: float | None = None,
+        force_feedforward: bool = True,
+    ) -> None:
+        reference = params.winch_control.reentry_speed if speed_reference is None else speed_reference
+        if max_reel_in_speed is None:
+            max_reel_in_speed = 2.0 * abs(reference)
+        super().__init__(params, max_reel_in_speed)
+        self.speed_reference = reference  # m/s
+        self.force_feedforward = force_feedforward
+
+    def update(self, tether_force: float, reel_speed: float) -> float:
+        """Torque command [N m] for the measured tether force [N] and reel speed [m/s]."""
+        if self.force_feedforward:
+            torque = self.speed_torque(self.speed_reference, tether_force, reel_speed)
+        else:
+            torque = -self.config.reentry_speed_gain * (self.speed_reference - reel_speed)
+        return self._limited(torque, tether_force, reel_speed)
