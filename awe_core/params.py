@@ -332,7 +332,15 @@ class Tethered:
     switch_azimuth: float = spec(
         0.35, "rad", "the target switches side when |azimuth| exceeds this", gt=0
     )
-    thrust: float = spec(0.0, "N", "rotor thrust along the nose in taut-tether flight", ge=0)
+    thrust: float = spec(
+        10.0, "N", "rotor thrust along the nose in taut-tether flight (room for moments)", ge=0
+    )
+    max_turn_rate: float = spec(
+        1.0, "rad/s", "largest rate of the velocity-angle reference tracking", gt=0
+    )
+    loops: str = spec(
+        "down", "-", "turn direction at the sides of the figure of eight", choices=("down", "up")
+    )
 
 
 @dataclass(frozen=True)

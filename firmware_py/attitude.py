@@ -7,6 +7,8 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from awe_core.frames import dcm_to_quat, quat_to_dcm
+
 Array = NDArray[np.float64]
 
 
@@ -57,6 +59,20 @@ def tether_body_rates(angles: ArrayLike, euler_rates: ArrayLike) -> Array:
             -s_psi * d_theta - c_psi * c_th * d_phi,
         ]
     )
+
+
+def slerp_dcm(H0: ArrayLike, H1: ArrayLike, s: float) -> Array:
+    """The attitude a fraction s in [0, 1] of the way from H0 to H1 (quaternion slerp)."""
+    q0, q1 = dcm_to_quat(H0), dcm_to_quat(H1)
+    d = float(q0 @ q1)
+    if d < 0.0:
+        q1, d = -q1, -d
+    if d > 0.9995:
+        q = q0 + s * (q1 - q0)
+    else:
+        a = math.acos(d)
+        q = (math.sin((1 - s) * a) * q0 + math.sin(s * a) * q1) / math.sin(a)
+    return quat_to_dcm(q / np.linalg.norm(q))
 
 
 def rotation_error(H: ArrayLike, H_ref: ArrayLike) -> Array:

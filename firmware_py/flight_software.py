@@ -128,7 +128,7 @@ class FlightSoftware:
         """Pitch over from hover towards the side the upper wing faces away from, then fly free
         (``setpoint``) or, with ``tethered``, on the taut tether."""
         self.flight_setpoint = setpoint
-        self.transition.start(state, forward=True)
+        self.transition.start(state, forward=True, tethered=tethered)
         self._after_transition = FlightMode.TETHERED if tethered else FlightMode.FREE_FLIGHT
         self.mode = FlightMode.TRANSITION_FORWARD
 
@@ -240,7 +240,8 @@ class FlightSoftware:
             qbar = dynamic_pressure(self.params.environment.air_density, state.airspeed)
             shaped = moment.copy()
             shaped[2] = self.yaw_shaper.shape(float(moment[2]), sum(self._rotor_speeds) / 4.0)
-            alloc = self.allocator.allocate(thrust, shaped, qbar)
+            crosswind = self.mode == FlightMode.FREE_FLIGHT
+            alloc = self.allocator.allocate(thrust, shaped, qbar, move_thrust=not crosswind)
             rotor_speeds, surfaces = alloc.rotor_speeds, alloc.surfaces
             delivered, scale = alloc.thrust, alloc.moment_scale
         self.delivered_thrust = delivered  # the observer must see what the rotors deliver

@@ -91,11 +91,15 @@ class ControlAllocator:
             s_lo, s_hi = (s, s_hi) if ok(s) else (s_lo, s)
         return s_lo
 
-    def allocate(self, thrust: float, moment: Array, dynamic_pressure: float) -> Allocation:
+    def allocate(
+        self, thrust: float, moment: Array, dynamic_pressure: float, move_thrust: bool = True
+    ) -> Allocation:
         """Rotor speeds and surface deflections for thrust [N] and body moments [N m].
 
         Priority when the rotors saturate: roll and pitch moments (about x_B, y_B) first, then the
         thrust, then the moment about z_B (which rotors make only through their drag torque).
+        With ``move_thrust`` False (crosswind flight, where rotor thrust along the nose would
+        accelerate the drone) the thrust is kept and the tilt moments give way instead.
         Written on plain floats: it runs every flight-software step.
         """
         mx, my, mz = np.asarray(moment, dtype=float).tolist()
@@ -115,14 +119,17 @@ class ControlAllocator:
         if not lo <= thrust <= hi:
             # 1. keep thrust and tilt moments, shrink the z moment as far as needed
             yaw_scale = self._largest_feasible_scale(m_tilt, m_yaw, thrust)
-            if yaw_scale == 0.0:
+            if yaw_scale == 0.0 and move_thrust:
                 # 2. not even without z moment: keep the tilt moments, move the thrust
                 yaw_scale = self._largest_feasible_scale(m_tilt, m_yaw, None)
             m = [a + yaw_scale * b for a, b in zip(m_tilt, m_yaw, strict=True)]
             scale = yaw_scale if mz != 0.0 else 1.0
             lo, hi = self._thrust_interval(m)
-            if lo > hi:  # 3. no thrust satisfies the tilt moments: shrink them
-                scale = self._largest_feasible_scale([0.0] * 4, m_tilt, None)
+            if lo > hi or (not move_thrust and not lo <= thrust <= hi):
+                # 3. no (allowed) thrust satisfies the tilt moments: shrink them
+                scale = self._largest_feasible_scale(
+                    [0.0] * 4, m_tilt, None if move_thrust else thrust
+                )
                 m = [scale * a for a in m_tilt]
                 lo, hi = self._thrust_interval(m)
         u1 = min(max(thrust, lo), hi)

@@ -54,20 +54,29 @@ class FigureEightPlanner:
         self.target_azimuth = t.target_azimuth
         self.target_elevation = t.target_elevation
         self.switch_azimuth = t.switch_azimuth
+        self.down = 1.0 if t.loops == "down" else -1.0
         self.side = 1.0  # +1: aiming at positive azimuth
         self.turning = 0.0  # forced turn direction of nu during a loop (0: none)
         self.figures = 0  # completed half figures (side switches)
+        self.armed = False
 
     def reset(self, azimuth: float, nu: float) -> None:
         self.side = 1.0 if math.sin(nu) < 0.0 else -1.0  # keep going the way it flies
         self.turning = 0.0
+        # no switch before the drone has once been inside the switch azimuths
+        self.armed = abs(azimuth) < self.switch_azimuth
 
     def target(self, azimuth: float) -> tuple[float, float]:
+        if not self.armed:
+            self.armed = abs(azimuth) < self.switch_azimuth
+            if not self.armed:  # head back towards the middle first
+                self.side = -math.copysign(1.0, azimuth)
+            return self.side * self.target_azimuth, self.target_elevation
         if self.side > 0 and azimuth > self.switch_azimuth:
-            self.side, self.turning = -1.0, -1.0
+            self.side, self.turning = -1.0, -self.down
             self.figures += 1
         elif self.side < 0 and azimuth < -self.switch_azimuth:
-            self.side, self.turning = 1.0, 1.0
+            self.side, self.turning = 1.0, self.down
             self.figures += 1
         return self.side * self.target_azimuth, self.target_elevation
 
@@ -86,6 +95,7 @@ class TetheredController:
     def __init__(self, params: Params, gains: Gains) -> None:
         self.params = params
         self.k = gains.tethered_attitude
+        self.max_turn_rate = params.tethered.max_turn_rate
         self.planner = FigureEightPlanner(params)
 
     def reset(self, state: VehicleState) -> None:
@@ -117,7 +127,8 @@ class TetheredController:
         phi_l, theta_l, _ = angles.tolist()
         k = self.k
         # nu = pi/2 - psi_L for a drone aligned with the tether, so psi_L' = -nu'
-        euler_rates = (-k * phi_l, -k * theta_l, -k * err)
+        turn = max(-self.max_turn_rate, min(self.max_turn_rate, k * err))
+        euler_rates = (-k * phi_l, -k * theta_l, -turn)
         rate_ref = tether_body_rates(angles, euler_rates)
         # rotation of the tether frame: azimuth rate about z_F, elevation rate about L_W
         r2 = x * x + y * y

@@ -19,7 +19,7 @@ from numpy.typing import NDArray
 
 from awe_core.frames import cross
 from awe_core.params import Params
-from firmware_py.attitude import rotation_error
+from firmware_py.attitude import rotation_error, slerp_dcm
 from firmware_py.gains import Gains
 from firmware_py.vehicle_state import VehicleState
 
@@ -36,6 +36,15 @@ def ramp_attitude(direction: Array, sigma: float) -> Array:
     z_b = UP * math.cos(sigma) + f * math.sin(sigma)
     y_b = cross(z_b, x_b)
     return np.vstack([x_b, y_b, z_b])
+
+
+def tethered_attitude(position: Array, direction: Array) -> Array:
+    """H_BF with the upper wing x_B along the tether (outwards) and the nose z_B along the flight
+    direction projected on the tangent plane: the attitude taut-tether flight starts from."""
+    x_b = np.asarray(position, dtype=float) / np.linalg.norm(position)
+    z_b = direction - (direction @ x_b) * x_b
+    z_b /= np.linalg.norm(z_b)
+    return np.vstack([x_b, cross(z_b, x_b), z_b])
 
 
 @dataclass(frozen=True, slots=True)
@@ -59,12 +68,18 @@ class TransitionController:
         self.target = math.pi / 2
         self.rate = 0.0
         self.altitude = 0.0
+        self.tethered = False
+        self.start_attitude = np.eye(3)
 
-    def start(self, state: VehicleState, forward: bool) -> None:
-        """Begin from the current attitude: forward from hover, or back from level flight."""
+    def start(self, state: VehicleState, forward: bool, tethered: bool = False) -> None:
+        """Begin from the current attitude: forward from hover, or back from level flight. With
+        ``tethered`` the forward ramp ends with the upper wing along the tether and the nose
+        crosswind (slerp from the hover attitude), ready for taut-tether flight."""
         H = state.H
         c = self.params.control
         self.altitude = float(state.position[2])
+        self.tethered = tethered
+        self.start_attitude = np.array(H, dtype=float)
         if forward:
             f = -H[0]  # hover: the flight direction is opposite the upper wing
             self.sigma, self.target = 0.0, math.pi / 2
@@ -90,10 +105,14 @@ class TransitionController:
                 if self.rate > 0
                 else max(self.sigma + step, self.target)
             )
-        H_ref = ramp_attitude(self.direction, self.sigma)
-        H_next = ramp_attitude(
-            self.direction, self.sigma + (step if self.sigma != self.target else 0.0)
-        )
+        nxt = self.sigma + (step if self.sigma != self.target else 0.0)
+        if self.tethered:
+            H_end = tethered_attitude(state.position, self.direction)
+            H_ref = slerp_dcm(self.start_attitude, H_end, self.sigma / (math.pi / 2))
+            H_next = slerp_dcm(self.start_attitude, H_end, nxt / (math.pi / 2))
+        else:
+            H_ref = ramp_attitude(self.direction, self.sigma)
+            H_next = ramp_attitude(self.direction, nxt)
         feed_forward = rotation_error(H_ref, H_next) / dt
         rate_ref = g.hover_attitude * rotation_error(state.H, H_ref) + feed_forward
 
