@@ -1,0 +1,631 @@
+"""Supervisor: the mission's phase state machine (paper section "Supervisory controller and transition
+management", DESIGN.md §6; docs/supervisor.md).
+
+The supervisor picks, for every phase of a mission (take-off, move to the start point, transition to
+generation, repeated traction/reentry pumping cycles, landing glide, transition to hover, return to the
+pad, landing), what the drone is asked to do and which winch controller runs. It is a *pure* state
+machine: no I/O and no clock. Every :meth:`Supervisor.update` gets the time ``t`` [s] and the measured
+state in :class:`SupervisorInputs`; the step ``dt`` is the difference of successive ``t``.
+
+Built after Makani's flight planner (notes/awe-references.md §1.2-1.3, §1.8):
+
+* :class:`Phase` is append-only: its values are logged, new phases go at the end.
+* A forward transition happens only when all of its named gates are set. Each gate is one bit of
+  :class:`Gate`; the mask of gates satisfied *now* and the mask the next forward transition needs are
+  output every update, so that a stuck transition explains itself in the log
+  (:attr:`SupervisorOutput.missing`).
+* Aborts towards landing (land request, wind outside the cut-in/cut-out window) need no gates.
+* One step per update at most; :attr:`SupervisorOutput.first_entry` tells the controllers to
+  re-initialise (bumpless hand-over happens in them, not here).
+
+Frame F: origin at the ground station (and the pad), x_F downwind, z_F up. Lengths [m], speeds [m/s],
+forces [N], times [s], angles [rad].
+
+This module never imports ``sim/`` or ``firmware_py/``: the drone's state comes in as plain booleans.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import dataclass
+from enum import IntEnum, IntFlag, StrEnum
+from typing import NamedTuple
+
+from awe_core.params import Params
+
+Vec3 = tuple[float, float, float]
+
+# --------------------------------------------------------------------------------------------------
+# Thresholds not (yet) in the parameter tree. Each is named after the gate it belongs to.
+
+#: ALTITUDE_REACHED: the take-off altitude counts as reached this far below it [m].
+ALTITUDE_TOLERANCE = 1.0
+#: AT_START_POINT: largest distance from the generation start point [m] ("within a few m").
+START_POINT_RADIUS = 5.0
+#: AT_START_POINT, ABOVE_PAD: largest speed |v_F| for a position to count as held ("slow") [m/s].
+HOLD_MAX_SPEED = 1.0
+#: TETHER_SLACK_OK: largest tether force of a slack tether [N].
+SLACK_MAX_FORCE = 20.0
+#: TETHER_SLACK_OK: the tether may exceed |p| by at most low_force.extra_length plus this [m].
+SLACK_LENGTH_TOLERANCE = 2.0
+#: TETHER_TAUT: smallest tether force of a taut tether [N] (well below the generation law's lower
+#: force limit winch_control.min_force = 150 N, well above a slack tether's ~0 N).
+TAUT_MIN_FORCE = 50.0
+#: GLIDE_ALTITUDE_REACHED: the glide ends at supervisor.landing_glide_altitude plus this [m].
+LANDING_GLIDE_MARGIN = 5.0
+#: ABOVE_PAD: largest horizontal distance from the pad (the origin of F) [m].
+PAD_RADIUS = 2.0
+#: Wind abort: the ground-station wind must stay outside the cut-in/cut-out window this long [s]
+#: (a single gust sample does not end a mission; the take-off gate WIND_IN_WINDOW is instantaneous).
+WIND_ABORT_TIME = 10.0
+
+
+# --------------------------------------------------------------------------------------------------
+# Enumerations (all append-only: their values are logged)
+
+
+class Phase(IntEnum):
+    """Mission phase. Append-only: never renumber, new phases go at the end (values are logged).
+
+    The numeric order is *not* the flight order (TRANSITION_TO_TRACTION and LANDING_GLIDE were
+    appended); never compare phases with ``<``.
+    """
+
+    IDLE = 0  # on the pad, waiting for arming and a wind in the window
+    TAKEOFF = 1  # vertical climb to supervisor.takeoff_altitude above the pad
+    HOVER_TO_START = 2  # hover to the generation start point (downwind, start_elevation)
+    TRANSITION_TO_GENERATION = 3  # drone: hover with speed + yaw-rate references; winch: generation
+    TRACTION = 4  # taut-tether figure of eight, reel-out under the generation law
+    REENTRY = 5  # retraction, by strategy
+    TRANSITION_TO_HOVER = 6  # pitch up, slow down, until the hover cascade engages
+    HOVER_TO_PAD = 7  # hover back above the pad
+    LANDING = 8  # vertical descent onto the pad
+    LANDED = 9  # on the pad after the mission (terminal)
+    TRANSITION_TO_TRACTION = 10  # after a free-flight reentry: free flight -> taut tether
+    LANDING_GLIDE = 11  # free-flight glide down to about supervisor.landing_glide_altitude
+
+
+class Gate(IntFlag):
+    """Named conditions of the forward transitions, one bit each. Append-only (bits are logged).
+
+    All gates are evaluated at every update, whatever the phase; docs/supervisor.md has the table.
+    """
+
+    NONE = 0
+    ARMED_ON_PAD = 1 << 0  # the drone reports armed and landed
+    WIND_IN_WINDOW = 1 << 1  # cut_in_wind <= ground-station wind <= cut_out_wind
+    LAND_NOT_REQUESTED = 1 << 2  # no land request latched
+    ALTITUDE_REACHED = 1 << 3  # z >= takeoff_altitude - ALTITUDE_TOLERANCE
+    HOVER_ENGAGED = 1 << 4  # the drone reports its hover cascade engaged
+    AT_START_POINT = 1 << 5  # |p - p_start| <= START_POINT_RADIUS and |v| <= HOLD_MAX_SPEED
+    TETHER_SLACK_OK = 1 << 6  # force <= SLACK_MAX_FORCE, L - |p| <= extra_length + tolerance
+    AIRSPEED_OK = 1 << 7  # airspeed >= tethered_min_airspeed
+    TETHER_TAUT = 1 << 8  # force >= TAUT_MIN_FORCE
+    TETHERED_FLIGHT = 1 << 9  # the drone reports its taut-tether controller engaged
+    TETHER_AT_MAX_LENGTH = 1 << 10  # L >= traction_end_length
+    TETHER_AT_START_LENGTH = 1 << 11  # L <= reentry_end_length
+    GLIDE_ALTITUDE_REACHED = 1 << 12  # z <= landing_glide_altitude + LANDING_GLIDE_MARGIN
+    ABOVE_PAD = 1 << 13  # horizontal distance <= PAD_RADIUS and |v| <= HOLD_MAX_SPEED
+    TOUCHED_DOWN = 1 << 14  # the drone reports landed
+
+
+#: Every gate bit (for iteration in logs and tests).
+ALL_GATES: tuple[Gate, ...] = tuple(g for g in Gate if g is not Gate.NONE)
+
+
+def gate_names(mask: Gate | int) -> str:
+    """Human-readable gate mask, e.g. ``"ARMED_ON_PAD|WIND_IN_WINDOW"``; ``"-"`` for none."""
+    names = [g.name for g in ALL_GATES if int(mask) & g and g.name is not None]
+    return "|".join(names) if names else "-"
+
+
+class WinchMode(IntEnum):
+    """Ground-station controller (paper section "Ground station control"). Append-only."""
+
+    LOW_FORCE = 0  # L_ref = |p| + Delta L (slack tether)
+    GENERATION = 1  # T = k lambda'^2, reel-out under force
+    REENTRY_SPEED = 2  # taut-tether reentry: speed control on a negative reel-speed reference
+
+
+class DroneRequest(IntEnum):
+    """What the drone is asked to do. Append-only."""
+
+    STAY_ON_PAD = 0  # rotors stopped (disarm allowed)
+    TAKEOFF = 1  # hover cascade: climb vertically to the target
+    HOVER_TO = 2  # hover cascade: move to the target position
+    TRANSITION_TO_TETHERED = 3  # hover cascade with speed + yaw-rate references into crosswind
+    TETHERED_TRACTION = 4  # taut-tether controller, figure-of-eight targets (traction)
+    REENTRY_FREE_FLIGHT = 5  # free flight: glide upwind to one side of the ground station
+    REENTRY_ROTATION = 6  # taut tether: complete rotation around the ground station
+    REENTRY_CLIMB_DESCEND = 7  # taut tether: figure of eight above 60 deg elevation
+    TRANSITION_TO_HOVER = 8  # pitch up from flight, engage the hover cascade when close
+    HOVER_TO_PAD = 9  # hover cascade: move above the pad (the target)
+    LAND = 10  # hover cascade: descend onto the pad
+    FREE_FLIGHT_TO_TETHERED = 11  # after a free-flight reentry: engage the taut-tether controller
+    LANDING_GLIDE = 12  # free flight: glide towards the ground station down to the target altitude
+
+
+#: Controller family on the drone for each request, as in the paper's table "active_controllers":
+#: HO hovering, FF free flight, TT taut tether ("-": none, on the pad).
+DRONE_CONTROLLER: dict[DroneRequest, str] = {
+    DroneRequest.STAY_ON_PAD: "-",
+    DroneRequest.TAKEOFF: "HO",
+    DroneRequest.HOVER_TO: "HO",
+    DroneRequest.TRANSITION_TO_TETHERED: "HO",
+    DroneRequest.TETHERED_TRACTION: "TT",
+    DroneRequest.REENTRY_FREE_FLIGHT: "FF",
+    DroneRequest.REENTRY_ROTATION: "TT",
+    DroneRequest.REENTRY_CLIMB_DESCEND: "TT",
+    DroneRequest.TRANSITION_TO_HOVER: "FF",
+    DroneRequest.HOVER_TO_PAD: "HO",
+    DroneRequest.LAND: "HO",
+    DroneRequest.FREE_FLIGHT_TO_TETHERED: "TT",
+    DroneRequest.LANDING_GLIDE: "FF",
+}
+
+
+class ReentryStrategy(StrEnum):
+    """Reentry strategy (``supervisor.strategy``; paper section "Alternative reentry strategies")."""
+
+    FREE_FLIGHT = "free-flight"
+    ROTATION = "rotation"
+    CLIMB_DESCEND = "climb-descend"
+
+
+# --------------------------------------------------------------------------------------------------
+# Inputs and outputs
+
+
+@dataclass(frozen=True)
+class SupervisorInputs:
+    """What the supervisor sees at one update (the caller maps the drone's modes to the booleans).
+
+    Attributes:
+        t: time [s]; must not decrease between updates.
+        position: drone position in F [m] (x downwind, z up, origin at the ground station).
+        velocity: drone velocity in F [m/s].
+        airspeed: drone's apparent-wind speed [m/s].
+        armed: the drone reports armed.
+        landed: the drone reports landed (resting on the ground).
+        hovering: the drone reports its hover cascade engaged (take-off, hover, landing modes).
+        in_tethered_flight: the drone reports its taut-tether controller engaged.
+        tether_length: unrolled tether length L [m].
+        tether_force: tether force at the winch [N] (>= 0).
+        reel_speed: reel-out speed dL/dt [m/s] (> 0 reels out); logged, not used by any gate.
+        wind_speed: wind speed measured at the ground station [m/s].
+        land_requested: an operator land request (latched by the supervisor).
+    """
+
+    t: float
+    position: Vec3
+    velocity: Vec3
+    airspeed: float
+    armed: bool
+    landed: bool
+    hovering: bool
+    in_tethered_flight: bool
+    tether_length: float
+    tether_force: float
+    reel_speed: float
+    wind_speed: float
+    land_requested: bool = False
+
+
+@dataclass(frozen=True)
+class SupervisorOutput:
+    """The supervisor's decision at one update (log every field).
+
+    Attributes:
+        phase: phase after this update.
+        gates: mask of the gates satisfied by this update's inputs.
+        required: mask the next forward transition out of ``phase`` needs (NONE when terminal).
+        drone_request: what the drone is asked to do in ``phase``.
+        target: position set-point in F [m] of the request (take-off, hover-to, glide aim point,
+            return to the pad, landing), or None.
+        winch_mode: the ground-station controller to run in ``phase``.
+        cycle: number of the current pumping cycle (1-based; 0 before the first traction).
+        events: human-readable events of this update, e.g. ``"TRACTION -> REENTRY (cycle 1)"``.
+        next_phase: where the next forward transition leads (None when terminal).
+        phase_time: time since ``phase`` was entered [s].
+        first_entry: ``phase`` was entered at this update (controllers re-initialise).
+    """
+
+    phase: Phase
+    gates: Gate
+    required: Gate
+    drone_request: DroneRequest
+    target: Vec3 | None
+    winch_mode: WinchMode
+    cycle: int
+    events: tuple[str, ...]
+    next_phase: Phase | None
+    phase_time: float
+    first_entry: bool
+
+    @property
+    def missing(self) -> Gate:
+        """Gates the next forward transition still waits for."""
+        return Gate(self.required & ~self.gates)
+
+
+class PhaseRecord(NamedTuple):
+    """One entry of the mission's phase log: start and end time [s] (end None while active)."""
+
+    phase: Phase
+    start: float
+    end: float | None
+
+
+class Transition(NamedTuple):
+    """A forward transition: ``source -> target`` once all ``required`` gates are set."""
+
+    source: Phase
+    target: Phase
+    required: Gate
+
+
+# --------------------------------------------------------------------------------------------------
+# The tables (pure functions of the phase, the strategy and the flight plan)
+
+_G = Gate
+_FORWARD: dict[Phase, tuple[Phase, Gate]] = {
+    Phase.IDLE: (Phase.TAKEOFF, _G.ARMED_ON_PAD | _G.WIND_IN_WINDOW | _G.LAND_NOT_REQUESTED),
+    Phase.TAKEOFF: (Phase.HOVER_TO_START, _G.ALTITUDE_REACHED | _G.HOVER_ENGAGED),
+    Phase.HOVER_TO_START: (
+        Phase.TRANSITION_TO_GENERATION,
+        _G.AT_START_POINT | _G.TETHER_SLACK_OK | _G.WIND_IN_WINDOW,
+    ),
+    Phase.TRANSITION_TO_GENERATION: (Phase.TRACTION, _G.AIRSPEED_OK | _G.TETHER_TAUT),
+    Phase.TRACTION: (Phase.REENTRY, _G.TETHER_AT_MAX_LENGTH),
+    Phase.TRANSITION_TO_TRACTION: (
+        Phase.TRACTION,
+        _G.TETHERED_FLIGHT | _G.AIRSPEED_OK | _G.TETHER_TAUT,
+    ),
+    Phase.LANDING_GLIDE: (Phase.TRANSITION_TO_HOVER, _G.GLIDE_ALTITUDE_REACHED),
+    Phase.TRANSITION_TO_HOVER: (Phase.HOVER_TO_PAD, _G.HOVER_ENGAGED),
+    Phase.HOVER_TO_PAD: (Phase.LANDING, _G.ABOVE_PAD),
+    Phase.LANDING: (Phase.LANDED, _G.TOUCHED_DOWN),
+}
+
+
+def forward_transition(
+    phase: Phase, strategy: ReentryStrategy, last_cycle: bool
+) -> Transition | None:
+    """The forward transition out of ``phase`` (None for LANDED).
+
+    ``last_cycle`` is true when the current cycle is the last one of the flight plan: the reentry
+    then ends in the landing glide instead of the next traction. After a free-flight reentry the
+    next traction is entered through TRANSITION_TO_TRACTION (the tether must become taut again).
+    """
+    if phase is Phase.REENTRY:
+        if last_cycle:
+            target = Phase.LANDING_GLIDE
+        elif strategy is ReentryStrategy.FREE_FLIGHT:
+            target = Phase.TRANSITION_TO_TRACTION
+        else:
+            target = Phase.TRACTION
+        return Transition(phase, target, Gate.TETHER_AT_START_LENGTH)
+    if phase in _FORWARD:
+        target, required = _FORWARD[phase]
+        return Transition(phase, target, required)
+    return None
+
+
+#: Phases left by an abort (land request or wind outside the window); the others are already on
+#: the way down (or on the pad) and ignore it.
+ABORTABLE_PHASES: frozenset[Phase] = frozenset(
+    {
+        Phase.TAKEOFF,
+        Phase.HOVER_TO_START,
+        Phase.TRANSITION_TO_GENERATION,
+        Phase.TRACTION,
+        Phase.REENTRY,
+        Phase.TRANSITION_TO_TRACTION,
+    }
+)
+
+
+def abort_target(phase: Phase, inputs: SupervisorInputs, params: Params) -> Phase | None:
+    """Where an abort leads from ``phase`` (None: not abortable, nothing to do). No gates.
+
+    * TAKEOFF (above the pad): LANDING.
+    * HOVER_TO_START (hovering away from the pad): HOVER_TO_PAD, then the normal landing.
+    * TRANSITION_TO_GENERATION: HOVER_TO_PAD while the drone still reports hovering, else
+      TRANSITION_TO_HOVER.
+    * TRACTION, REENTRY, TRANSITION_TO_TRACTION (flight): the paper's landing manoeuvre, i.e.
+      LANDING_GLIDE when above the glide altitude (landing_glide_altitude + LANDING_GLIDE_MARGIN),
+      else straight to TRANSITION_TO_HOVER.
+    """
+    if phase not in ABORTABLE_PHASES:
+        return None
+    if phase is Phase.TAKEOFF:
+        return Phase.LANDING
+    if phase is Phase.HOVER_TO_START:
+        return Phase.HOVER_TO_PAD
+    if phase is Phase.TRANSITION_TO_GENERATION:
+        return Phase.HOVER_TO_PAD if inputs.hovering else Phase.TRANSITION_TO_HOVER
+    glide_end = params.supervisor.landing_glide_altitude + LANDING_GLIDE_MARGIN
+    return Phase.LANDING_GLIDE if inputs.position[2] > glide_end else Phase.TRANSITION_TO_HOVER
+
+
+_REENTRY_REQUEST = {
+    ReentryStrategy.FREE_FLIGHT: DroneRequest.REENTRY_FREE_FLIGHT,
+    ReentryStrategy.ROTATION: DroneRequest.REENTRY_ROTATION,
+    ReentryStrategy.CLIMB_DESCEND: DroneRequest.REENTRY_CLIMB_DESCEND,
+}
+_REQUEST: dict[Phase, DroneRequest] = {
+    Phase.IDLE: DroneRequest.STAY_ON_PAD,
+    Phase.TAKEOFF: DroneRequest.TAKEOFF,
+    Phase.HOVER_TO_START: DroneRequest.HOVER_TO,
+    Phase.TRANSITION_TO_GENERATION: DroneRequest.TRANSITION_TO_TETHERED,
+    Phase.TRACTION: DroneRequest.TETHERED_TRACTION,
+    Phase.TRANSITION_TO_TRACTION: DroneRequest.FREE_FLIGHT_TO_TETHERED,
+    Phase.LANDING_GLIDE: DroneRequest.LANDING_GLIDE,
+    Phase.TRANSITION_TO_HOVER: DroneRequest.TRANSITION_TO_HOVER,
+    Phase.HOVER_TO_PAD: DroneRequest.HOVER_TO_PAD,
+    Phase.LANDING: DroneRequest.LAND,
+    Phase.LANDED: DroneRequest.STAY_ON_PAD,
+}
+_WINCH: dict[Phase, WinchMode] = {
+    Phase.TRANSITION_TO_GENERATION: WinchMode.GENERATION,
+    Phase.TRACTION: WinchMode.GENERATION,
+    Phase.TRANSITION_TO_TRACTION: WinchMode.GENERATION,
+}
+
+
+def drone_request(phase: Phase, strategy: ReentryStrategy) -> DroneRequest:
+    """The drone request of ``phase`` (REENTRY: by strategy)."""
+    if phase is Phase.REENTRY:
+        return _REENTRY_REQUEST[strategy]
+    return _REQUEST[phase]
+
+
+def winch_mode(phase: Phase, strategy: ReentryStrategy) -> WinchMode:
+    """The winch controller of ``phase``: generation from the transition to generation through
+    traction, taut-tether reentry speed control for the taut strategies, low force otherwise."""
+    if phase is Phase.REENTRY:
+        if strategy is ReentryStrategy.FREE_FLIGHT:
+            return WinchMode.LOW_FORCE
+        return WinchMode.REENTRY_SPEED
+    return _WINCH.get(phase, WinchMode.LOW_FORCE)
+
+
+def start_point(params: Params) -> Vec3:
+    """Generation start point in F [m]: distance start_distance, elevation start_elevation,
+    azimuth 0 (straight downwind)."""
+    s = params.supervisor
+    return (
+        s.start_distance * math.cos(s.start_elevation),
+        0.0,
+        s.start_distance * math.sin(s.start_elevation),
+    )
+
+
+def target_position(phase: Phase, params: Params) -> Vec3 | None:
+    """Position set-point in F [m] sent with the request of ``phase`` (None: the request has none).
+
+    TAKEOFF and HOVER_TO_PAD: above the pad at takeoff_altitude; HOVER_TO_START: the start point;
+    LANDING_GLIDE: aim point above the ground station at landing_glide_altitude; LANDING: the pad.
+    """
+    s = params.supervisor
+    if phase in (Phase.TAKEOFF, Phase.HOVER_TO_PAD):
+        return (0.0, 0.0, s.takeoff_altitude)
+    if phase is Phase.HOVER_TO_START:
+        return start_point(params)
+    if phase is Phase.LANDING_GLIDE:
+        return (0.0, 0.0, s.landing_glide_altitude)
+    if phase is Phase.LANDING:
+        return (0.0, 0.0, 0.0)
+    return None
+
+
+def _norm(v: Vec3) -> float:
+    return math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
+
+
+def wind_in_window(wind_speed: float, params: Params) -> bool:
+    """cut_in_wind <= wind_speed <= cut_out_wind [m/s]."""
+    s = params.supervisor
+    return s.cut_in_wind <= wind_speed <= s.cut_out_wind
+
+
+def evaluate_gates(inputs: SupervisorInputs, params: Params, land_requested: bool) -> Gate:
+    """Mask of every gate satisfied by ``inputs`` (``land_requested``: the latched request)."""
+    s = params.supervisor
+    p, v = inputs.position, inputs.velocity
+    distance = _norm(p)
+    speed = _norm(v)
+    start = start_point(params)
+    to_start = _norm((p[0] - start[0], p[1] - start[1], p[2] - start[2]))
+    excess = inputs.tether_length - distance
+    conditions = {
+        Gate.ARMED_ON_PAD: inputs.armed and inputs.landed,
+        Gate.WIND_IN_WINDOW: wind_in_window(inputs.wind_speed, params),
+        Gate.LAND_NOT_REQUESTED: not land_requested,
+        Gate.ALTITUDE_REACHED: p[2] >= s.takeoff_altitude - ALTITUDE_TOLERANCE,
+        Gate.HOVER_ENGAGED: inputs.hovering,
+        Gate.AT_START_POINT: to_start <= START_POINT_RADIUS and speed <= HOLD_MAX_SPEED,
+        Gate.TETHER_SLACK_OK: inputs.tether_force <= SLACK_MAX_FORCE
+        and excess <= params.low_force.extra_length + SLACK_LENGTH_TOLERANCE,
+        Gate.AIRSPEED_OK: inputs.airspeed >= s.tethered_min_airspeed,
+        Gate.TETHER_TAUT: inputs.tether_force >= TAUT_MIN_FORCE,
+        Gate.TETHERED_FLIGHT: inputs.in_tethered_flight,
+        Gate.TETHER_AT_MAX_LENGTH: inputs.tether_length >= s.traction_end_length,
+        Gate.TETHER_AT_START_LENGTH: inputs.tether_length <= s.reentry_end_length,
+        Gate.GLIDE_ALTITUDE_REACHED: p[2] <= s.landing_glide_altitude + LANDING_GLIDE_MARGIN,
+        Gate.ABOVE_PAD: math.hypot(p[0], p[1]) <= PAD_RADIUS and speed <= HOLD_MAX_SPEED,
+        Gate.TOUCHED_DOWN: inputs.landed,
+    }
+    mask = Gate.NONE
+    for gate, ok in conditions.items():
+        if ok:
+            mask |= gate
+    return mask
+
+
+# --------------------------------------------------------------------------------------------------
+# The state machine
+
+
+class Supervisor:
+    """The mission state machine. Call :meth:`update` at ``params.supervisor.rate_hz``.
+
+    Bookkeeping: the current phase and the time it was entered, the cycle count, the latched land
+    request and the phase log (:attr:`phase_log`) for the mission summary.
+    """
+
+    def __init__(self, params: Params) -> None:
+        self.params = params
+        self.strategy = ReentryStrategy(params.supervisor.strategy)
+        self._phase = Phase.IDLE
+        self._cycle = 0
+        self._completed_cycles = 0
+        self._land_latched = False
+        self._land_event_pending = False
+        self._wind_out_since: float | None = None
+        self._t: float | None = None
+        self._phase_start = 0.0
+        self._log: list[PhaseRecord] = []
+        self._abort_reason: str | None = None
+
+    # --- read-only state ------------------------------------------------------------------------
+
+    @property
+    def period(self) -> float:
+        """Update period 1 / supervisor.rate_hz [s]."""
+        return 1.0 / self.params.supervisor.rate_hz
+
+    @property
+    def phase(self) -> Phase:
+        return self._phase
+
+    @property
+    def cycle(self) -> int:
+        """Number of the current pumping cycle (1-based; 0 before the first traction)."""
+        return self._cycle
+
+    @property
+    def completed_cycles(self) -> int:
+        """Pumping cycles whose reentry reached supervisor.reentry_end_length."""
+        return self._completed_cycles
+
+    @property
+    def land_requested(self) -> bool:
+        """A land request is latched (by :meth:`request_land` or an input)."""
+        return self._land_latched
+
+    @property
+    def abort_reason(self) -> str | None:
+        """Why the mission was aborted (None: not aborted)."""
+        return self._abort_reason
+
+    @property
+    def phase_log(self) -> tuple[PhaseRecord, ...]:
+        """Every phase entered so far with its start and end time [s] (end None: still active)."""
+        return tuple(self._log)
+
+    # --- commands --------------------------------------------------------------------------------
+
+    def request_land(self) -> None:
+        """Latch a land request: no take-off from IDLE, abort towards landing when airborne."""
+        if not self._land_latched:
+            self._land_latched = True
+            self._land_event_pending = True
+
+    # --- the step --------------------------------------------------------------------------------
+
+    def next_transition(self) -> Transition | None:
+        """The forward transition out of the current phase under the flight plan."""
+        last_cycle = self._cycle >= self.params.supervisor.cycles
+        return forward_transition(self._phase, self.strategy, last_cycle)
+
+    def update(self, inputs: SupervisorInputs) -> SupervisorOutput:
+        """Advance at most one phase for the inputs at time ``inputs.t`` [s] and say what to do."""
+        t = inputs.t
+        if not math.isfinite(t):
+            raise ValueError(f"supervisor: time must be finite, got {t}")
+        if self._t is not None and t < self._t:
+            raise ValueError(f"supervisor: time went backwards ({self._t} s -> {t} s)")
+        first_update = self._t is None
+        if first_update:
+            self._phase_start = t
+            self._log.append(PhaseRecord(self._phase, t, None))
+        self._t = t
+
+        events: list[str] = []
+        if inputs.land_requested:
+            self.request_land()
+        if self._land_event_pending:
+            events.append("land requested")
+            self._land_event_pending = False
+
+        if wind_in_window(inputs.wind_speed, self.params):
+            self._wind_out_since = None
+        elif self._wind_out_since is None:
+            self._wind_out_since = t
+
+        gates = evaluate_gates(inputs, self.params, self._land_latched)
+        entered = first_update
+
+        reason = self._abort_cause(inputs, t)
+        target = abort_target(self._phase, inputs, self.params) if reason is not None else None
+        if target is not None:
+            self._abort_reason = reason
+            self._enter(target, t, events, forward=False, note=f"abort: {reason}")
+            entered = True
+        else:
+            transition = self.next_transition()
+            if transition is not None and (gates & transition.required) == transition.required:
+                self._enter(transition.target, t, events, forward=True)
+                entered = True
+
+        upcoming = self.next_transition()
+        return SupervisorOutput(
+            phase=self._phase,
+            gates=gates,
+            required=upcoming.required if upcoming is not None else Gate.NONE,
+            drone_request=drone_request(self._phase, self.strategy),
+            target=target_position(self._phase, self.params),
+            winch_mode=winch_mode(self._phase, self.strategy),
+            cycle=self._cycle,
+            events=tuple(events),
+            next_phase=upcoming.target if upcoming is not None else None,
+            phase_time=t - self._phase_start,
+            first_entry=entered,
+        )
+
+    # --- internals -------------------------------------------------------------------------------
+
+    def _abort_cause(self, inputs: SupervisorInputs, t: float) -> str | None:
+        """Why the mission should head for the ground now (None: no reason)."""
+        if self._land_latched:
+            return "land requested"
+        if self._wind_out_since is not None and t - self._wind_out_since >= WIND_ABORT_TIME:
+            s = self.params.supervisor
+            return (
+                f"wind {inputs.wind_speed:.1f} m/s outside [{s.cut_in_wind:g}, "
+                f"{s.cut_out_wind:g}] m/s for {t - self._wind_out_since:.1f} s"
+            )
+        return None
+
+    def _enter(
+        self, new: Phase, t: float, events: list[str], *, forward: bool, note: str | None = None
+    ) -> None:
+        """Leave the current phase for ``new`` at ``t`` [s]: cycle count, log and event."""
+        old = self._phase
+        notes: list[str] = []
+        if note is not None:
+            notes.append(note)
+        if forward and old is Phase.REENTRY:
+            self._completed_cycles += 1
+        if new is Phase.TRACTION:
+            self._cycle += 1
+        if self._cycle > 0:
+            notes.append(f"cycle {self._cycle}")
+        if forward and old is Phase.REENTRY:
+            notes.append(f"{self._completed_cycles}/{self.params.supervisor.cycles} cycles done")
+        events.append(f"{old.name} -> {new.name}" + (f" ({', '.join(notes)})" if notes else ""))
+        self._log[-1] = self._log[-1]._replace(end=t)
+        self._log.append(PhaseRecord(new, t, None))
+        self._phase = new
+        self._phase_start = t

@@ -1,0 +1,694 @@
+"""The supervisor state machine on synthetic states (groundstation/supervisor.py, docs/supervisor.md).
+
+Each phase has a set of *exit inputs*: a synthetic state in which all gates of its forward
+transition hold. A mission is flown by feeding the exit inputs of whatever phase the supervisor is
+in; single gates are broken by small *breakers* that change one field of those inputs.
+"""
+
+from __future__ import annotations
+
+import ast
+import dataclasses
+import itertools
+import math
+from collections.abc import Callable
+from pathlib import Path
+from typing import Any
+
+import pytest
+
+from awe_core.params import Params, load_params
+from awe_core.params import Supervisor as SupervisorParams
+from groundstation.supervisor import (
+    ABORTABLE_PHASES,
+    ALL_GATES,
+    DRONE_CONTROLLER,
+    LANDING_GLIDE_MARGIN,
+    WIND_ABORT_TIME,
+    DroneRequest,
+    Gate,
+    Phase,
+    ReentryStrategy,
+    Supervisor,
+    SupervisorInputs,
+    SupervisorOutput,
+    WinchMode,
+    gate_names,
+    start_point,
+)
+
+P = Phase
+G = Gate
+STRATEGIES = ("free-flight", "rotation", "climb-descend")
+HO, FF, TT = "HO", "FF", "TT"
+LF, GE, RS = WinchMode.LOW_FORCE, WinchMode.GENERATION, WinchMode.REENTRY_SPEED
+
+
+def make_params(strategy: str = "free-flight", cycles: int = 2) -> Params:
+    return load_params(
+        overrides=(f'supervisor.strategy="{strategy}"', f"supervisor.cycles={cycles}")
+    )
+
+
+def norm(v: tuple[float, float, float]) -> float:
+    return math.sqrt(sum(c * c for c in v))
+
+
+# --------------------------------------------------------------------------------------------------
+# synthetic inputs
+
+BASE: dict[str, Any] = {
+    "position": (0.0, 0.0, 0.3),
+    "velocity": (0.0, 0.0, 0.0),
+    "airspeed": 0.0,
+    "armed": False,
+    "landed": True,
+    "hovering": False,
+    "in_tethered_flight": False,
+    "tether_length": 5.0,
+    "tether_force": 0.0,
+    "reel_speed": 0.0,
+    "wind_speed": 7.0,
+    "land_requested": False,
+}
+
+
+def make_inputs(t: float, **fields: Any) -> SupervisorInputs:
+    """A synthetic state: BASE (disarmed on the pad, 7 m/s wind) with ``fields`` replaced."""
+    return SupervisorInputs(t=t, **{**BASE, **fields})
+
+
+def exit_fields(phase: Phase, params: Params) -> dict[str, Any]:
+    """Fields of a state in which every gate of ``phase``'s forward transition holds."""
+    s = params.supervisor
+    start = start_point(params)
+    taut = params.supervisor.strategy != "free-flight"
+    flying = {"armed": True, "landed": False}
+    table: dict[Phase, dict[str, Any]] = {
+        P.IDLE: {"armed": True},
+        P.TAKEOFF: {
+            **flying,
+            "position": (0.0, 0.0, s.takeoff_altitude),
+            "hovering": True,
+            "tether_length": s.takeoff_altitude + 3.0,
+        },
+        P.HOVER_TO_START: {
+            **flying,
+            "position": start,
+            "hovering": True,
+            "tether_length": norm(start) + params.low_force.extra_length,
+        },
+        P.TRANSITION_TO_GENERATION: {
+            **flying,
+            "position": (start[0], start[1] + 10.0, start[2]),
+            "velocity": (0.0, 20.0, 0.0),
+            "hovering": True,
+            "airspeed": s.tethered_min_airspeed + 2.0,
+            "tether_length": 105.0,
+            "tether_force": 300.0,
+            "reel_speed": 1.0,
+        },
+        P.TRACTION: {
+            **flying,
+            "position": (170.0, 30.0, 100.0),
+            "velocity": (5.0, 25.0, 0.0),
+            "in_tethered_flight": True,
+            "airspeed": 30.0,
+            "tether_length": s.traction_end_length,
+            "tether_force": 500.0,
+            "reel_speed": 2.0,
+        },
+        P.REENTRY: {
+            **flying,
+            "position": (80.0, 20.0, 70.0),
+            "velocity": (-15.0, 0.0, 0.0),
+            "in_tethered_flight": taut,
+            "airspeed": 22.0,
+            "tether_length": s.reentry_end_length,
+            "tether_force": 200.0 if taut else 0.0,
+            "reel_speed": -3.0,
+        },
+        P.TRANSITION_TO_TRACTION: {
+            **flying,
+            "position": (90.0, 30.0, 60.0),
+            "velocity": (5.0, 20.0, 0.0),
+            "in_tethered_flight": True,
+            "airspeed": 25.0,
+            "tether_length": 112.0,
+            "tether_force": 300.0,
+        },
+        P.LANDING_GLIDE: {
+            **flying,
+            "position": (60.0, 0.0, s.landing_glide_altitude),
+            "velocity": (-15.0, 0.0, -2.0),
+            "airspeed": 20.0,
+            "tether_length": 83.0,
+        },
+        P.TRANSITION_TO_HOVER: {
+            **flying,
+            "position": (55.0, 0.0, s.landing_glide_altitude),
+            "velocity": (-2.0, 0.0, 0.0),
+            "hovering": True,
+            "airspeed": 8.0,
+            "tether_length": 77.0,
+        },
+        P.HOVER_TO_PAD: {
+            **flying,
+            "position": (0.5, 0.0, s.takeoff_altitude),
+            "velocity": (0.1, 0.0, 0.0),
+            "hovering": True,
+            "tether_length": s.takeoff_altitude + 3.0,
+        },
+        P.LANDING: {"armed": True, "hovering": True},
+        P.LANDED: {},
+    }
+    return table[phase]
+
+
+def start(params: Params) -> tuple[Supervisor, SupervisorOutput]:
+    """A supervisor after its first update at t = 0 s: disarmed on the pad, so still IDLE."""
+    sup = Supervisor(params)
+    return sup, sup.update(make_inputs(0.0))
+
+
+def fly(
+    sup: Supervisor, t0: float, until: Callable[[Supervisor], bool], params: Params
+) -> tuple[list[SupervisorOutput], float]:
+    """Feed exit inputs, 1 s apart from ``t0`` [s], until ``until(sup)``; the outputs, next time."""
+    outputs: list[SupervisorOutput] = []
+    t = t0
+    while not until(sup):
+        if len(outputs) > 200:
+            missing = gate_names(outputs[-1].missing)
+            raise AssertionError(f"stuck in {sup.phase.name}: missing {missing}")
+        outputs.append(sup.update(make_inputs(t, **exit_fields(sup.phase, params))))
+        t += 1.0
+    return outputs, t
+
+
+def drive_to(
+    phase: Phase, cycle: int, params: Params
+) -> tuple[Supervisor, SupervisorOutput, float]:
+    """A supervisor flown to ``phase`` during ``cycle``; its last output and the next time [s]."""
+    sup, first = start(params)
+    outputs, t = fly(sup, 1.0, lambda s: s.phase is phase and s.cycle == cycle, params)
+    return sup, (outputs[-1] if outputs else first), t
+
+
+def fly_mission(params: Params) -> tuple[Supervisor, list[SupervisorOutput]]:
+    """A whole nominal mission, IDLE to LANDED; every output including the first (IDLE)."""
+    sup, first = start(params)
+    outputs, _ = fly(sup, 1.0, lambda s: s.phase is P.LANDED, params)
+    return sup, [first, *outputs]
+
+
+# --------------------------------------------------------------------------------------------------
+# the specification, written out independently of the module's tables
+
+REQUIRED: dict[Phase, Gate] = {
+    P.IDLE: G.ARMED_ON_PAD | G.WIND_IN_WINDOW | G.LAND_NOT_REQUESTED,
+    P.TAKEOFF: G.ALTITUDE_REACHED | G.HOVER_ENGAGED,
+    P.HOVER_TO_START: G.AT_START_POINT | G.TETHER_SLACK_OK | G.WIND_IN_WINDOW,
+    P.TRANSITION_TO_GENERATION: G.AIRSPEED_OK | G.TETHER_TAUT,
+    P.TRACTION: G.TETHER_AT_MAX_LENGTH,
+    P.REENTRY: G.TETHER_AT_START_LENGTH,
+    P.TRANSITION_TO_TRACTION: G.TETHERED_FLIGHT | G.AIRSPEED_OK | G.TETHER_TAUT,
+    P.LANDING_GLIDE: G.GLIDE_ALTITUDE_REACHED,
+    P.TRANSITION_TO_HOVER: G.HOVER_ENGAGED,
+    P.HOVER_TO_PAD: G.ABOVE_PAD,
+    P.LANDING: G.TOUCHED_DOWN,
+}
+
+
+def expected_next(phase: Phase, strategy: str, last_cycle: bool) -> Phase:
+    if phase is P.REENTRY:
+        if last_cycle:
+            return P.LANDING_GLIDE
+        return P.TRANSITION_TO_TRACTION if strategy == "free-flight" else P.TRACTION
+    return {
+        P.IDLE: P.TAKEOFF,
+        P.TAKEOFF: P.HOVER_TO_START,
+        P.HOVER_TO_START: P.TRANSITION_TO_GENERATION,
+        P.TRANSITION_TO_GENERATION: P.TRACTION,
+        P.TRACTION: P.REENTRY,
+        P.TRANSITION_TO_TRACTION: P.TRACTION,
+        P.LANDING_GLIDE: P.TRANSITION_TO_HOVER,
+        P.TRANSITION_TO_HOVER: P.HOVER_TO_PAD,
+        P.HOVER_TO_PAD: P.LANDING,
+        P.LANDING: P.LANDED,
+    }[phase]
+
+
+def expected_sequence(strategy: str, cycles: int) -> list[tuple[Phase, int]]:
+    seq = [(P.IDLE, 0), (P.TAKEOFF, 0), (P.HOVER_TO_START, 0), (P.TRANSITION_TO_GENERATION, 0)]
+    for c in range(1, cycles + 1):
+        seq += [(P.TRACTION, c), (P.REENTRY, c)]
+        if strategy == "free-flight" and c < cycles:
+            seq.append((P.TRANSITION_TO_TRACTION, c))
+    end = [P.LANDING_GLIDE, P.TRANSITION_TO_HOVER, P.HOVER_TO_PAD, P.LANDING, P.LANDED]
+    return seq + [(p, cycles) for p in end]
+
+
+#: Paper table "active_controllers" (plus the glide and the free-flight -> taut hand-over).
+def expected_controllers(phase: Phase, strategy: str) -> tuple[str, WinchMode]:
+    if phase is P.REENTRY:
+        return (FF, LF) if strategy == "free-flight" else (TT, RS)
+    return {
+        P.IDLE: ("-", LF),
+        P.TAKEOFF: (HO, LF),
+        P.HOVER_TO_START: (HO, LF),
+        P.TRANSITION_TO_GENERATION: (HO, GE),
+        P.TRACTION: (TT, GE),
+        P.TRANSITION_TO_TRACTION: (TT, GE),
+        P.LANDING_GLIDE: (FF, LF),
+        P.TRANSITION_TO_HOVER: (FF, LF),
+        P.HOVER_TO_PAD: (HO, LF),
+        P.LANDING: (HO, LF),
+        P.LANDED: ("-", LF),
+    }[phase]
+
+
+# every forward transition of a 2-cycle mission, for each strategy: (strategy, phase, cycle)
+CASES = sorted(
+    {(s, p, c) for s in STRATEGIES for p, c in expected_sequence(s, 2) if p is not P.LANDED},
+    key=lambda x: (STRATEGIES.index(x[0]), x[2], expected_sequence(x[0], 2).index((x[1], x[2]))),
+)
+
+
+def case_id(case: tuple[str, Phase, int]) -> str:
+    return f"{case[0]}-{case[1].name}-c{case[2]}"
+
+
+# breakers: (gate, label, change of the exit fields that unsets the gate)
+Breaker = Callable[[dict[str, Any], Params], dict[str, Any]]
+
+
+def _moved(f: dict[str, Any], dx: float, dy: float, dz: float) -> tuple[float, float, float]:
+    x, y, z = f["position"]
+    return (x + dx, y + dy, z + dz)
+
+
+BREAKERS: list[tuple[Gate, str, Breaker]] = [
+    (G.ARMED_ON_PAD, "disarmed", lambda f, p: {"armed": False}),
+    (G.ARMED_ON_PAD, "not-landed", lambda f, p: {"landed": False}),
+    (G.WIND_IN_WINDOW, "below-cut-in", lambda f, p: {"wind_speed": p.supervisor.cut_in_wind - 0.5}),
+    (G.WIND_IN_WINDOW, "above-cut-out", lambda f, p: {"wind_speed": p.supervisor.cut_out_wind + 1}),
+    (G.LAND_NOT_REQUESTED, "land-requested", lambda f, p: {"land_requested": True}),
+    (G.ALTITUDE_REACHED, "low", lambda f, p: {"position": _moved(f, 0, 0, -3.0)}),
+    (G.HOVER_ENGAGED, "not-hovering", lambda f, p: {"hovering": False}),
+    (G.AT_START_POINT, "off-by-10m", lambda f, p: {"position": _moved(f, 0, 10.0, 0)}),
+    (G.AT_START_POINT, "moving", lambda f, p: {"velocity": (0.0, 3.0, 0.0)}),
+    (G.TETHER_SLACK_OK, "pulling", lambda f, p: {"tether_force": 100.0}),
+    (G.TETHER_SLACK_OK, "overlong", lambda f, p: {"tether_length": f["tether_length"] + 10.0}),
+    (
+        G.AIRSPEED_OK,
+        "slow",
+        lambda f, p: {"airspeed": p.supervisor.tethered_min_airspeed - 1.0},
+    ),
+    (G.TETHER_TAUT, "slack", lambda f, p: {"tether_force": 10.0}),
+    (G.TETHERED_FLIGHT, "not-tethered", lambda f, p: {"in_tethered_flight": False}),
+    (
+        G.TETHER_AT_MAX_LENGTH,
+        "short",
+        lambda f, p: {"tether_length": p.supervisor.traction_end_length - 1.0},
+    ),
+    (
+        G.TETHER_AT_START_LENGTH,
+        "long",
+        lambda f, p: {"tether_length": p.supervisor.reentry_end_length + 1.0},
+    ),
+    (G.GLIDE_ALTITUDE_REACHED, "high", lambda f, p: {"position": _moved(f, 0, 0, 20.0)}),
+    (G.ABOVE_PAD, "off-by-5m", lambda f, p: {"position": _moved(f, 5.0, 0, 0)}),
+    (G.ABOVE_PAD, "moving", lambda f, p: {"velocity": (2.0, 0.0, 0.0)}),
+    (G.TOUCHED_DOWN, "airborne", lambda f, p: {"landed": False}),
+]
+
+BLOCKED_CASES = [
+    pytest.param(case, gate, breaker, id=f"{case_id(case)}-{gate.name}-{label}")
+    for case in CASES
+    for gate, label, breaker in BREAKERS
+    if gate & REQUIRED[case[1]]
+]
+
+
+# --------------------------------------------------------------------------------------------------
+# forward transitions
+
+
+def test_every_gate_has_a_breaker_and_is_required_somewhere():
+    broken = {g for g, _, _ in BREAKERS}
+    required = Gate.NONE
+    for mask in REQUIRED.values():
+        required |= mask
+    for gate in ALL_GATES:
+        assert gate in broken, gate
+        assert gate & required, f"{gate.name} gates no transition"
+
+
+@pytest.mark.parametrize("case", CASES, ids=case_id)
+def test_advances_when_all_required_gates_are_set(case):
+    strategy, phase, cycle = case
+    params = make_params(strategy, cycles=2)
+    sup, last, t = drive_to(phase, cycle, params)
+    assert last.required == REQUIRED[phase]
+    target = expected_next(phase, strategy, last_cycle=cycle == 2)
+    assert last.next_phase is target
+    out = sup.update(make_inputs(t, **exit_fields(phase, params)))
+    assert out.gates & REQUIRED[phase] == REQUIRED[phase]
+    assert out.phase is target
+    assert out.first_entry
+    assert out.phase_time == 0.0
+    assert any(e.startswith(f"{phase.name} -> {target.name}") for e in out.events), out.events
+
+
+@pytest.mark.parametrize(("case", "gate", "breaker"), BLOCKED_CASES)
+def test_does_not_advance_when_one_required_gate_is_missing(case, gate, breaker):
+    strategy, phase, cycle = case
+    params = make_params(strategy, cycles=2)
+    sup, _, t = drive_to(phase, cycle, params)
+    fields = exit_fields(phase, params)
+    fields.update(breaker(fields, params))
+    out = sup.update(make_inputs(t, **fields))
+    assert out.phase is phase
+    assert not out.first_entry
+    assert out.required == REQUIRED[phase]
+    assert out.missing == gate  # exactly this gate is missing: the log explains the stall
+    assert not out.events or out.events == ("land requested",)
+    assert out.cycle == cycle
+
+
+# --------------------------------------------------------------------------------------------------
+# cycles, strategies and the paper's table of active controllers
+
+
+@pytest.mark.parametrize("strategy", STRATEGIES)
+@pytest.mark.parametrize("cycles", [1, 3])
+def test_cycles_and_landing_after_the_last_cycle(strategy, cycles):
+    params = make_params(strategy, cycles)
+    sup, outputs = fly_mission(params)
+    visited = [(o.phase, o.cycle) for o in outputs if o.first_entry]
+    assert visited == expected_sequence(strategy, cycles)
+    assert sup.cycle == cycles
+    assert sup.completed_cycles == cycles
+    assert sup.abort_reason is None
+    assert [r.phase for r in sup.phase_log] == [p for p, _ in visited]
+    events = [e for o in outputs for e in o.events]
+    for c in range(1, cycles + 1):
+        assert f"TRACTION -> REENTRY (cycle {c})" in events
+    done = f"{cycles}/{cycles} cycles done"
+    assert f"REENTRY -> LANDING_GLIDE (cycle {cycles}, {done})" in events
+
+
+@pytest.mark.parametrize("strategy", STRATEGIES)
+def test_drone_request_and_winch_mode_follow_the_paper_table(strategy):
+    params = make_params(strategy, cycles=2)
+    _, outputs = fly_mission(params)
+    for o in outputs:
+        controller = DRONE_CONTROLLER[o.drone_request]
+        assert (controller, o.winch_mode) == expected_controllers(o.phase, strategy), o.phase
+    reentry = {o.drone_request for o in outputs if o.phase is P.REENTRY}
+    assert reentry == {
+        {
+            "free-flight": DroneRequest.REENTRY_FREE_FLIGHT,
+            "rotation": DroneRequest.REENTRY_ROTATION,
+            "climb-descend": DroneRequest.REENTRY_CLIMB_DESCEND,
+        }[strategy]
+    }
+
+
+def test_requests_and_targets_of_the_hover_phases():
+    params = make_params()
+    s = params.supervisor
+    _, outputs = fly_mission(params)
+    first = {o.phase: o for o in outputs if o.first_entry}
+    assert first[P.TAKEOFF].drone_request is DroneRequest.TAKEOFF
+    assert first[P.TAKEOFF].target == (0.0, 0.0, s.takeoff_altitude)
+    hover_to = first[P.HOVER_TO_START]
+    assert hover_to.drone_request is DroneRequest.HOVER_TO
+    x, y, z = hover_to.target
+    assert math.isclose(math.hypot(x, z), s.start_distance)
+    assert math.isclose(math.atan2(z, x), s.start_elevation)
+    assert y == 0.0  # azimuth 0: straight downwind
+    assert first[P.HOVER_TO_PAD].drone_request is DroneRequest.HOVER_TO_PAD
+    assert first[P.HOVER_TO_PAD].target == (0.0, 0.0, s.takeoff_altitude)
+    assert first[P.LANDING].drone_request is DroneRequest.LAND
+    assert first[P.TRACTION].target is None
+    assert first[P.LANDED].drone_request is DroneRequest.STAY_ON_PAD
+
+
+# --------------------------------------------------------------------------------------------------
+# aborts
+
+
+def abort_destination(phase: Phase, fields: dict[str, Any], params: Params) -> Phase:
+    """Where a land request in ``phase`` leads with the exit inputs ``fields`` (the spec)."""
+    if phase is P.IDLE:
+        return P.IDLE  # no take-off, nothing to abort
+    if phase is P.TAKEOFF:
+        return P.LANDING
+    if phase is P.HOVER_TO_START:
+        return P.HOVER_TO_PAD
+    if phase is P.TRANSITION_TO_GENERATION:
+        return P.HOVER_TO_PAD if fields["hovering"] else P.TRANSITION_TO_HOVER
+    if phase in (P.TRACTION, P.REENTRY, P.TRANSITION_TO_TRACTION):
+        high = fields["position"][2] > params.supervisor.landing_glide_altitude + 5.0
+        return P.LANDING_GLIDE if high else P.TRANSITION_TO_HOVER
+    return expected_next(phase, params.supervisor.strategy, last_cycle=True)  # already landing
+
+
+# each phase once per strategy (its first occurrence in a 2-cycle mission)
+FIRST_CASES = [c for c in CASES if c == next(d for d in CASES if d[:2] == c[:2])]
+ABORT_CASES = [
+    pytest.param(case, how, id=f"{case_id(case)}-{how}")
+    for case in FIRST_CASES
+    for how in ("method", "input")
+]
+
+
+@pytest.mark.parametrize(("case", "how"), ABORT_CASES)
+def test_land_request_in_each_phase(case, how):
+    strategy, phase, cycle = case
+    params = make_params(strategy, cycles=2)
+    sup, _, t = drive_to(phase, cycle, params)
+    fields = exit_fields(phase, params)  # all forward gates set: the abort must win
+    if how == "method":
+        sup.request_land()
+    else:
+        fields["land_requested"] = True
+    out = sup.update(make_inputs(t, **fields))
+    assert out.events[0] == "land requested"
+    assert out.phase is abort_destination(phase, fields, params)
+    assert not out.gates & G.LAND_NOT_REQUESTED
+    assert sup.land_requested
+    if phase in ABORTABLE_PHASES:
+        assert "abort: land requested" in out.events[1]
+        assert sup.abort_reason == "land requested"
+    if phase is P.IDLE:
+        assert out.missing == G.LAND_NOT_REQUESTED
+        return
+    # the abort path ends on the pad without any further traction
+    rest, _ = fly(sup, t + 1.0, lambda s: s.phase is P.LANDED, params)
+    assert all(o.phase is not P.TRACTION for o in rest)
+    assert sup.phase is P.LANDED
+
+
+@pytest.mark.parametrize(
+    ("altitude", "expected"), [(100.0, P.LANDING_GLIDE), (40.0, P.TRANSITION_TO_HOVER)]
+)
+def test_abort_from_traction_glides_only_when_high(altitude, expected):
+    params = make_params()
+    sup, _, t = drive_to(P.TRACTION, 1, params)
+    fields = exit_fields(P.TRACTION, params) | {"position": (90.0, 0.0, altitude)}
+    sup.request_land()
+    assert sup.update(make_inputs(t, **fields)).phase is expected
+
+
+def test_abort_from_transition_to_generation_after_leaving_hover():
+    params = make_params()
+    sup, _, t = drive_to(P.TRANSITION_TO_GENERATION, 0, params)
+    fields = exit_fields(P.TRANSITION_TO_GENERATION, params) | {"hovering": False}
+    sup.request_land()
+    assert sup.update(make_inputs(t, **fields)).phase is P.TRANSITION_TO_HOVER
+
+
+def test_landing_glide_margin_matches_the_spec():
+    assert LANDING_GLIDE_MARGIN == 5.0  # abort_destination above uses the same number
+
+
+@pytest.mark.parametrize("wind", [15.0, 3.0], ids=["above-cut-out", "below-cut-in"])
+@pytest.mark.parametrize(
+    "case",
+    [c for c in FIRST_CASES if c[0] == "free-flight" and c[1] in ABORTABLE_PHASES],
+    ids=case_id,
+)
+def test_wind_outside_the_window_aborts_after_the_persistence_time(case, wind):
+    strategy, phase, cycle = case
+    params = make_params(strategy, cycles=2)
+    sup, _, t = drive_to(phase, cycle, params)
+    fields = exit_fields(phase, params) | {"wind_speed": wind}
+    fields = _hold(phase, fields, params)
+    for dt in (0.0, 0.5 * WIND_ABORT_TIME, WIND_ABORT_TIME - 0.1):
+        out = sup.update(make_inputs(t + dt, **fields))
+        assert out.phase is phase, dt
+        assert not out.gates & G.WIND_IN_WINDOW
+    out = sup.update(make_inputs(t + WIND_ABORT_TIME, **fields))
+    assert out.phase is abort_destination(phase, fields, params)
+    assert "abort: wind" in out.events[0]
+    assert sup.abort_reason is not None and sup.abort_reason.startswith("wind")
+    assert not sup.land_requested
+
+
+def _hold(phase: Phase, fields: dict[str, Any], params: Params) -> dict[str, Any]:
+    """Exit fields changed so that the phase's forward transition waits (one gate broken)."""
+    for gate, _, breaker in BREAKERS:
+        if gate & REQUIRED[phase] and gate is not G.WIND_IN_WINDOW:
+            return fields | breaker(fields, params)
+    return fields  # HOVER_TO_START: the wind gate itself holds it
+
+
+def test_a_gust_shorter_than_the_persistence_time_does_not_abort():
+    params = make_params()
+    sup, _, t = drive_to(P.TRACTION, 1, params)
+    hold = _hold(P.TRACTION, exit_fields(P.TRACTION, params), params)
+    for k in range(4):  # out of the window for 0.6 T, back in, out again: the timer restarts
+        gusty = hold | {"wind_speed": 16.0 if k % 2 == 0 else 9.0}
+        for dt in (0.0, 0.3 * WIND_ABORT_TIME, 0.6 * WIND_ABORT_TIME):
+            assert sup.update(make_inputs(t + dt, **gusty)).phase is P.TRACTION
+        t += 0.6 * WIND_ABORT_TIME + 1.0
+    assert sup.abort_reason is None
+
+
+@pytest.mark.parametrize(
+    ("wind", "takes_off"),
+    [(3.99, False), (4.0, True), (7.0, True), (14.0, True), (14.01, False), (0.0, False)],
+)
+def test_take_off_only_inside_the_wind_window(wind, takes_off):
+    params = make_params()
+    assert (params.supervisor.cut_in_wind, params.supervisor.cut_out_wind) == (4.0, 14.0)
+    sup = Supervisor(params)
+    outs = [sup.update(make_inputs(float(k), armed=True, wind_speed=wind)) for k in range(30)]
+    assert (outs[-1].phase is P.TAKEOFF) is takes_off
+    if not takes_off:
+        assert all(o.phase is P.IDLE for o in outs)
+        assert outs[-1].missing == G.WIND_IN_WINDOW
+        assert sup.abort_reason is None  # waiting on the pad is no abort
+
+
+def test_no_take_off_while_disarmed():
+    sup = Supervisor(make_params())
+    out = sup.update(make_inputs(0.0))
+    assert out.phase is P.IDLE
+    assert out.missing == G.ARMED_ON_PAD
+    assert out.drone_request is DroneRequest.STAY_ON_PAD
+
+
+# --------------------------------------------------------------------------------------------------
+# the gate mask, the phase log, purity
+
+
+def test_gate_mask_is_complete_in_every_phase():
+    """All gates are evaluated whatever the phase: on the pad, disarmed, 7 m/s wind."""
+    out = Supervisor(make_params()).update(make_inputs(0.0))
+    expected = (
+        G.WIND_IN_WINDOW
+        | G.LAND_NOT_REQUESTED
+        | G.TETHER_SLACK_OK  # 5 m of tether, 0.3 m away, no force
+        | G.TETHER_AT_START_LENGTH
+        | G.GLIDE_ALTITUDE_REACHED
+        | G.ABOVE_PAD
+        | G.TOUCHED_DOWN
+    )
+    assert out.gates == expected
+    assert out.required == REQUIRED[P.IDLE]
+    assert out.missing == G.ARMED_ON_PAD
+    assert gate_names(out.missing) == "ARMED_ON_PAD"
+    assert gate_names(G.NONE) == "-"
+
+
+def test_a_stuck_transition_explains_itself():
+    params = make_params()
+    sup, _, t = drive_to(P.HOVER_TO_START, 0, params)
+    fields = exit_fields(P.HOVER_TO_START, params)
+    fields["tether_length"] += 20.0  # the winch did not reel in: too much tether out
+    fields["velocity"] = (0.0, 0.0, 2.0)
+    outs = [sup.update(make_inputs(t + k, **fields)) for k in range(5)]
+    assert all(o.phase is P.HOVER_TO_START for o in outs)
+    assert gate_names(outs[-1].missing) == "AT_START_POINT|TETHER_SLACK_OK"
+    assert outs[-1].phase_time == pytest.approx(outs[0].phase_time + 4.0)
+
+
+def test_gate_and_phase_values_are_append_only():
+    assert [(p.name, p.value) for p in Phase] == [
+        ("IDLE", 0),
+        ("TAKEOFF", 1),
+        ("HOVER_TO_START", 2),
+        ("TRANSITION_TO_GENERATION", 3),
+        ("TRACTION", 4),
+        ("REENTRY", 5),
+        ("TRANSITION_TO_HOVER", 6),
+        ("HOVER_TO_PAD", 7),
+        ("LANDING", 8),
+        ("LANDED", 9),
+        ("TRANSITION_TO_TRACTION", 10),
+        ("LANDING_GLIDE", 11),
+    ]
+    assert [g.value for g in ALL_GATES] == [1 << k for k in range(len(ALL_GATES))]
+    assert [g.name for g in ALL_GATES][:3] == [
+        "ARMED_ON_PAD",
+        "WIND_IN_WINDOW",
+        "LAND_NOT_REQUESTED",
+    ]
+    assert [w.value for w in WinchMode] == [0, 1, 2]
+    assert DroneRequest.STAY_ON_PAD == 0 and DroneRequest.LANDING_GLIDE == 12
+    assert set(DRONE_CONTROLLER) == set(DroneRequest)
+
+
+def test_strategies_match_the_parameter_choices():
+    field = next(f for f in dataclasses.fields(SupervisorParams) if f.name == "strategy")
+    assert set(field.metadata["choices"]) == {s.value for s in ReentryStrategy}
+
+
+def test_phase_log_is_contiguous_and_closed():
+    params = make_params(cycles=1)
+    sup, outputs = fly_mission(params)
+    log = sup.phase_log
+    assert log[0].phase is P.IDLE and log[0].start == 0.0
+    for a, b in itertools.pairwise(log):
+        assert a.end == b.start
+        assert a.start <= a.end
+    assert log[-1].phase is P.LANDED and log[-1].end is None
+    assert sum(1 for o in outputs if o.first_entry) == len(log)
+
+
+def test_time_must_not_go_backwards():
+    sup = Supervisor(make_params())
+    sup.update(make_inputs(5.0))
+    sup.update(make_inputs(5.0))  # equal times are fine (dt = 0)
+    with pytest.raises(ValueError, match="backwards"):
+        sup.update(make_inputs(4.0))
+    with pytest.raises(ValueError, match="finite"):
+        sup.update(make_inputs(math.nan))
+
+
+def test_deterministic_and_one_step_per_update():
+    params = make_params("rotation", cycles=2)
+    (a, outs_a), (b, outs_b) = fly_mission(params), fly_mission(params)
+    assert outs_a == outs_b
+    assert a.phase_log == b.phase_log
+    changes = [o for o in outs_a if o.first_entry][1:]
+    assert all(len([e for e in o.events if "->" in e]) == 1 for o in changes)
+    assert a.period == pytest.approx(1.0 / params.supervisor.rate_hz)
+
+
+def test_groundstation_imports_neither_sim_nor_firmware():
+    root = Path(__file__).resolve().parents[1] / "groundstation"
+    for path in root.glob("*.py"):
+        tree = ast.parse(path.read_text())
+        for node in ast.walk(tree):
+            names: list[str] = []
+            if isinstance(node, ast.Import):
+                names = [a.name for a in node.names]
+            elif isinstance(node, ast.ImportFrom):
+                names = [node.module or ""]
+            for name in names:
+                assert name.split(".")[0] not in ("sim", "firmware_py"), (path.name, name)
