@@ -5,38 +5,38 @@ v = r_w lambda' [m/s] (> 0 reels out), machine torque T [N m] (> 0 brakes reel-o
 
     J lambda'' = F r_w - T - beta_f lambda'.
 
-Both controllers are static maps from the measured tether force F [N] and reel speed v [m/s] to a
-torque command, meant to be called at ``winch_control.rate_hz`` with the command held in between.
+Both controllers map the measured tether force F [N] and reel speed v [m/s] to a torque command and
+are meant to be called at ``winch_control.rate_hz`` with the command held in between; their only
+state is a low-pass of the force fed forward by the speed controllers (:meth:`reset` on phase entry).
 
 Generation: the quasi-steady optimal traction law T = k lambda'^2 with the corrected constant
-k = 4 C_F r_w^3 (:func:`generation_constant`), wrapped in a lower and an upper force limit
-(as WinchControllers.jl: lower force limit / square-root speed law / upper force limit).
+k = 4 C_F r_w^3 (:func:`generation_constant`), inside a lower and an upper force limit (as
+WinchControllers.jl: lower force limit / square-root speed law / upper force limit).
 
-Reentry with taut tether: speed control on a negative reel-speed reference, inside the same force
-limits.
+Reentry with taut tether: speed control on a negative reel-speed reference, inside the same limits.
 
 How the limits work. A torque-driven drum turning at constant speed obeys F r_w = T + beta_f lambda'
 exactly, whatever the kite or the tether does, so a force limit F_lim is held by the torque
-T_hold = F_lim r_w - beta_f lambda'. Each limit is the force controller
+F_lim r_w - beta_f lambda'. Each limit is the force controller
 
     T_hold(F_lim) = F_lim r_w - beta_f lambda' + K_f (F_lim - F)        (K_f = force_limit_gain)
 
-whose steady state is F = F_lim exactly; K_f only speeds up the transients (with it the net drum
-torque is (F - F_lim)(r_w + K_f)). The command is the speed law (or speed controller) clamped from
-below by T_hold(F_min) and from above by T_hold(F_max), the upper limit having the last word. In
-steady state this selects exactly as the three states of WinchControllers.jl do (speed law for
-F_min <= F <= F_max, a force controller at each limit) and it is continuous, so the hand-over
-between the three is bumpless.
+whose steady state is F = F_lim exactly; K_f only speeds up the transients (the net drum torque is
+(F - F_lim)(r_w + K_f)). The command is the speed law (or speed controller) clamped from below by
+T_hold(F_min) and from above by T_hold(F_max), the upper limit having the last word. In steady state
+this selects exactly as the three states of WinchControllers.jl (speed law for F_min <= F <= F_max, a
+force controller at each limit), and it is continuous, so the hand-over between them is bumpless.
 
 Which way the force moves: in the quasi-steady model F = C_F (v_w cos(theta) cos(phi) - v)^2 a faster
 reel-out gives a lower force. To raise the force the winch must reel out slower, i.e. brake MORE
-(larger T); to lower it, brake less. At a constant drum speed F = (T + beta_f lambda') / r_w, so the
+(larger T); to lower it, brake less. At a constant drum speed F = (T + beta_f lambda') / r_w: the
 force follows the torque directly.
 
-A lower force limit alone can reel in without bound when the tether is slack (F ~ 0 while the limit
-keeps braking), so both controllers also bound the reel-in speed: the torque is clamped from above by
-the speed controller on v_floor = -max_reel_in_speed (docs/winch.md). Everything ends in
-:func:`groundstation.low_force.limit_torque` (machine torque and power limits).
+A lower force limit alone would reel in without bound on a slack tether (F ~ 0 while the limit keeps
+braking), so both controllers also bound the reel-in speed: the torque is clamped from above by the
+speed controller on v_floor = -max_reel_in_speed. Everything ends in
+:func:`groundstation.low_force.limit_torque` (machine torque and power limits). docs/winch.md has the
+derivations and the numbers.
 """
 
 from __future__ import annotations
@@ -46,6 +46,13 @@ from enum import IntEnum
 
 from awe_core.params import Params, Winch, WinchControl
 from groundstation.low_force import limit_torque
+
+# Low-pass time constant [s] of the force fed forward by the speed controllers (not in params.py).
+# Fed forward raw and sampled at 100 Hz, the force cancels the tether's pull on the drum a sample late
+# and leaves the tether-drone mode (13-18 rad/s at 200-100 m) undamped, even slightly excited;
+# low-passed, the drum acts as the speed loop's damper at that mode, while the feedforward still
+# removes the steady-state offset F r_w / k_s of a proportional speed loop (docs/winch.md).
+FEEDFORWARD_TIME_CONSTANT = 0.2
 
 
 class WinchLimit(IntEnum):
@@ -107,23 +114,46 @@ def optimal_operating_point(
 
 
 class _ForceLimitedWinch:
-    """Shared pieces: the force-limit torques, the reel-in bound and the drive limits."""
+    """Shared pieces: force-limit torques, reel-in bound, force feedforward filter, drive limits."""
 
-    def __init__(self, params: Params, max_reel_in_speed: float) -> None:
+    def __init__(
+        self, params: Params, max_reel_in_speed: float, feedforward_time_constant: float
+    ) -> None:
         if not max_reel_in_speed >= 0.0:
             raise ValueError("max_reel_in_speed must be >= 0 (m/s)")
+        if not feedforward_time_constant >= 0.0:
+            raise ValueError("feedforward_time_constant must be >= 0 (s)")
         self.winch: Winch = params.winch
         self.config: WinchControl = params.winch_control
-        self.max_reel_in_speed = max_reel_in_speed
+        self.max_reel_in_speed = max_reel_in_speed  # m/s
+        self.feedforward_time_constant = feedforward_time_constant  # s
         self.limit = WinchLimit.NONE
-        self.torque = 0.0
+        self.torque = 0.0  # N m, last command
+        self.filtered_force: float | None = None  # N, force fed forward by the speed controllers
 
     def reset(self) -> None:
-        """Forget the last command (the laws are static: nothing else to re-initialise)."""
+        """Re-initialise on phase entry: the force filter restarts from the next measurement."""
         self.limit = WinchLimit.NONE
         self.torque = 0.0
+        self.filtered_force = None
 
-    def force_hold_torque(self, force_limit: float, tether_force: float, reel_speed: float) -> float:
+    def _filter_force(self, tether_force: float) -> float:
+        """One step (1 / rate_hz) of the first-order low-pass on the measured force [N].
+
+        Backward Euler (stable for any time constant); starts at the first measurement after
+        :meth:`reset` (bumpless). A time constant of 0 passes the measurement through.
+        """
+        if self.filtered_force is None:
+            self.filtered_force = tether_force
+        else:
+            dt = 1.0 / self.config.rate_hz
+            alpha = dt / (self.feedforward_time_constant + dt)
+            self.filtered_force += alpha * (tether_force - self.filtered_force)
+        return self.filtered_force
+
+    def force_hold_torque(
+        self, force_limit: float, tether_force: float, reel_speed: float
+    ) -> float:
         """Torque [N m] of the force controller on ``force_limit`` [N] (steady state F = limit).
 
         F_lim r_w - beta_f lambda' + K_f (F_lim - F): the feedforward holds the limit at constant
@@ -136,27 +166,31 @@ class _ForceLimitedWinch:
             + self.config.force_limit_gain * (force_limit - tether_force)
         )
 
-    def speed_torque(self, speed_reference: float, tether_force: float, reel_speed: float) -> float:
+    def speed_torque(
+        self, speed_reference: float, force_feedforward: float, reel_speed: float
+    ) -> float:
         """Torque [N m] of the speed controller on ``speed_reference`` [m/s].
 
-        F r_w - beta_f lambda' - k_s (v_ref - v), k_s = reentry_speed_gain [N m s/m]: the measured
-        force and the friction are fed forward, so that the drum obeys (J / r_w) v' = -k_s (v - v_ref)
+        F_ff r_w - beta_f lambda' - k_s (v_ref - v), k_s = reentry_speed_gain [N m s/m], F_ff [N] the
+        low-passed measured force: with F_ff = F the drum obeys (J / r_w) v' = -k_s (v - v_ref)
         (time constant J / (r_w k_s), 31 ms for the defaults) and settles at v_ref exactly.
         """
         drum_speed = reel_speed / self.winch.radius
         return (
-            tether_force * self.winch.radius
+            force_feedforward * self.winch.radius
             - self.winch.friction * drum_speed
             - self.config.reentry_speed_gain * (speed_reference - reel_speed)
         )
 
-    def _limited(self, torque: float, tether_force: float, reel_speed: float) -> float:
+    def _limited(
+        self, torque: float, tether_force: float, reel_speed: float, force_feedforward: float
+    ) -> float:
         """Apply lower force limit, reel-in bound, upper force limit, drive limits (in this order)."""
         limit = WinchLimit.NONE
         lower = self.force_hold_torque(self.config.min_force, tether_force, reel_speed)
         if lower > torque:
             torque, limit = lower, WinchLimit.LOWER_FORCE
-        floor = self.speed_torque(-self.max_reel_in_speed, tether_force, reel_speed)
+        floor = self.speed_torque(-self.max_reel_in_speed, force_feedforward, reel_speed)
         if floor < torque:
             torque, limit = floor, WinchLimit.REEL_IN_SPEED
         upper = self.force_hold_torque(self.config.max_force, tether_force, reel_speed)
@@ -176,17 +210,24 @@ class GenerationController(_ForceLimitedWinch):
 
     Speed law: T_law = k lambda'^2 - beta_f lambda' for lambda' > 0 (so that the total braking torque
     on the drum, machine plus bearing friction, is k lambda'^2 and the equilibrium is exactly
-    F = 4 C_F v_r^2), and 0 for lambda' <= 0, so that the tether pays out from rest. Around it the
+    F = 4 C_F v_r^2), and 0 for lambda' <= 0, so that the tether pays out from rest. Around it: the
     lower force limit (brake more when F < min_force), the reel-in bound (never reel in faster than
-    ``max_reel_in_speed``, default |winch_control.reentry_speed| = 3 m/s; 0 means: when the force
-    cannot be held the winch stops instead of reeling in) and the upper force limit (brake less when
+    ``max_reel_in_speed`` [m/s], default |winch_control.reentry_speed| = 3 m/s; 0: when min_force
+    cannot be held the winch stops instead of reeling in), the upper force limit (brake less when
     F > max_force), then the machine's torque and power limits.
+    ``feedforward_time_constant`` [s] filters the force fed forward by the reel-in bound.
     """
 
-    def __init__(self, params: Params, *, max_reel_in_speed: float | None = None) -> None:
+    def __init__(
+        self,
+        params: Params,
+        *,
+        max_reel_in_speed: float | None = None,
+        feedforward_time_constant: float = FEEDFORWARD_TIME_CONSTANT,
+    ) -> None:
         if max_reel_in_speed is None:
             max_reel_in_speed = abs(params.winch_control.reentry_speed)
-        super().__init__(params, max_reel_in_speed)
+        super().__init__(params, max_reel_in_speed, feedforward_time_constant)
         self.gain = generation_constant(params)  # N m s^2
 
     def law_torque(self, reel_speed: float) -> float:
@@ -198,7 +239,8 @@ class GenerationController(_ForceLimitedWinch):
 
     def update(self, tether_force: float, reel_speed: float) -> float:
         """Torque command [N m] for the measured tether force [N] and reel speed [m/s]."""
-        return self._limited(self.law_torque(reel_speed), tether_force, reel_speed)
+        feedforward = self._filter_force(tether_force)
+        return self._limited(self.law_torque(reel_speed), tether_force, reel_speed, feedforward)
 
 
 class ReentryController(_ForceLimitedWinch):
@@ -206,10 +248,11 @@ class ReentryController(_ForceLimitedWinch):
 
     The paper's law T = -k_reentry (L'_ref - L') (k_reentry = reentry_speed_gain [N m s/m]) brakes
     when the tether reels in slower than L'_ref. Alone it settles at L' = L'_ref + F r_w / k_reentry
-    (0.8 m/s short of -3 m/s at 200 N); with ``force_feedforward`` (default) the measured force and the
-    friction are fed forward (:meth:`speed_torque`) and it settles at L'_ref. The upper force limit
-    makes the winch reel in slower, or pay out, rather than let the force exceed max_force; the lower
-    force limit reels in faster to keep min_force, but never faster than ``max_reel_in_speed``
+    (0.8 m/s short of -3 m/s at 200 N); with ``force_feedforward`` (default) the low-passed measured
+    force and the friction are fed forward (:meth:`speed_torque`) and it settles at L'_ref
+    (``speed_reference`` [m/s], default winch_control.reentry_speed). The upper force limit makes
+    the winch reel in slower, or pay out, rather than let the force exceed max_force; the lower force
+    limit reels in faster to keep min_force, but never faster than ``max_reel_in_speed`` [m/s]
     (default 2 |L'_ref|). A tether that stays slack is the supervisor's business (low-force
     controller).
     """
@@ -221,18 +264,22 @@ class ReentryController(_ForceLimitedWinch):
         speed_reference: float | None = None,
         max_reel_in_speed: float | None = None,
         force_feedforward: bool = True,
+        feedforward_time_constant: float = FEEDFORWARD_TIME_CONSTANT,
     ) -> None:
-        reference = params.winch_control.reentry_speed if speed_reference is None else speed_reference
+        reference = (
+            params.winch_control.reentry_speed if speed_reference is None else speed_reference
+        )
         if max_reel_in_speed is None:
             max_reel_in_speed = 2.0 * abs(reference)
-        super().__init__(params, max_reel_in_speed)
+        super().__init__(params, max_reel_in_speed, feedforward_time_constant)
         self.speed_reference = reference  # m/s
         self.force_feedforward = force_feedforward
 
     def update(self, tether_force: float, reel_speed: float) -> float:
         """Torque command [N m] for the measured tether force [N] and reel speed [m/s]."""
+        feedforward = self._filter_force(tether_force)
         if self.force_feedforward:
-            torque = self.speed_torque(self.speed_reference, tether_force, reel_speed)
+            torque = self.speed_torque(self.speed_reference, feedforward, reel_speed)
         else:
             torque = -self.config.reentry_speed_gain * (self.speed_reference - reel_speed)
-        return self._limited(torque, tether_force, reel_speed)
+        return self._limited(torque, tether_force, reel_speed, feedforward)
