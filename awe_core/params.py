@@ -336,8 +336,12 @@ class Tethered:
         10.0, "N", "rotor thrust along the nose in taut-tether flight (room for moments)", ge=0
     )
     max_turn_rate: float = spec(
-        1.0, "rad/s", "largest rate of the velocity-angle reference tracking", gt=0
+        1.0, "rad/s", "largest rate of the heading (psi_L) about the tether", gt=0
     )
+    max_sideslip: float = spec(
+        0.25, "rad", "largest lead of the nose over the velocity (below lateral-wing stall)", gt=0
+    )
+    lead_gain: float = spec(1.0, "-", "nose lead per rad of velocity-angle error", gt=0)
     loops: str = spec(
         "down", "-", "turn direction at the sides of the figure of eight", choices=("down", "up")
     )

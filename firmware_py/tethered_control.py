@@ -96,6 +96,8 @@ class TetheredController:
         self.params = params
         self.k = gains.tethered_attitude
         self.max_turn_rate = params.tethered.max_turn_rate
+        self.max_sideslip = params.tethered.max_sideslip
+        self.lead_gain = params.tethered.lead_gain
         self.planner = FigureEightPlanner(params)
 
     def reset(self, state: VehicleState) -> None:
@@ -124,11 +126,14 @@ class TetheredController:
             elif err * turning < 0.0:
                 err += turning * 2.0 * math.pi  # go round the long way: downwards
         angles = tether_euler_from_dcm(state.H, elevation, azimuth)
-        phi_l, theta_l, _ = angles.tolist()
+        phi_l, theta_l, psi_l = angles.tolist()
         k = self.k
-        # nu = pi/2 - psi_L for a drone aligned with the tether, so psi_L' = -nu'
-        turn = max(-self.max_turn_rate, min(self.max_turn_rate, k * err))
-        euler_rates = (-k * phi_l, -k * theta_l, -turn)
+        # The nose leads the velocity by a side-slip proportional to the nu error, limited below
+        # the lateral wings' stall; nu = pi/2 - psi_L for a drone aligned with the tether.
+        lead = max(-self.max_sideslip, min(self.max_sideslip, self.lead_gain * err))
+        psi_ref = math.pi / 2 - (nu + lead)
+        turn = max(-self.max_turn_rate, min(self.max_turn_rate, k * wrap_angle(psi_ref - psi_l)))
+        euler_rates = (-k * phi_l, -k * theta_l, turn)
         rate_ref = tether_body_rates(angles, euler_rates)
         # rotation of the tether frame: azimuth rate about z_F, elevation rate about L_W
         r2 = x * x + y * y
