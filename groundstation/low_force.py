@@ -4,8 +4,9 @@ Keeps the unrolled tether a constant extra length Delta L longer than the drone'
 tether stays slack without piling up: L_ref = |p_F| + Delta L. The paper uses a PD with a filtered
 derivative; here the derivative is taken from the measured reel speed and the drone's radial speed (no
 filter needed), and the gains follow from the drum model J lambda'' = -T - beta_f lambda' (tether slack):
-with L = L_0 + r_w lambda, T = -(J/r_w)(w_n^2 e + 2 zeta w_n e') + beta_f lambda' + (J/r_w) L''_ref gives
-e'' + 2 zeta w_n e' + w_n^2 e = 0 for e = L_ref - L.
+with L = L_0 + r_w lambda, T = -(J/r_w)(w_n^2 e + 2 zeta w_n e') + beta_f lambda' gives
+e'' + 2 zeta w_n e' + w_n^2 e = L''_ref for e = L_ref - L (the reference acceleration is not fed
+forward: the slack Delta L absorbs the small lag while the drone accelerates).
 """
 
 from __future__ import annotations
