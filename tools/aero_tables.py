@@ -99,11 +99,11 @@ class BoxWingAeroModel:
     #: Total lateral (vertical) wing area [m²]: twice the baseline, as the paper finally chose.
     lateral_surface_m2: float = 0.42
     #: Effective aspect ratio of one lateral panel [-] (low-aspect-ratio side-force slope).
-    lateral_aspect_ratio: float = 2.5
+    lateral_aspect_ratio: float = 4.6
     #: Span efficiency of the lateral panels [-] (their induced drag in side-slip).
     lateral_span_efficiency: float = 1.0
     #: Centre of the lateral-wing stall sigmoid, in lateral incidence β_l [deg].
-    lateral_stall_deg: float = 18.0
+    lateral_stall_deg: float = 20.0
     #: Width (e-folding) of the lateral stall sigmoid [deg].
     lateral_stall_width_deg: float = 3.0
     #: Flat-plate normal-force coefficient at 90° incidence, per plate area [-] (AR ≈ 5-7 plates).
