@@ -75,17 +75,22 @@ def test_surface_moments_scale_with_dynamic_pressure():
     assert np.all(np.abs(deltas[0]) > 0)
 
 
-def test_spinning_rotors_conserve_total_angular_momentum():
-    """With thrust and drag switched off, rotor momentum h along z_B is internal: H^T (I w + h)."""
-    params = make_params(
+def rotors_without_forces(rotor_inertia: float):
+    """Rigid body with spinning rotors whose thrust and drag torque are negligible."""
+    return make_params(
         "aero.enabled=false",
         "tether.enabled=false",
         "ground.enabled=false",
         "wind.speed=0",
         "propellers.thrust_coeff=1e-30",
         "propellers.drag_coeff=1e-30",
-        "propellers.rotor_inertia=0.05",
+        f"propellers.rotor_inertia={rotor_inertia}",
     )
+
+
+def test_spinning_rotors_conserve_total_angular_momentum():
+    """With thrust and drag switched off, rotor momentum h along z_B is internal: H^T (I w + h)."""
+    params = rotors_without_forces(0.05)
     plant = Plant(params)
     w_rot = np.array([900.0, 900.0, 300.0, 300.0])
     x = initial_state(params, position=(0.0, 0.0, 0.0), rotor_speeds=w_rot)
@@ -104,15 +109,7 @@ def test_spinning_rotors_conserve_total_angular_momentum():
         np.testing.assert_allclose(total(x), l0, atol=1e-7 * np.linalg.norm(l0))
     np.testing.assert_allclose(x[ROTORS], w_rot)
     # and the gyroscopic term matters: without it the body would not precess like this
-    no_h = make_params(
-        "aero.enabled=false",
-        "tether.enabled=false",
-        "ground.enabled=false",
-        "wind.speed=0",
-        "propellers.thrust_coeff=1e-30",
-        "propellers.drag_coeff=1e-30",
-        "propellers.rotor_inertia=0",
-    )
+    no_h = rotors_without_forces(0.0)
     y = initial_state(no_h, position=(0.0, 0.0, 0.0), rotor_speeds=w_rot)
     y[RATES] = (0.5, -0.3, 0.2)
     y = Plant(no_h).step(y, u, 0.0, 20000)
