@@ -238,10 +238,15 @@ class FlightSoftware:
             rotor_speeds, surfaces, delivered, scale = np.zeros(4), np.zeros(3), 0.0, 1.0
         else:
             qbar = dynamic_pressure(self.params.environment.air_density, state.airspeed)
-            shaped = moment.copy()
-            shaped[2] = self.yaw_shaper.shape(float(moment[2]), sum(self._rotor_speeds) / 4.0)
+            mean_speed = sum(self._rotor_speeds) / 4.0
             crosswind = self.mode == FlightMode.FREE_FLIGHT
-            alloc = self.allocator.allocate(thrust, shaped, qbar, move_thrust=not crosswind)
+            alloc = self.allocator.allocate(
+                thrust,
+                moment,
+                qbar,
+                move_thrust=not crosswind,
+                rotor_yaw_filter=lambda m: self.yaw_shaper.shape(m, mean_speed),
+            )
             rotor_speeds, surfaces = alloc.rotor_speeds, alloc.surfaces
             delivered, scale = alloc.thrust, alloc.moment_scale
         self.delivered_thrust = delivered  # the observer must see what the rotors deliver

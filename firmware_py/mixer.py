@@ -9,6 +9,7 @@ is kept before thrust (as PX4's control allocator desaturates).
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from dataclasses import dataclass
 
 import numpy as np
@@ -92,7 +93,12 @@ class ControlAllocator:
         return s_lo
 
     def allocate(
-        self, thrust: float, moment: Array, dynamic_pressure: float, move_thrust: bool = True
+        self,
+        thrust: float,
+        moment: Array,
+        dynamic_pressure: float,
+        move_thrust: bool = True,
+        rotor_yaw_filter: Callable[[float], float] | None = None,
     ) -> Allocation:
         """Rotor speeds and surface deflections for thrust [N] and body moments [N m].
 
@@ -100,6 +106,7 @@ class ControlAllocator:
         thrust, then the moment about z_B (which rotors make only through their drag torque).
         With ``move_thrust`` False (crosswind flight, where rotor thrust along the nose would
         accelerate the drone) the thrust is kept and the tilt moments give way instead.
+        ``rotor_yaw_filter`` shapes the z_B moment left to the rotors (after the surfaces' share).
         Written on plain floats: it runs every flight-software step.
         """
         mx, my, mz = np.asarray(moment, dtype=float).tolist()
@@ -111,6 +118,8 @@ class ControlAllocator:
                 surfaces[i] = max(-1.0, min(1.0, mi / authority))
                 rest.append(mi - surfaces[i] * authority)
             mx, my, mz = rest
+        if rotor_yaw_filter is not None:
+            mz = rotor_yaw_filter(mz)
         m_tilt = [r[0] * mx + r[1] * my for r in self._per_moment]
         m_yaw = [r[2] * mz for r in self._per_moment]
         m = [a + b for a, b in zip(m_tilt, m_yaw, strict=True)]
