@@ -221,7 +221,7 @@ class HoverDemo:
                 state = loop.vehicle_state()
                 self.step_time += loop.fsw.dt
                 if loop.step_count >= next_log:  # metrics and log at the log rate
-                    self._measure(state, log_every * loop.plant.dt)
+                    self._measure(state)
                     log.write(self._row(state))
                     next_log += log_every
                 if step.done(loop, state, self.step_time):
@@ -241,7 +241,7 @@ class HoverDemo:
                 print(f"hover-demo: t = {self.loop.t:7.1f} s  {step.name}", file=sys.stderr)
             step.start(self.loop, state)
 
-    def _measure(self, s: VehicleState, interval: float) -> None:
+    def _measure(self, s: VehicleState) -> None:
         loop = self.loop
         tm = loop.telemetry
         name = self.steps[self.step_index].name
