@@ -60,3 +60,15 @@ def test_steering_json_has_the_documented_keys(tmp_path):
     assert abs(result["r_parallel_m"] - 2 * 11 / (1.225 * 0.21)) < 1e-6
     assert len(result["speeds_mps"]) == len(result["r_top_m"]) == len(result["r_bottom_m"])
     assert (tmp_path / "s" / "steering_radius_vs_speed.png").exists()
+
+
+def test_summary_table_lists_every_key_aligned():
+    from tools.cli import summary_table
+
+    table = summary_table(
+        {"landed": True, "touchdown_speed_mps": 0.3217, "failure": None, "slack_m": [2.1, 3.9]}
+    )
+    lines = table.splitlines()
+    assert len(lines) == 4
+    assert len({line.index(line.split()[1]) for line in lines}) == 1  # values in one column
+    assert "0.322" in table and "-" in lines[2] and "[2.1, 3.9]" in table

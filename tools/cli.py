@@ -65,8 +65,22 @@ def _cmd_run(args: argparse.Namespace, params: Params) -> int:
     if args.json:
         print(json.dumps(json.loads((out / "summary.json").read_text())))
     elif not args.quiet:
-        print((out / "summary.json").read_text(), file=sys.stderr)
+        print(summary_table(json.loads((out / "summary.json").read_text())), file=sys.stderr)
     return 0
+
+
+def summary_table(summary: dict) -> str:
+    """The summary as an aligned two-column table for the terminal."""
+
+    def fmt(v: object) -> str:
+        if isinstance(v, float):
+            return f"{v:.3g}" if abs(v) < 1e4 else f"{v:.0f}"
+        if isinstance(v, list):
+            return "[" + ", ".join(fmt(x) for x in v) + "]"
+        return "-" if v is None else str(v)
+
+    width = max(len(k) for k in summary)
+    return "\n".join(f"  {k:<{width}}  {fmt(v)}" for k, v in summary.items())
 
 
 def _cmd_steering(args: argparse.Namespace, params: Params) -> int:
