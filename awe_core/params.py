@@ -397,6 +397,14 @@ class Supervisor:
     start_elevation: float = spec(
         0.436, "rad", "elevation of the generation start point (25 deg)", gt=0, lt=1.5
     )
+    start_azimuth: float = spec(
+        -0.35,
+        "rad",
+        "azimuth of the generation start point; the crosswind dash of the transition then "
+        "crosses the middle (towards + azimuth)",
+        ge=-1.0,
+        le=1.0,
+    )
     traction_end_length: float = spec(
         200.0, "m", "traction ends when the tether reaches this length", gt=0
     )

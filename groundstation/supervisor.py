@@ -392,11 +392,12 @@ def winch_mode(phase: Phase, strategy: ReentryStrategy) -> WinchMode:
 
 def start_point(params: Params) -> Vec3:
     """Generation start point in F [m]: distance start_distance, elevation start_elevation,
-    azimuth 0 (straight downwind)."""
+    azimuth start_azimuth (from the downwind direction x_F)."""
     s = params.supervisor
+    horizontal = s.start_distance * math.cos(s.start_elevation)
     return (
-        s.start_distance * math.cos(s.start_elevation),
-        0.0,
+        horizontal * math.cos(s.start_azimuth),
+        horizontal * math.sin(s.start_azimuth),
         s.start_distance * math.sin(s.start_elevation),
     )
 

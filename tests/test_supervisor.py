@@ -296,7 +296,18 @@ BREAKERS: list[tuple[Gate, str, Breaker]] = [
     (G.LAND_NOT_REQUESTED, "land-requested", lambda f, p: {"land_requested": True}),
     (G.ALTITUDE_REACHED, "low", lambda f, p: {"position": _moved(f, 0, 0, -3.0)}),
     (G.HOVER_ENGAGED, "not-hovering", lambda f, p: {"hovering": False}),
-    (G.AT_START_POINT, "off-by-10m", lambda f, p: {"position": _moved(f, 0, 10.0, 0)}),
+    (
+        G.AT_START_POINT,
+        "off-by-10m",  # sideways on the sphere, so the tether stays as slack as it was
+        lambda f, p: {
+            "position": _moved(
+                f,
+                -10.0 * math.sin(p.supervisor.start_azimuth),
+                10.0 * math.cos(p.supervisor.start_azimuth),
+                0,
+            )
+        },
+    ),
     (G.AT_START_POINT, "moving", lambda f, p: {"velocity": (0.0, 3.0, 0.0)}),
     (G.TETHER_SLACK_OK, "pulling", lambda f, p: {"tether_force": 100.0}),
     (G.TETHER_SLACK_OK, "overlong", lambda f, p: {"tether_length": f["tether_length"] + 10.0}),
@@ -426,9 +437,9 @@ def test_requests_and_targets_of_the_hover_phases():
     hover_to = first[P.HOVER_TO_START]
     assert hover_to.drone_request is DroneRequest.HOVER_TO
     x, y, z = hover_to.target
-    assert math.isclose(math.hypot(x, z), s.start_distance)
-    assert math.isclose(math.atan2(z, x), s.start_elevation)
-    assert y == 0.0  # azimuth 0: straight downwind
+    assert math.isclose(math.sqrt(x * x + y * y + z * z), s.start_distance)
+    assert math.isclose(math.atan2(z, math.hypot(x, y)), s.start_elevation)
+    assert math.isclose(math.atan2(y, x), s.start_azimuth)
     assert first[P.HOVER_TO_PAD].drone_request is DroneRequest.HOVER_TO_PAD
     assert first[P.HOVER_TO_PAD].target == (0.0, 0.0, s.takeoff_altitude)
     assert first[P.LANDING].drone_request is DroneRequest.LAND

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from awe_core.params import ConfigError, Params, load_params, params_markdown, params_to_toml
 
-MISSIONS = ("hover-demo", "plant-demo")
+MISSIONS = ("hover-demo", "plant-demo", "pumping")
 
 
 def _common(p: argparse.ArgumentParser, with_out: bool = True) -> None:
@@ -53,12 +53,15 @@ def build_parser() -> argparse.ArgumentParser:
 def _cmd_run(args: argparse.Namespace, params: Params) -> int:
     from tools.missions.hover_demo import run_hover_demo
     from tools.missions.plant_demo import run_plant_demo
+    from tools.missions.pumping import run_pumping
     from tools.run_folder import create_run_folder, write_json
 
     out = create_run_folder(args.out, args.mission, params)
     if not args.quiet:
         print(f"awe-sitl: run folder {out}", file=sys.stderr)
-    job = {"hover-demo": run_hover_demo, "plant-demo": run_plant_demo}[args.mission]
+    job = {"hover-demo": run_hover_demo, "plant-demo": run_plant_demo, "pumping": run_pumping}[
+        args.mission
+    ]
     summary = job(params, out, progress=not args.quiet)
     summary["run_folder"] = str(out)
     write_json(out / "summary.json", summary)

@@ -15,7 +15,7 @@ import numpy as np
 from awe_core.params import ConfigError, Params
 from firmware_py.flight_software import FlightSoftware, Telemetry
 from firmware_py.vehicle_state import VehicleState
-from groundstation.low_force import LowForceController
+from groundstation.winch_station import WinchMeasurement, WinchStation
 from sim.plant import (
     DRUM_ANGLE,
     DRUM_SPEED,
@@ -58,7 +58,7 @@ class ClosedLoop:
         self.params = params
         self.plant = Plant(params)
         self.fsw = FlightSoftware(params) if flight_software is None else flight_software
-        self.winch = LowForceController(params.low_force, params.winch)
+        self.winch = WinchStation(params)
         self.fsw_period = _period(params, params.control.rate_hz, "control.rate_hz")
         self.winch_period = _period(params, params.low_force.rate_hz, "low_force.rate_hz")
         self.x = initial_state(params) if x0 is None else np.array(x0, dtype=float)
@@ -124,10 +124,13 @@ class ClosedLoop:
                     self.x[DRUM_ANGLE]
                 )
                 self.u[WINCH_TORQUE] = self.winch.update(
-                    length,
-                    self.params.winch.radius * float(self.x[DRUM_SPEED]),
-                    tuple(drone.position.tolist()),
-                    tuple(drone.velocity.tolist()),
+                    WinchMeasurement(
+                        tether_length=length,
+                        reel_speed=self.params.winch.radius * float(self.x[DRUM_SPEED]),
+                        tether_force=float(self._diag[D["tether_force"]]),
+                        drone_position=tuple(drone.position.tolist()),
+                        drone_velocity=tuple(drone.velocity.tolist()),
+                    )
                 )
             nxt = min(
                 end,

@@ -1,0 +1,51 @@
+"""The winch controller as one object: the three laws of the paper and the mode that selects one.
+
+Low force (slack tether while hovering and in free-flight reentry), generation (traction) and
+taut-tether reentry (speed control). The supervisor sets the mode; every change re-initialises the
+law that takes over, so a hand-over starts from the current measurement.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from awe_core.params import Params
+from groundstation.low_force import LowForceController
+from groundstation.supervisor import WinchMode
+from groundstation.winch_laws import GenerationController, ReentryController
+
+
+@dataclass(frozen=True, slots=True)
+class WinchMeasurement:
+    """What the winch controller reads: drum and load cell, and the drone's estimated position
+    and velocity in F (for the low-force length reference)."""
+
+    tether_length: float  # m
+    reel_speed: float  # m/s, > 0 reels out
+    tether_force: float  # N
+    drone_position: tuple[float, float, float]  # m
+    drone_velocity: tuple[float, float, float]  # m/s
+
+
+class WinchStation:
+    def __init__(self, params: Params) -> None:
+        self.low_force = LowForceController(params.low_force, params.winch)
+        self.generation = GenerationController(params)
+        self.reentry = ReentryController(params)
+        self.mode = WinchMode.LOW_FORCE
+
+    def set_mode(self, mode: WinchMode) -> None:
+        if mode != self.mode:
+            self.generation.reset()
+            self.reentry.reset()
+            self.mode = mode
+
+    def update(self, m: WinchMeasurement) -> float:
+        """Machine torque command [N m] (> 0 brakes reel-out), within the drive's limits."""
+        if self.mode == WinchMode.GENERATION:
+            return self.generation.update(m.tether_force, m.reel_speed)
+        if self.mode == WinchMode.REENTRY_SPEED:
+            return self.reentry.update(m.tether_force, m.reel_speed)
+        return self.low_force.update(
+            m.tether_length, m.reel_speed, m.drone_position, m.drone_velocity
+        )

@@ -1,0 +1,40 @@
+"""The experimental pumping mission: the supervisor drives the flight software and the winch station
+in the closed loop. Checks the wiring only (phase order, winch modes, logged gates); the traction
+flight itself is not yet good enough to assert on (docs/control.md, taut tether)."""
+
+from __future__ import annotations
+
+import numpy as np
+
+from groundstation.supervisor import Phase, WinchMode
+from tests.conftest import make_params
+from tools.missions.pumping import PumpingMission
+from tools.run_folder import read_log
+
+
+def test_supervisor_drives_the_closed_loop_into_traction(tmp_path):
+    params = make_params(
+        "supervisor.strategy=rotation",
+        "supervisor.start_distance=150",
+        "supervisor.start_elevation=0.52",
+        "tethered.loops=up",
+    )
+    mission = PumpingMission(params, progress=False)
+    summary = mission.run(tmp_path, max_time=60.0)
+    names = [p["name"] for p in summary["phases"]]
+    assert names[:5] == [
+        "IDLE",
+        "TAKEOFF",
+        "HOVER_TO_START",
+        "TRANSITION_TO_GENERATION",
+        "TRACTION",
+    ]
+    log = {k: np.asarray(v) for k, v in read_log(tmp_path / "log.csv").items()}
+    traction = log["phase"] == Phase.TRACTION
+    hover_to_start = log["phase"] == Phase.HOVER_TO_START
+    assert np.all(log["winch_mode"][traction] == WinchMode.GENERATION)
+    assert np.all(log["winch_mode"][hover_to_start] == WinchMode.LOW_FORCE)
+    assert np.all(log["gates"] >= 0) and log["gates"].max() > 0
+    # the generation law brakes reel-out under load: force and reel-out go together in traction
+    assert log["tether_force"][traction].max() > 100.0
+    assert np.nanmax(log["reel_speed"][traction]) > 0.5
