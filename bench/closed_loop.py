@@ -17,7 +17,9 @@ from tools.missions.hover_demo import HoverDemo
 def main() -> None:
     params = load_params()
     demo = HoverDemo(params, progress=False)
-    demo.loop.plant.step(demo.loop.x, demo.loop.u, 0.0, 1)  # load the compiled kernel
+    # load the compiled kernels from the cache before timing (a one-time cost of ~0.3 s)
+    demo.loop.plant.step(demo.loop.x, demo.loop.u, 0.0, 1)
+    demo.loop.plant.measure(demo.loop.x, demo.loop.u, 0.0)
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()
         summary = demo.run(Path(tmp))

@@ -8,6 +8,7 @@ between (zero-order hold, as over a real link).
 
 from __future__ import annotations
 
+import math
 from collections.abc import Callable
 
 import numpy as np
@@ -139,5 +140,5 @@ class ClosedLoop:
             )
             self.x = self.plant.step(self.x, self.u, self.t, nxt - k)
             self.step_count = nxt
-            if not np.all(np.isfinite(self.x)):
+            if not math.isfinite(float(self.x.sum())):  # NaN and inf propagate into the sum
                 raise FloatingPointError(f"plant state not finite at t = {self.t:.3f} s")
