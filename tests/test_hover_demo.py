@@ -21,6 +21,7 @@ def test_mission_completes_and_lands_on_the_pad(flown):
     assert s["landed"]
     assert s["touchdown_speed_mps"] is not None and s["touchdown_speed_mps"] < 0.5
     assert s["touchdown_distance_m"] < 1.0
+    assert 150.0 < s["duration_s"] < 400.0  # the whole mission, every step within its timeout
 
 
 def test_hover_position_error_after_settling(flown):
