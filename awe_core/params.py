@@ -342,6 +342,14 @@ class Tethered:
         0.25, "rad", "largest lead of the nose over the velocity (below lateral-wing stall)", gt=0
     )
     lead_gain: float = spec(1.0, "-", "nose lead per rad of velocity-angle error", gt=0)
+    pitch_offset: float = spec(
+        0.0,
+        "rad",
+        "theta_L reference: pitch of the body against the tether, which sets the angle of attack "
+        "(the paper keeps 0)",
+        ge=-0.5,
+        le=0.5,
+    )
     loops: str = spec(
         "down", "-", "turn direction at the sides of the figure of eight", choices=("down", "up")
     )

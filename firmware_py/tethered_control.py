@@ -98,6 +98,7 @@ class TetheredController:
         self.max_turn_rate = params.tethered.max_turn_rate
         self.max_sideslip = params.tethered.max_sideslip
         self.lead_gain = params.tethered.lead_gain
+        self.pitch_offset = params.tethered.pitch_offset
         self.planner = FigureEightPlanner(params)
 
     def reset(self, state: VehicleState) -> None:
@@ -133,7 +134,7 @@ class TetheredController:
         lead = max(-self.max_sideslip, min(self.max_sideslip, self.lead_gain * err))
         psi_ref = math.pi / 2 - (nu + lead)
         turn = max(-self.max_turn_rate, min(self.max_turn_rate, k * wrap_angle(psi_ref - psi_l)))
-        euler_rates = (-k * phi_l, -k * theta_l, turn)
+        euler_rates = (-k * phi_l, -k * (theta_l - self.pitch_offset), turn)
         rate_ref = tether_body_rates(angles, euler_rates)
         # rotation of the tether frame: azimuth rate about z_F, elevation rate about L_W
         r2 = x * x + y * y
