@@ -70,6 +70,7 @@ DIAGNOSTICS = (
     "thrust",  # N, total along z_B
     "ground_normal",  # N
     "tether_cd",  # equivalent tether drag coefficient
+    "rotor_power",  # W, shaft power the motors give the rotors: sum of (c w^2 + J_p w') w
 )
 N_DIAG = len(DIAGNOSTICS)
 D = {name: i for i, name in enumerate(DIAGNOSTICS)}
@@ -387,6 +388,7 @@ def derivative(x: Array, u: Array, t: float, C: PlantConstants, dx: Array, diag:
     # propellers: thrust b w^2 along z_B at r_j, reaction torque -s_j (c w^2 + J_p w'), momentum h
     thrust_total = 0.0
     h_rotor = 0.0
+    rotor_power = 0.0
     yaw_reaction = 0.0
     for j in range(4):
         w = x[13 + j]
@@ -396,7 +398,9 @@ def derivative(x: Array, u: Array, t: float, C: PlantConstants, dx: Array, diag:
         thrust = C.b * w * w
         thrust_total += thrust
         moment = add(moment, (C.rotor_pos[j, 1] * thrust, -C.rotor_pos[j, 0] * thrust, 0.0))
-        yaw_reaction -= C.spin[j] * (C.c * w * w + C.rotor_inertia * wdot)
+        shaft_torque = C.c * w * w + C.rotor_inertia * wdot
+        yaw_reaction -= C.spin[j] * shaft_torque
+        rotor_power += shaft_torque * w
         h_rotor += C.spin[j] * C.rotor_inertia * w
     force = add(force, (0.0, 0.0, thrust_total))
     moment = add(moment, (0.0, 0.0, yaw_reaction))
@@ -544,6 +548,7 @@ def derivative(x: Array, u: Array, t: float, C: PlantConstants, dx: Array, diag:
     diag[22] = thrust_total
     diag[23] = normal
     diag[24] = extra_cd
+    diag[25] = rotor_power
 
 
 @njit(cache=True, error_model="numpy")

@@ -194,3 +194,17 @@ def test_packed_constants_unpack_to_the_same_values():
     back = unpack_constants(*pack_constants(plant.constants))
     for name, original, unpacked in zip(PlantConstants._fields, plant.constants, back, strict=True):
         np.testing.assert_array_equal(np.asarray(unpacked), np.asarray(original), err_msg=name)
+
+
+def test_rotor_shaft_power_at_hover_trim():
+    """At steady speed the motors give each rotor its drag torque times speed: P = c w^3."""
+    params = make_params("wind.speed=0", "tether.initial_length=20")
+    plant = Plant(params)
+    rpm_low, rpm_up = hover_rpm_from_geometry()
+    w = np.array([rpm_low, rpm_up, rpm_low, rpm_up]) * 2 * math.pi / 60
+    x = initial_state(params, position=(0.0, 0.0, 3.0), rotor_speeds=w)
+    u = np.zeros(N_INPUT)
+    u[ROTOR_CMD] = w
+    c = 2.04e-8 * (60 / (2 * math.pi)) ** 2  # N m/(rad/s)^2 from the paper's N m/rpm^2
+    expected = float(np.sum(c * w**3))
+    assert abs(plant.diagnostics(x, u, 0.0)["rotor_power"] - expected) < 1e-9 * expected

@@ -56,6 +56,7 @@ LOG_COLUMNS = (
     "reel_speed",
     "winch_torque",
     "winch_power",
+    "rotor_power",
 )
 
 #: Drone requests this mission cannot fly yet.
@@ -74,7 +75,8 @@ class PumpingMission:
         self.period = max(1, round(params.control.rate_hz / params.supervisor.rate_hz))
         self.failure: str | None = None
         self.output: SupervisorOutput | None = None
-        self.energy = {"TRACTION": [], "REENTRY": []}  # per cycle [J]
+        self.energy = {"TRACTION": [], "REENTRY": []}  # per cycle, at the winch [J]
+        self.rotor_energy = {"TRACTION": [], "REENTRY": []}  # per cycle, rotor shaft [J]
         self.durations = {"TRACTION": [], "REENTRY": []}  # per cycle [s]
         self.max_tether_force = 0.0
         self.touchdown_speed: float | None = None
@@ -138,6 +140,7 @@ class PumpingMission:
         next_log = 0
         tick = 0
         phase_energy = 0.0
+        phase_rotor_energy = 0.0
         phase_start = 0.0
         with TimeSeriesLog(out_dir / "log.csv", LOG_COLUMNS) as log:
             while loop.t < max_time and self.failure is None:
@@ -148,8 +151,9 @@ class PumpingMission:
                         name = self.output.phase.name
                         if name in self.energy:
                             self.energy[name].append(phase_energy)
+                            self.rotor_energy[name].append(phase_rotor_energy)
                             self.durations[name].append(loop.t - phase_start)
-                        phase_energy, phase_start = 0.0, loop.t
+                        phase_energy, phase_rotor_energy, phase_start = 0.0, 0.0, loop.t
                         if self.progress:
                             print(
                                 f"pumping: t = {loop.t:7.1f} s  {out.phase.name} "
@@ -164,6 +168,7 @@ class PumpingMission:
                 tick += 1
                 d = loop.diagnostics()
                 phase_energy += d["winch_power"] * fsw.dt
+                phase_rotor_energy += d["rotor_power"] * fsw.dt
                 self.max_tether_force = max(self.max_tether_force, d["tether_force"])
                 if not math.isfinite(state.position[2]) or (
                     state.position[2] < 1.0 and fsw.mode == FlightMode.TETHERED
@@ -203,6 +208,7 @@ class PumpingMission:
             d["reel_speed"],
             d["winch_torque"],
             d["winch_power"],
+            d["rotor_power"],
         ]
 
     def _summary(self) -> dict[str, Any]:
@@ -217,6 +223,7 @@ class PumpingMission:
                     "traction_energy_j": e_t,
                     "traction_duration_s": t_t,
                     "mean_traction_power_w": e_t / t_t if t_t > 0 else math.nan,
+                    "traction_rotor_energy_j": self.rotor_energy["TRACTION"][i],
                     "reentry_energy_j": e_r,
                     "reentry_duration_s": t_r,
                 }
