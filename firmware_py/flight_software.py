@@ -11,6 +11,7 @@ from dataclasses import dataclass, field
 import numpy as np
 from numpy.typing import NDArray
 
+from awe_core.frames import hover_euler_from_dcm
 from awe_core.params import Params
 from awe_core.rotor_geometry import si_coefficients
 from firmware_py.disturbance import DisturbanceObserver
@@ -276,4 +277,4 @@ class FlightSoftware:
 
 def _yaw(state: VehicleState) -> float:
     """Hover-set yaw: heading of the upper wing x_B in the horizontal plane [rad]."""
-    return math.atan2(state.H[0, 1], state.H[0, 0])
+    return float(hover_euler_from_dcm(state.H)[2])

@@ -48,21 +48,26 @@ def _save(fig: Figure, path: Path, title: str) -> Path:
     return path
 
 
+def _tracking_figure(log: dict[str, np.ndarray], channels: str, ylabel: str) -> Figure:
+    """One panel per channel: the logged value and its ``<channel>_ref`` reference."""
+    fig, axes = _figure(len(channels))
+    for ax, c in zip(axes, channels, strict=True):
+        _shade_modes(ax, log["t"], log["mode"])
+        ax.plot(log["t"], log[c], label=c)
+        ax.plot(log["t"], log[f"{c}_ref"], "--", label=f"{c} reference")
+        ax.set_ylabel(ylabel.format(c))
+    return fig
+
+
 def plot_flight(log_path: Path, out_dir: Path) -> list[Path]:
     """Write position.png, attitude.png, rates.png, rotors.png, path.png, tether.png."""
     log = {k: np.asarray(v) for k, v in read_log(log_path).items()}
     t, mode = log["t"], log["mode"]
     written = []
 
-    fig, axes = _figure(3)
-    for ax, c in zip(axes, "xyz", strict=True):
-        _shade_modes(ax, t, mode)
-        ax.plot(t, log[c], label=c)
-        ax.plot(t, log[f"{c}_ref"], "--", label=f"{c} reference")
-        ax.set_ylabel(f"{c}_F [m]")
     written.append(
         _save(
-            fig,
+            _tracking_figure(log, "xyz", "{}_F [m]"),
             out_dir / "position.png",
             "Position and hover set-points (bands: transition, free flight, landing)",
         )
@@ -80,13 +85,13 @@ def plot_flight(log_path: Path, out_dir: Path) -> list[Path]:
     axes[0].plot(t, np.degrees(log["transition_angle"]), ":", label="transition angle")
     written.append(_save(fig, out_dir / "attitude.png", "Attitude (hover Euler set)"))
 
-    fig, axes = _figure(3)
-    for ax, c in zip(axes, "pqr", strict=True):
-        _shade_modes(ax, t, mode)
-        ax.plot(t, log[c], label=c)
-        ax.plot(t, log[f"{c}_ref"], "--", label=f"{c} reference")
-        ax.set_ylabel(f"{c} [rad/s]")
-    written.append(_save(fig, out_dir / "rates.png", "Body rates and rate-loop references"))
+    written.append(
+        _save(
+            _tracking_figure(log, "pqr", "{} [rad/s]"),
+            out_dir / "rates.png",
+            "Body rates and rate-loop references",
+        )
+    )
 
     fig, axes = _figure(2)
     _shade_modes(axes[0], t, mode)
