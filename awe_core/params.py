@@ -229,7 +229,7 @@ class Ground:
 @dataclass(frozen=True)
 class Simulation:
     physics_rate: float = spec(1000.0, "Hz", "fixed RK4 step rate of the plant", ge=10, le=100000)
-    log_rate: float = spec(100.0, "Hz", "time-series log rate", gt=0)
+    log_rate: float = spec(50.0, "Hz", "time-series log rate (must divide control.rate_hz)", gt=0)
 
     def check(self) -> None:
         if self.log_rate > self.physics_rate:
@@ -425,7 +425,13 @@ class Supervisor:
     landing_glide_altitude: float = spec(
         50.0, "m", "landing: glide down to about this altitude before the transition", gt=0
     )
-    rate_hz: float = spec(20.0, "Hz", "fixed rate of the supervisor", ge=1, le=1000)
+    rate_hz: float = spec(
+        25.0,
+        "Hz",
+        "fixed rate of the supervisor (must divide control.rate_hz and the winch rate)",
+        ge=1,
+        le=1000,
+    )
 
     def check(self) -> None:
         if self.cut_in_wind >= self.cut_out_wind:

@@ -43,6 +43,13 @@ class FlightSetpoint:
     course: float = 0.0
 
 
+def circle_waypoints(radius: float, count: int) -> list[Array]:
+    """``count`` points on a circle of ``radius`` [m] about the ground station, anticlockwise from
+    its upwind point (-x_F)."""
+    angles = math.pi + np.arange(count) * 2 * math.pi / count
+    return [radius * np.array([math.cos(a), math.sin(a)]) for a in angles]
+
+
 @dataclass(frozen=True, slots=True)
 class FlightOutput:
     thrust: float

@@ -7,6 +7,8 @@ from hypothesis import settings
 
 from awe_core.params import Params, load_params
 
+pytest_plugins = ["process_guard"]  # fail the session if a test leaves processes running
+
 # The first call of a compiled kernel includes its compilation: no per-example deadline.
 settings.register_profile("awe", deadline=None)
 settings.load_profile("awe")

@@ -5,13 +5,16 @@ from __future__ import annotations
 import pytest
 
 from tests.conftest import make_params
+from tools.closed_loop import run_in_process
 from tools.missions.hover_demo import HoverDemo
 
 
 @pytest.fixture(scope="module", params=[0.0, 7.0], ids=["no-wind", "wind-7"])
 def flown(request, tmp_path_factory):
     params = make_params(f"wind.speed={request.param}")
-    summary = HoverDemo(params, progress=False).run(tmp_path_factory.mktemp("demo"))
+    summary = run_in_process(
+        params, HoverDemo(params, progress=False), tmp_path_factory.mktemp("demo")
+    )
     return request.param, params, summary
 
 

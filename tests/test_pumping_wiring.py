@@ -8,6 +8,7 @@ import numpy as np
 
 from groundstation.supervisor import Phase, WinchMode
 from tests.conftest import make_params
+from tools.closed_loop import run_in_process
 from tools.missions.pumping import PumpingMission
 from tools.run_folder import read_log
 
@@ -19,8 +20,7 @@ def test_supervisor_drives_the_closed_loop_into_traction(tmp_path):
         "supervisor.start_elevation=0.52",
         "tethered.loops=up",
     )
-    mission = PumpingMission(params, progress=False)
-    summary = mission.run(tmp_path, max_time=60.0)
+    summary = run_in_process(params, PumpingMission(params, False, max_time=60.0), tmp_path)
     names = [p["name"] for p in summary["phases"]]
     assert names[:5] == [
         "IDLE",

@@ -9,6 +9,7 @@ from collections.abc import Sequence
 from pathlib import Path
 
 from awe_core.params import ConfigError, Params, load_params, params_markdown, params_to_toml
+from awe_core.schedule import Schedule
 
 MISSIONS = ("hover-demo", "plant-demo", "pumping")
 
@@ -115,6 +116,7 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     try:
         params = load_params(args.config, args.overrides)
+        Schedule.from_params(params)
     except ConfigError as exc:
         print(f"awe-sitl: error: {exc}", file=sys.stderr)
         return 2

@@ -1,144 +1,150 @@
-"""The in-process closed loop: plant, flight software and winch controller wired by direct calls.
+"""The in-process runner: simulator, flight software, winch controller and mission wired by direct
+calls, in the same order and with the same coded values as the multi-process stack's lockstep
+(docs/links.md), so both give the same flight.
 
-One code path with the multi-process stack (which will wire the same objects over MAVLink and
-Zenoh): the plant owns time; the flight software runs every 1/control.rate_hz, the winch controller
-every 1/low_force.rate_hz, both on exact multiples of the physics step, with their outputs held in
-between (zero-order hold, as over a real link).
+At every physics step where a controller runs (awe_core.schedule), in this order:
+1. flight-software instant: the simulator's HIL sample goes to the estimator;
+2. mission instant: the mission reads the ground telemetry, the winch report, the anemometer and
+   the truth, and its commands reach the flight software (through the command codec) and its
+   set-point the winch controller;
+3. the flight software steps and its actuator controls reach the plant; the winch controller steps
+   on the drive state and its torque reaches the plant;
+4. log rows at log instants; the plant integrates to the next instant with the inputs held.
 """
 
 from __future__ import annotations
 
-import math
-from collections.abc import Callable
+from pathlib import Path
+from typing import Any
 
 import numpy as np
 
-from awe_core.params import ConfigError, Params
-from firmware_py.flight_software import FlightSoftware, Telemetry
+from awe_core.params import Params
+from firmware_py.flight_node import FLIGHT_COLUMNS, FlightNode, SteppedFlightSoftware
+from firmware_py.flight_software import Telemetry
 from firmware_py.vehicle_state import VehicleState
-from groundstation.winch_station import WinchMeasurement, WinchStation
-from sim.plant import (
-    DRUM_ANGLE,
-    DRUM_SPEED,
-    MEAS_ACC,
-    MEAS_AIR,
-    MEAS_H,
-    MEAS_POS,
-    MEAS_RATES,
-    MEAS_VEL,
-    N_INPUT,
-    ROTOR_CMD,
-    SURFACES,
-    WINCH_TORQUE,
-    D,
-    Plant,
-    initial_state,
-)
-
-
-def _period(params: Params, rate_hz: float, key: str) -> int:
-    steps = params.simulation.physics_rate / rate_hz
-    if abs(steps - round(steps)) > 1e-9 or round(steps) < 1:
-        raise ConfigError(
-            f"{key}: must divide simulation.physics_rate ({params.simulation.physics_rate} Hz)"
-        )
-    return round(steps)
+from groundstation.winch_node import WinchNode
+from links.ground import command_from_params
+from sim.simulator import PLANT_COLUMNS, Simulator
+from tools.missions.mission import MISSION_COLUMNS, HoldMission, Mission, MissionInputs, TruthView
+from tools.run_folder import COMPONENT_LOGS, TimeSeriesLog, merge_run_logs, write_json
 
 
 class ClosedLoop:
-    """Plant + flight software + winch low-force controller, stepped together."""
+    """The whole stack in one process (default mission: hold, for loop tests)."""
 
     def __init__(
         self,
         params: Params,
         x0: np.ndarray | None = None,
-        flight_software: FlightSoftware | None = None,
+        flight_software: SteppedFlightSoftware | None = None,
+        mission: Mission | None = None,
+        log_dir: Path | None = None,
     ) -> None:
         """``flight_software``: anything with ``dt`` and ``step(state) -> Telemetry`` (tests use
-        it to close single loops); default: the full flight software."""
+        it to close single loops); default: the full flight software. ``log_dir``: write the
+        component logs there."""
         self.params = params
-        self.plant = Plant(params)
-        self.fsw = FlightSoftware(params) if flight_software is None else flight_software
-        self.winch = WinchStation(params)
-        self.fsw_period = _period(params, params.control.rate_hz, "control.rate_hz")
-        self.winch_period = _period(params, params.low_force.rate_hz, "low_force.rate_hz")
-        self.x = initial_state(params) if x0 is None else np.array(x0, dtype=float)
-        self.u = np.zeros(N_INPUT)
-        self.step_count = 0
-        self.telemetry = Telemetry()
-        self.diag: dict[str, float] = {}
-        self._diag = np.zeros(len(D))
-        self._diag_dict: dict[str, float] | None = None
-        self._state: VehicleState | None = None
-        self._state_step = -1
+        self.sim = Simulator(params, x0)
+        self.flight = FlightNode(params, flight_software)
+        self.winch = WinchNode(params)
+        self.mission: Mission = HoldMission() if mission is None else mission
+        self.schedule = self.sim.schedule
+        self.logs: list[TimeSeriesLog] = []
+        if log_dir is not None:
+            self.logs = [
+                TimeSeriesLog(log_dir / name, cols)
+                for name, cols in zip(
+                    COMPONENT_LOGS, (PLANT_COLUMNS, FLIGHT_COLUMNS, MISSION_COLUMNS), strict=True
+                )
+            ]
+        self._estimate: tuple[int, VehicleState] | None = None
+
+    # --- views for tests and benches ----------------------------------------------------------
 
     @property
     def t(self) -> float:
-        return self.step_count * self.plant.dt
+        return self.sim.t
+
+    @property
+    def fsw(self):
+        return self.flight.fsw
+
+    @property
+    def telemetry(self) -> Telemetry:
+        return self.flight.telemetry
 
     def vehicle_state(self) -> VehicleState:
-        """Pass-through estimator: the true state (the paper assumes full state knowledge).
-
-        Computed once per plant step count (the flight software and the mission share it)."""
-        if self._state_step == self.step_count and self._state is not None:
-            return self._state
-        self._state = self._estimate()
-        self._state_step = self.step_count
-        self._diag_dict = None
-        return self._state
-
-    def _estimate(self) -> VehicleState:
-        m, self._diag = self.plant.measure(self.x, self.u, self.t)
-        return VehicleState(
-            t=self.t,
-            position=m[MEAS_POS],
-            velocity=m[MEAS_VEL],
-            acceleration=m[MEAS_ACC],
-            H=m[MEAS_H].reshape(3, 3),
-            rates=m[MEAS_RATES],
-            air_velocity=m[MEAS_AIR],
-        )
+        """The flight software's estimate at the current physics step."""
+        k = self.sim.step_count
+        if self._estimate is None or self._estimate[0] != k:
+            self._estimate = (k, self.flight.estimator.estimate(self.sim.hil_sample()))
+        return self._estimate[1]
 
     def diagnostics(self) -> dict[str, float]:
-        """Named plant outputs at the last estimated state."""
-        if self._diag_dict is None:
-            self._diag_dict = dict(zip(D, self._diag.tolist(), strict=True))
-        return self._diag_dict
+        return self.sim.diagnostics()
 
-    def advance(self, on_tick: Callable[[VehicleState, Telemetry], None] | None = None) -> None:
-        """Run one flight-software period: controllers at their instants, plant in between."""
-        end = self.step_count + self.fsw_period
-        while self.step_count < end:
-            k = self.step_count
-            if k % self.fsw_period == 0:
-                state = self.vehicle_state()
-                if on_tick is not None:
-                    on_tick(state, self.telemetry)
-                self.telemetry = self.fsw.step(state)
-                self.u[ROTOR_CMD] = self.telemetry.rotor_speeds
-                self.u[SURFACES] = self.telemetry.surfaces
-            if k % self.winch_period == 0:
-                # the winch controller sees the drone's last estimated state (as over a link)
-                drone = self.vehicle_state() if k % self.fsw_period == 0 else self._state
-                assert drone is not None
-                length = self.params.tether.initial_length + self.params.winch.radius * float(
-                    self.x[DRUM_ANGLE]
-                )
-                self.u[WINCH_TORQUE] = self.winch.update(
-                    WinchMeasurement(
-                        tether_length=length,
-                        reel_speed=self.params.winch.radius * float(self.x[DRUM_SPEED]),
-                        tether_force=float(self._diag[D["tether_force"]]),
-                        drone_position=tuple(drone.position.tolist()),
-                        drone_velocity=tuple(drone.velocity.tolist()),
-                    )
-                )
-            nxt = min(
-                end,
-                (k // self.fsw_period + 1) * self.fsw_period,
-                (k // self.winch_period + 1) * self.winch_period,
+    # --- running --------------------------------------------------------------------------------
+
+    def tick(self) -> bool:
+        """Run the controllers due at this step and integrate to the next instant; False once the
+        mission is done (nothing is stepped then)."""
+        sim, s = self.sim, self.schedule
+        k = sim.step_count
+        fsw_tick, winch_tick = k % s.fsw == 0, k % s.winch == 0
+        if fsw_tick:
+            self.flight.receive(sim.hil_sample())
+        drive = sim.drive_state() if winch_tick else None
+        if k % s.mission == 0:
+            assert drive is not None
+            inputs = MissionInputs(
+                t=sim.t,
+                drone=self.flight.ground_telemetry(),
+                winch=self.winch.report(drive),
+                wind_speed=sim.anemometer().wind_speed,
+                truth=TruthView(sim.truth()),
             )
-            self.x = self.plant.step(self.x, self.u, self.t, nxt - k)
-            self.step_count = nxt
-            if not math.isfinite(float(self.x.sum())):  # NaN and inf propagate into the sum
-                raise FloatingPointError(f"plant state not finite at t = {self.t:.3f} s")
+            out = self.mission.update(inputs)
+            for cmd in out.commands:
+                self.flight.command(command_from_params(cmd.params()))
+            if out.winch is not None:
+                self.winch.set_setpoint(out.winch)
+            if self.logs:
+                self.logs[2].write(self.mission.log_row())
+            if self.mission.done:
+                return False
+        if fsw_tick:
+            sim.apply_actuators(self.flight.step())
+        if drive is not None:
+            sim.apply_torque(self.winch.update(drive))
+        if self.logs and k % s.log == 0:
+            self.logs[0].write(sim.log_row())
+            self.logs[1].write(self.flight.log_row())
+        sim.advance(s.next_event(k))
+        return True
+
+    def advance(self) -> None:
+        """Run one flight-software period."""
+        end = (self.sim.step_count // self.schedule.fsw + 1) * self.schedule.fsw
+        while self.sim.step_count < end and self.tick():
+            pass
+
+    def close(self) -> None:
+        for log in self.logs:
+            log.close()
+
+
+def run_in_process(params: Params, mission: Mission, out_dir: Path) -> dict[str, Any]:
+    """Fly ``mission`` to its end; writes the component logs, log.csv and summary.json into
+    ``out_dir`` and returns the summary."""
+    loop = ClosedLoop(params, mission=mission, log_dir=out_dir)
+    try:
+        while loop.tick():
+            pass
+    finally:
+        loop.close()
+        summary = mission.summary()
+        summary["transport"] = "in-process"
+        write_json(out_dir / "summary.json", summary)
+        merge_run_logs(out_dir)
+    return summary

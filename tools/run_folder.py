@@ -85,3 +85,42 @@ def read_log(path: Path) -> dict[str, list[float]]:
             for name, value in zip(header, row, strict=True):
                 cols[name].append(float(value))
     return cols
+
+
+#: The per-component logs of a run (each written by the component that knows the values) and the
+#: merged log.csv the plots read.
+COMPONENT_LOGS = ("plant.csv", "flight.csv", "mission.csv")
+
+
+def merge_run_logs(folder: Path) -> Path:
+    """Join plant.csv and flight.csv (rows at the same log instants) with mission.csv (the last
+    mission row at or before each instant) into log.csv; returns its path.
+
+    Stops at the shortest of the logs (a component that died early ends the merged log)."""
+    plant, flight, mission = (folder / name for name in COMPONENT_LOGS)
+    with (
+        plant.open(newline="") as fp,
+        flight.open(newline="") as ff,
+        mission.open(newline="") as fm,
+    ):
+        rp, rf, rm = csv.reader(fp), csv.reader(ff), csv.reader(fm)
+        hp, hf, hm = next(rp), next(rf), next(rm)
+        columns = hp + [c for c in hf[1:] if c not in hp] + [c for c in hm[1:] if c not in hp]
+        f_keep = [i for i, c in enumerate(hf) if i > 0 and c not in hp]
+        m_keep = [i for i, c in enumerate(hm) if i > 0 and c not in hp and c not in hf]
+        mission_rows = [(float(r[0]), [r[i] for i in m_keep]) for r in rm if r]
+        out = folder / "log.csv"
+        with out.open("w", newline="") as fo:
+            w = csv.writer(fo, lineterminator="\r\n")
+            w.writerow(columns)
+            j = -1
+            for row_p, row_f in zip(rp, rf, strict=False):
+                t = float(row_p[0])
+                if abs(float(row_f[0]) - t) > 1e-7:
+                    raise ValueError(f"{flight.name}: row at t = {row_f[0]} s, plant at {t} s")
+                while j + 1 < len(mission_rows) and mission_rows[j + 1][0] <= t + 1e-7:
+                    j += 1
+                if j < 0:
+                    continue
+                w.writerow(row_p + [row_f[i] for i in f_keep] + mission_rows[j][1])
+    return out

@@ -1,5 +1,5 @@
-"""Pumping mission (experimental): the supervisor drives the flight software and the winch station
-in the in-process closed loop, as the multi-process stack will over MAVLink and Zenoh.
+"""Pumping mission (experimental): the supervisor drives the drone and the winch controller, in-process
+or across the processes of the stack (MAVLink and Zenoh).
 
 What is wired: take-off, hover to the start point, tethered transition, taut-tether traction with
 the generation law, taut-tether reentry (rotation and climb-descend strategies are flown as
@@ -17,9 +17,7 @@ from pathlib import Path
 from typing import Any
 
 from awe_core.params import Params
-from firmware_py.free_flight import FlightSetpoint
 from firmware_py.modes import FlightMode
-from firmware_py.vehicle_state import VehicleState
 from groundstation.supervisor import (
     DroneRequest,
     Phase,
@@ -28,36 +26,9 @@ from groundstation.supervisor import (
     SupervisorOutput,
     gate_names,
 )
-from tools.closed_loop import ClosedLoop
-from tools.run_folder import TimeSeriesLog
-
-LOG_COLUMNS = (
-    "t",
-    "phase",
-    "gates",
-    "cycle",
-    "mode",
-    "winch_mode",
-    "x",
-    "y",
-    "z",
-    "vx",
-    "vy",
-    "vz",
-    "airspeed",
-    "alpha",
-    "beta",
-    "elevation",
-    "azimuth",
-    "nu",
-    "nu_ref",
-    "tether_length",
-    "tether_force",
-    "reel_speed",
-    "winch_torque",
-    "winch_power",
-    "rotor_power",
-)
+from links.ground import Action, DroneCommand
+from sim.plant import WINCH_ENERGY
+from tools.missions.mission import MissionInputs, MissionOutput, forward_drone_state
 
 #: Drone requests this mission cannot fly yet.
 NOT_WIRED = {
@@ -67,151 +38,121 @@ NOT_WIRED = {
 
 
 class PumpingMission:
-    def __init__(self, params: Params, progress: bool = True) -> None:
+    name = "pumping"
+
+    def __init__(self, params: Params, progress: bool = True, max_time: float = 900.0) -> None:
         self.params = params
-        self.loop = ClosedLoop(params)
         self.supervisor = Supervisor(params)
         self.progress = progress
-        self.period = max(1, round(params.control.rate_hz / params.supervisor.rate_hz))
+        self.max_time = max_time
+        self.dt = 1.0 / params.supervisor.rate_hz
+        self.t = 0.0
+        self.done = False
         self.failure: str | None = None
         self.output: SupervisorOutput | None = None
-        self.energy = {"TRACTION": [], "REENTRY": []}  # per cycle, at the winch [J]
-        self.rotor_energy = {"TRACTION": [], "REENTRY": []}  # per cycle, rotor shaft [J]
-        self.durations = {"TRACTION": [], "REENTRY": []}  # per cycle [s]
+        self.energy: dict[str, list[float]] = {"TRACTION": [], "REENTRY": []}  # at the winch [J]
+        self.rotor_energy: dict[str, list[float]] = {"TRACTION": [], "REENTRY": []}  # shaft [J]
+        self.durations: dict[str, list[float]] = {"TRACTION": [], "REENTRY": []}  # [s]
         self.max_tether_force = 0.0
-        self.touchdown_speed: float | None = None
+        self._phase_start = (0.0, 0.0)  # time [s] and winch energy [J] at the phase's start
+        self._phase_rotor_energy = 0.0
+        self._armed = False
 
-    def _inputs(self, s: VehicleState) -> SupervisorInputs:
-        fsw = self.loop.fsw
-        d = self.loop.diagnostics()
+    def _supervisor_inputs(self, inputs: MissionInputs) -> SupervisorInputs:
+        d, w = inputs.drone, inputs.winch
         return SupervisorInputs(
-            t=self.loop.t,
-            position=tuple(s.position.tolist()),
-            velocity=tuple(s.velocity.tolist()),
-            airspeed=s.airspeed,
-            armed=fsw.armed,
-            landed=fsw.landed,
-            hovering=fsw.mode in (FlightMode.HOVER, FlightMode.LAND),
-            in_tethered_flight=fsw.mode == FlightMode.TETHERED,
-            tether_length=d["tether_length"],
-            tether_force=d["tether_force"],
-            reel_speed=d["reel_speed"],
-            wind_speed=self.params.wind.speed,
+            t=inputs.t,
+            position=d.position,
+            velocity=d.velocity,
+            airspeed=d.airspeed,
+            armed=d.armed,
+            landed=d.landed,
+            hovering=d.mode in (FlightMode.HOVER, FlightMode.LAND),
+            in_tethered_flight=d.mode == FlightMode.TETHERED,
+            tether_length=w.tether_length,
+            tether_force=w.tether_force,
+            reel_speed=w.reel_speed,
+            wind_speed=inputs.wind_speed,
         )
 
-    def _apply(self, out: SupervisorOutput, s: VehicleState) -> None:
-        fsw = self.loop.fsw
-        self.loop.winch.set_mode(out.winch_mode)
+    def _commands(self, out: SupervisorOutput, inputs: MissionInputs) -> list[DroneCommand]:
         if not out.first_entry:
-            return
+            return []
         request = out.drone_request
         if request in NOT_WIRED:
             self.failure = f"{out.phase.name}: {NOT_WIRED[request]} is not wired yet"
-            return
+            return []
         target = None if out.target is None else list(out.target)
+        mode = inputs.drone.mode
         if request == DroneRequest.TAKEOFF:
-            fsw.takeoff(s, target[2])
-        elif request in (DroneRequest.HOVER_TO, DroneRequest.HOVER_TO_PAD):
+            return [DroneCommand.make(Action.TAKEOFF, target[2])]
+        if request in (DroneRequest.HOVER_TO, DroneRequest.HOVER_TO_PAD):
             # the upper wing faces the opposite way of the crosswind dash (+ azimuth)
             yaw = math.atan2(target[1], target[0]) - math.pi / 2 if target[0] > 1 else 0.0
-            fsw.goto(s, target, yaw)
-        elif request == DroneRequest.TRANSITION_TO_TETHERED:
-            fsw.transition_to_flight(s, FlightSetpoint(), tethered=True)
-        elif request in (
+            return [DroneCommand.make(Action.HOVER_TO, *target, yaw)]
+        if request == DroneRequest.TRANSITION_TO_TETHERED:
+            return [DroneCommand.make(Action.TRANSITION_TO_TETHERED)]
+        if request in (
             DroneRequest.TETHERED_TRACTION,
             DroneRequest.REENTRY_ROTATION,
             DroneRequest.REENTRY_CLIMB_DESCEND,
             DroneRequest.FREE_FLIGHT_TO_TETHERED,
         ):
             # a tethered transition still under way ends in taut-tether flight by itself
-            if fsw.mode not in (FlightMode.TETHERED, FlightMode.TRANSITION_FORWARD):
-                fsw.fly_tethered(s)
-        elif request == DroneRequest.TRANSITION_TO_HOVER:
-            fsw.transition_to_hover(s)
-        elif request == DroneRequest.LAND:
-            fsw.land(s, target)
+            if mode not in (FlightMode.TETHERED, FlightMode.TRANSITION_FORWARD):
+                return [DroneCommand.make(Action.FLY_TETHERED)]
+            return []
+        if request == DroneRequest.TRANSITION_TO_HOVER:
+            return [DroneCommand.make(Action.TRANSITION_TO_HOVER)]
+        if request == DroneRequest.LAND:
+            return [DroneCommand.make(Action.LAND, target[0], target[1])]
+        return []
 
-    def run(self, out_dir: Path, max_time: float = 900.0) -> dict[str, Any]:
-        loop, fsw = self.loop, self.loop.fsw
-        fsw.arm()  # the operator arms the drone on the pad
-        log_every = max(
-            1, round(self.params.simulation.physics_rate / self.params.simulation.log_rate)
-        )
-        next_log = 0
-        tick = 0
-        phase_energy = 0.0
-        phase_rotor_energy = 0.0
-        phase_start = 0.0
-        with TimeSeriesLog(out_dir / "log.csv", LOG_COLUMNS) as log:
-            while loop.t < max_time and self.failure is None:
-                state = loop.vehicle_state()
-                if tick % self.period == 0:
-                    out = self.supervisor.update(self._inputs(state))
-                    if out.first_entry and self.output is not None:
-                        name = self.output.phase.name
-                        if name in self.energy:
-                            self.energy[name].append(phase_energy)
-                            self.rotor_energy[name].append(phase_rotor_energy)
-                            self.durations[name].append(loop.t - phase_start)
-                        phase_energy, phase_rotor_energy, phase_start = 0.0, 0.0, loop.t
-                        if self.progress:
-                            print(
-                                f"pumping: t = {loop.t:7.1f} s  {out.phase.name} "
-                                f"(cycle {out.cycle})",
-                                file=sys.stderr,
-                            )
-                    self.output = out
-                    self._apply(out, state)
-                    if out.phase == Phase.LANDED:
-                        break
-                loop.advance()
-                tick += 1
-                d = loop.diagnostics()
-                phase_energy += d["winch_power"] * fsw.dt
-                phase_rotor_energy += d["rotor_power"] * fsw.dt
-                self.max_tether_force = max(self.max_tether_force, d["tether_force"])
-                if not math.isfinite(state.position[2]) or (
-                    state.position[2] < 1.0 and fsw.mode == FlightMode.TETHERED
-                ):
-                    self.failure = f"{self.output.phase.name}: the drone hit the ground"
-                if loop.step_count >= next_log:
-                    log.write(self._row(loop.vehicle_state()))
-                    next_log += log_every
-        if self.failure is None and (self.output is None or self.output.phase != Phase.LANDED):
-            self.failure = f"not landed after {max_time:.0f} s"
-        return self._summary()
+    def update(self, inputs: MissionInputs) -> MissionOutput:
+        self.t = inputs.t
+        truth = inputs.truth
+        commands: list[DroneCommand] = []
+        if not self._armed:  # the operator arms the drone on the pad
+            commands.append(DroneCommand.make(Action.ARM))
+            self._armed = True
+        out = self.supervisor.update(self._supervisor_inputs(inputs))
+        energy = float(truth.state[WINCH_ENERGY])
+        if out.first_entry and self.output is not None:
+            name = self.output.phase.name
+            if name in self.energy:
+                t0, e0 = self._phase_start
+                self.energy[name].append(energy - e0)
+                self.rotor_energy[name].append(self._phase_rotor_energy)
+                self.durations[name].append(inputs.t - t0)
+            if self.progress:
+                print(
+                    f"pumping: t = {inputs.t:7.1f} s  {out.phase.name} (cycle {out.cycle})",
+                    file=sys.stderr,
+                )
+        if out.first_entry:
+            self._phase_start = (inputs.t, energy)
+            self._phase_rotor_energy = 0.0
+        self._phase_rotor_energy += truth.d["rotor_power"] * self.dt
+        self.output = out
+        commands += self._commands(out, inputs)
+        self.max_tether_force = max(self.max_tether_force, truth.d["tether_force"])
+        z = float(truth.position[2])
+        if not math.isfinite(z) or (z < 1.0 and inputs.drone.mode == FlightMode.TETHERED):
+            self.failure = f"{out.phase.name}: the drone hit the ground"
+        if out.phase == Phase.LANDED or self.failure is not None:
+            self.done = True
+        elif inputs.t >= self.max_time:
+            self.failure = f"not landed after {self.max_time:.0f} s"
+            self.done = True
+        winch = forward_drone_state(inputs.drone.time_usec, out.winch_mode, inputs.drone)
+        return MissionOutput(commands, winch)
 
-    def _row(self, s: VehicleState) -> list[float]:
-        loop, out, tm = self.loop, self.output, self.loop.telemetry
-        d = loop.diagnostics()
-        x, y, z = s.position.tolist()
-        return [
-            loop.t,
-            int(out.phase),
-            int(out.gates),
-            out.cycle,
-            int(tm.mode),
-            int(loop.winch.mode),
-            x,
-            y,
-            z,
-            *s.velocity.tolist(),
-            d["airspeed"],
-            d["alpha"],
-            d["beta"],
-            math.atan2(z, math.hypot(x, y)),
-            math.atan2(y, x),
-            tm.velocity_angle,
-            tm.velocity_angle_ref,
-            d["tether_length"],
-            d["tether_force"],
-            d["reel_speed"],
-            d["winch_torque"],
-            d["winch_power"],
-            d["rotor_power"],
-        ]
+    def log_row(self) -> list[float]:
+        out = self.output
+        assert out is not None
+        return [self.t, float(out.phase), float(out.gates), float(out.cycle), float(out.winch_mode)]
 
-    def _summary(self) -> dict[str, Any]:
+    def summary(self) -> dict[str, Any]:
         cycles = []
         for i, (e_t, t_t) in enumerate(
             zip(self.energy["TRACTION"], self.durations["TRACTION"], strict=False)
@@ -230,10 +171,10 @@ class PumpingMission:
             )
         out = self.output
         return {
-            "job": "pumping",
+            "job": self.name,
             "strategy": self.params.supervisor.strategy,
-            "completed": self.failure is None,
-            "failure": self.failure,
+            "completed": self.failure is None and self.done,
+            "failure": self.failure if self.failure or self.done else "stopped before the end",
             "phases": [
                 {"name": r.phase.name, "start_s": r.start, "end_s": r.end}
                 for r in self.supervisor.phase_log
@@ -243,9 +184,14 @@ class PumpingMission:
             "missing_gates": None if out is None else gate_names(out.missing),
             "max_tether_force_n": self.max_tether_force,
             "landed": out is not None and out.phase == Phase.LANDED,
-            "duration_s": self.loop.t,
+            "duration_s": self.t,
         }
 
 
-def run_pumping(params: Params, out_dir: Path, progress: bool = True) -> dict[str, Any]:
-    return PumpingMission(params, progress=progress).run(out_dir)
+def run_pumping(
+    params: Params, out_dir: Path, progress: bool = True, max_time: float = 900.0
+) -> dict[str, Any]:
+    """Fly the pumping mission in-process; logs into out_dir; returns the summary."""
+    from tools.closed_loop import run_in_process
+
+    return run_in_process(params, PumpingMission(params, progress, max_time), out_dir)

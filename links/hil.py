@@ -1,0 +1,317 @@
+"""The HIL link's content, PX4 style: what the simulator sends the flight software
+(HIL_STATE_QUATERNION and HIL_SENSOR, stamped with simulated time) and what comes back
+(HIL_ACTUATOR_CONTROLS).
+
+Values are kept exactly as the MAVLink fields carry them: integers where the field is an integer
+(lat/lon in 1e-7 deg, altitude in mm, velocities in cm/s), float32-rounded where it is a float. The
+in-process runner passes these same values without packing them, so both paths feed the flight
+software bit-identical inputs.
+
+Frames (docs/links.md): F (x_F downwind, z_F up) maps to NED as north = x_F, east = -y_F,
+down = -z_F; the body B maps to MAVLink's FRD body as x = x_B, y = -y_B, z = -z_B. Both are the
+180 deg rotation C = diag(1, -1, -1) about x, so the FRD attitude matrix is C H_BF C.
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+from dataclasses import dataclass
+
+import numpy as np
+from numpy.typing import NDArray
+
+from awe_core.frames import quat_to_dcm
+from awe_core.params import Params
+from awe_core.rotor_geometry import RPM_TO_RAD_S
+from firmware_py.vehicle_state import VehicleState
+
+Array = NDArray[np.float64]
+
+#: Home (the ground station and the pad): PX4's default SITL home, so map views look familiar.
+HOME_LAT_DEG = 47.397742
+HOME_LON_DEG = 8.545594
+HOME_ALT_M = 488.0
+EARTH_RADIUS = 6_378_137.0  # m, WGS-84 equatorial (local flat-earth projection about home)
+#: Earth's magnetic field in NED [gauss] (Zurich, roughly), rotated into the body for HIL_SENSOR.
+MAG_NED = (0.216, 0.016, 0.423)
+SEA_LEVEL_PRESSURE = 1013.25  # hPa
+SEA_LEVEL_TEMPERATURE = 15.0  # deg C
+#: HIL_ACTUATOR_CONTROLS layout: controls[0:4] rotor speed / max speed, [4:7] surface deflections.
+N_CONTROLS = 16
+#: HIL_SENSOR.fields_updated: acc, gyro, mag, abs/diff pressure, altitude, temperature (bits 0-12).
+FIELDS_UPDATED = 0x1FFF
+
+_C = np.array([1.0, -1.0, -1.0])  # F <-> NED and B <-> FRD (diagonal of C)
+_MAG_NED = np.array(MAG_NED)
+_LAT_SCALE = 1e7 * math.degrees(1.0) / EARTH_RADIUS  # 1e-7 deg per m north
+_LON_SCALE = _LAT_SCALE / math.cos(math.radians(HOME_LAT_DEG))
+_HOME_LAT_E7 = round(HOME_LAT_DEG * 1e7)
+_HOME_LON_E7 = round(HOME_LON_DEG * 1e7)
+_HOME_ALT_MM = round(HOME_ALT_M * 1000.0)
+
+
+_F32 = {n: struct.Struct(f"<{n}f") for n in (1, 3, 4, 16)}
+
+
+def f32(x: float) -> float:
+    """``x`` rounded to the nearest float32, as a MAVLink float field carries it."""
+    return _F32[1].unpack(_F32[1].pack(x))[0]
+
+
+def _f32s(values) -> tuple[float, ...]:
+    st = _F32[len(values)]
+    return st.unpack(st.pack(*values))
+
+
+def _int16(x: float) -> int:
+    return max(-32768, min(32767, round(x)))
+
+
+@dataclass(frozen=True, slots=True)
+class HilSample:
+    """One HIL_STATE_QUATERNION + HIL_SENSOR pair (field names and units of MAVLink)."""
+
+    time_usec: int
+    attitude_quaternion: tuple[float, float, float, float]  # FRD in NED, scalar first
+    rollspeed: float  # rad/s, FRD
+    pitchspeed: float
+    yawspeed: float
+    lat: int  # 1e-7 deg
+    lon: int
+    alt: int  # mm above mean sea level
+    vx: int  # cm/s, north
+    vy: int  # cm/s, east
+    vz: int  # cm/s, down
+    ind_airspeed: int  # cm/s
+    true_airspeed: int  # cm/s
+    xacc_mg: int  # specific force in mG, FRD (HIL_STATE_QUATERNION's copy)
+    yacc_mg: int
+    zacc_mg: int
+    acc: tuple[float, float, float]  # m/s^2, specific force in FRD (HIL_SENSOR)
+    gyro: tuple[float, float, float]  # rad/s, FRD
+    mag: tuple[float, float, float]  # gauss, FRD
+    abs_pressure: float  # hPa
+    diff_pressure: float  # hPa
+    pressure_alt: float  # m
+    temperature: float  # deg C
+
+
+def hil_sample(
+    t: float,
+    position: list[float],
+    velocity: list[float],
+    acceleration: list[float],
+    quaternion: list[float],
+    rates: list[float],
+    airspeed: float,
+    params: Params,
+) -> HilSample:
+    """Encode the true state as the HIL messages carry it: position, velocity, acceleration in F
+    [m, m/s, m/s^2], the plant's quaternion (F onto B, scalar first), body rates [rad/s] and the
+    true airspeed [m/s]."""
+    g = params.environment.gravity
+    rho = params.environment.air_density
+    w, qx, qy, qz = quaternion
+    q_frd = (w, qx, -qy, -qz)  # C H C is the conjugation by the 180 deg turn about x
+    H = quat_to_dcm(quaternion)
+    ax, ay, az = acceleration
+    f_b = H @ np.array([ax, ay, az + g])  # specific force in B
+    H_m = (_C[:, None] * H) * _C[None, :]
+    mag = H_m @ _MAG_NED
+    x, y, z = position
+    vx, vy, vz = velocity
+    p, q, r = rates
+    height = z + HOME_ALT_M
+    pressure = SEA_LEVEL_PRESSURE * (1.0 - 2.25577e-5 * height) ** 5.25588  # ISA troposphere
+    fx, fy, fz = f_b.tolist()
+    f_frd = (fx, -fy, -fz)
+    w32 = _f32s((p, -q, -r))
+    return HilSample(
+        time_usec=round(t * 1e6),
+        attitude_quaternion=_f32s(q_frd),  # type: ignore[arg-type]
+        rollspeed=w32[0],
+        pitchspeed=w32[1],
+        yawspeed=w32[2],
+        lat=_HOME_LAT_E7 + round(x * _LAT_SCALE),
+        lon=_HOME_LON_E7 + round(-y * _LON_SCALE),
+        alt=_HOME_ALT_MM + round(z * 1000.0),
+        vx=_int16(vx * 100.0),
+        vy=_int16(-vy * 100.0),
+        vz=_int16(-vz * 100.0),
+        ind_airspeed=min(65535, round(airspeed * math.sqrt(rho / 1.225) * 100.0)),
+        true_airspeed=min(65535, round(airspeed * 100.0)),
+        xacc_mg=_int16(f_frd[0] / g * 1000.0),
+        yacc_mg=_int16(f_frd[1] / g * 1000.0),
+        zacc_mg=_int16(f_frd[2] / g * 1000.0),
+        acc=_f32s(f_frd),  # type: ignore[arg-type]
+        gyro=w32,  # type: ignore[arg-type]
+        mag=_f32s(mag.tolist()),  # type: ignore[arg-type]
+        abs_pressure=f32(pressure),
+        diff_pressure=f32(0.5 * rho * airspeed * airspeed / 100.0),
+        pressure_alt=f32(height),
+        temperature=f32(SEA_LEVEL_TEMPERATURE - 6.5e-3 * height),
+    )
+
+
+class HilEstimator:
+    """The flight software's estimator on the HIL link: the paper assumes the state known, so this
+    decodes the sample into :class:`VehicleState` (attitude, rates and position as sent).
+
+    The air-relative velocity is not in any HIL message: it is the velocity less the mean wind of
+    the wind model at the drone's height (the ground station's anemometer with the shear law);
+    with turbulence on, the turbulent part is not seen (docs/links.md).
+    """
+
+    def __init__(self, params: Params) -> None:
+        self.g = params.environment.gravity
+        w = params.wind
+        self.wind_speed = w.speed
+        self.shear = w.shear_exponent
+        self.reference_height = w.reference_height
+        self.min_height = w.min_height
+
+    def mean_wind(self, height: float) -> float:
+        """Mean wind speed along x_F at ``height`` [m] (same law as the plant's mean wind)."""
+        if self.shear <= 0.0:
+            return self.wind_speed
+        h = max(height, self.min_height)
+        return self.wind_speed * (h / self.reference_height) ** self.shear
+
+    def estimate(self, s: HilSample) -> VehicleState:
+        w, qx, qy, qz = s.attitude_quaternion
+        H = quat_to_dcm((w, qx, -qy, -qz))
+        z = (s.alt - _HOME_ALT_MM) / 1000.0
+        position = np.array(
+            [(s.lat - _HOME_LAT_E7) / _LAT_SCALE, -(s.lon - _HOME_LON_E7) / _LON_SCALE, z]
+        )
+        vx, vy, vz = s.vx / 100.0, -s.vy / 100.0, -s.vz / 100.0
+        ax, ay, az = s.acc
+        acceleration = H.T @ np.array([ax, -ay, -az])
+        acceleration[2] -= self.g
+        return VehicleState(
+            t=s.time_usec * 1e-6,
+            position=position,
+            velocity=np.array([vx, vy, vz]),
+            acceleration=acceleration,
+            H=H,
+            rates=np.array([s.rollspeed, -s.pitchspeed, -s.yawspeed]),
+            air_velocity=H @ np.array([vx - self.mean_wind(z), vy, vz]),
+        )
+
+
+@dataclass(frozen=True, slots=True)
+class ActuatorControls:
+    """HIL_ACTUATOR_CONTROLS: ``controls`` normalised as the message carries them (float32)."""
+
+    time_usec: int
+    controls: tuple[float, ...]  # 16 values
+    armed: bool
+
+    @staticmethod
+    def encode(
+        time_usec: int, rotor_speeds: Array, surfaces: Array, armed: bool, params: Params
+    ) -> ActuatorControls:
+        """Rotor speed commands [rad/s] over the maximum speed, surface deflections in [-1, 1]."""
+        w_max = params.propellers.max_speed * RPM_TO_RAD_S
+        values = [w / w_max for w in np.asarray(rotor_speeds).tolist()]
+        values += np.asarray(surfaces).tolist() + [0.0] * (N_CONTROLS - 7)
+        return ActuatorControls(time_usec, _f32s(values), armed)
+
+    def rotor_speeds(self, params: Params) -> Array:
+        """Rotor speed commands [rad/s]."""
+        return np.array(self.controls[0:4]) * (params.propellers.max_speed * RPM_TO_RAD_S)
+
+    def surfaces(self) -> Array:
+        return np.array(self.controls[4:7])
+
+
+# --- MAVLink (pymavlink packs and parses; these only map fields) ---------------------------------
+
+
+def hil_messages(mav, s: HilSample) -> tuple:
+    """The two messages of one sample (pymavlink message objects, for ``mav.send`` or pack)."""
+    state = mav.hil_state_quaternion_encode(
+        s.time_usec,
+        list(s.attitude_quaternion),
+        s.rollspeed,
+        s.pitchspeed,
+        s.yawspeed,
+        s.lat,
+        s.lon,
+        s.alt,
+        s.vx,
+        s.vy,
+        s.vz,
+        s.ind_airspeed,
+        s.true_airspeed,
+        s.xacc_mg,
+        s.yacc_mg,
+        s.zacc_mg,
+    )
+    sensor = mav.hil_sensor_encode(
+        s.time_usec,
+        *s.acc,
+        *s.gyro,
+        *s.mag,
+        s.abs_pressure,
+        s.diff_pressure,
+        s.pressure_alt,
+        s.temperature,
+        FIELDS_UPDATED,
+        0,
+    )
+    return state, sensor
+
+
+def hil_sample_from_messages(state, sensor) -> HilSample:
+    """Inverse of :func:`hil_messages` (both messages must carry the same time stamp)."""
+    if state.time_usec != sensor.time_usec:
+        raise ValueError(
+            f"HIL_STATE_QUATERNION at {state.time_usec} us and HIL_SENSOR at "
+            f"{sensor.time_usec} us do not belong together"
+        )
+    return HilSample(
+        time_usec=state.time_usec,
+        attitude_quaternion=tuple(state.attitude_quaternion),  # type: ignore[arg-type]
+        rollspeed=state.rollspeed,
+        pitchspeed=state.pitchspeed,
+        yawspeed=state.yawspeed,
+        lat=state.lat,
+        lon=state.lon,
+        alt=state.alt,
+        vx=state.vx,
+        vy=state.vy,
+        vz=state.vz,
+        ind_airspeed=state.ind_airspeed,
+        true_airspeed=state.true_airspeed,
+        xacc_mg=state.xacc,
+        yacc_mg=state.yacc,
+        zacc_mg=state.zacc,
+        acc=(sensor.xacc, sensor.yacc, sensor.zacc),
+        gyro=(sensor.xgyro, sensor.ygyro, sensor.zgyro),
+        mag=(sensor.xmag, sensor.ymag, sensor.zmag),
+        abs_pressure=sensor.abs_pressure,
+        diff_pressure=sensor.diff_pressure,
+        pressure_alt=sensor.pressure_alt,
+        temperature=sensor.temperature,
+    )
+
+
+#: HIL_ACTUATOR_CONTROLS.flags bit 0: lockstep (PX4's HIL_ACTUATOR_CONTROLS_FLAGS_LOCKSTEP).
+FLAG_LOCKSTEP = 1
+#: HIL_ACTUATOR_CONTROLS.mode: MAV_MODE_FLAG_SAFETY_ARMED when armed.
+MODE_ARMED = 128
+
+
+def actuator_message(mav, a: ActuatorControls, lockstep: bool):
+    return mav.hil_actuator_controls_encode(
+        a.time_usec,
+        list(a.controls),
+        MODE_ARMED if a.armed else 0,
+        FLAG_LOCKSTEP if lockstep else 0,
+    )
+
+
+def actuators_from_message(msg) -> ActuatorControls:
+    return ActuatorControls(msg.time_usec, tuple(msg.controls), bool(msg.mode & MODE_ARMED))

@@ -1,0 +1,1 @@
+"""The multi-process stack: process launcher and per-instance port allocation."""

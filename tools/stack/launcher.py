@@ -1,0 +1,250 @@
+"""Start the stack's components as child processes, watch them, and stop them all together.
+
+Each component runs in its own session (so its own process group): Ctrl-C at the terminal reaches
+only the launcher, which then stops every group itself, grandchildren included. Only processes we
+started are signalled, by the process-group id of the child we spawned; a child's pid is reaped
+only after its group has been killed, so that id cannot be recycled while we still signal it.
+A grandchild that leaves its group (setsid, setpgid) escapes the launcher.
+"""
+
+from __future__ import annotations
+
+import contextlib
+import os
+import signal
+import subprocess
+import time
+import weakref
+from collections.abc import Callable, Iterable
+from dataclasses import dataclass, field
+from pathlib import Path
+
+ROLES = ("main", "service")
+REAP_TIMEOUT_S = 0.5  # after SIGKILL: longest wait for the kernel to reap a group leader
+LOG_TAIL_LINES = 20
+# Called with every Popen right after it is spawned (tests/process_guard.py tracks its group).
+SPAWN_HOOKS: list[Callable[[subprocess.Popen[bytes]], object]] = []
+
+
+@dataclass(frozen=True)
+class Component:
+    """A process of the stack. ``role="main"``: its exit with status 0 ends the run (the
+    supervisor); ``role="service"``: runs until stopped, any exit of its own is a failure."""
+
+    name: str
+    argv: list[str]
+    role: str = "service"
+
+    def __post_init__(self) -> None:
+        if self.role not in ROLES:
+            raise ValueError(
+                f"component {self.name}: role must be one of {ROLES}, got {self.role!r}"
+            )
+        if not self.argv:
+            raise ValueError(f"component {self.name}: empty argv")
+
+
+@dataclass(frozen=True)
+class LaunchResult:
+    """How a run ended. ``returncodes``: name -> exit status after the stop (negative: killed by
+    that signal; None: could not be reaped). ``log_tail``: last lines of the failed one's log."""
+
+    ok: bool
+    reason: str
+    failed_component: str | None
+    returncodes: dict[str, int | None]
+    interrupted: bool
+    log_tail: str = ""
+
+
+@dataclass
+class _Proc:
+    component: Component
+    popen: subprocess.Popen[bytes]
+    log: Path
+    reaped: bool = field(default=False)
+
+
+class _TerminatedError(Exception):
+    """SIGTERM or SIGHUP to the launcher during wait(): handled like Ctrl-C."""
+
+
+def _raise_terminated(signum: int, _frame: object) -> None:
+    raise _TerminatedError(signal.Signals(signum).name)
+
+
+def _peek(popen: subprocess.Popen[bytes]) -> int | None:
+    """Exit status of a child without reaping it (the pid, hence its group id, stays reserved)."""
+    if popen.returncode is not None:
+        return popen.returncode
+    try:
+        info = os.waitid(os.P_PID, popen.pid, os.WEXITED | os.WNOHANG | os.WNOWAIT)
+    except ChildProcessError:  # reaped by someone else
+        return popen.poll()
+    if info is None:
+        return None
+    return info.si_status if info.si_code == os.CLD_EXITED else -info.si_status
+
+
+def _killpg(proc: _Proc, sig: signal.Signals) -> None:
+    # returncode set means the pid was reaped (by us or a stray poll()): its group id is not ours.
+    if proc.popen.returncode is None:
+        with contextlib.suppress(ProcessLookupError, PermissionError):
+            os.killpg(proc.popen.pid, sig)
+
+
+def _stop_all(procs: list[_Proc], grace: float) -> None:
+    """SIGTERM every group, wait up to ``grace`` s for the leaders, SIGKILL every group, reap.
+    Takes at most grace + REAP_TIMEOUT_S seconds; safe to call again (continues where it left)."""
+    live = [p for p in procs if not p.reaped]
+    for p in live:
+        _killpg(p, signal.SIGTERM)
+    deadline = time.monotonic() + grace
+    while time.monotonic() < deadline and any(_peek(p.popen) is None for p in live):
+        time.sleep(0.01)
+    for p in live:  # also hits grandchildren left in a group whose leader already exited
+        _killpg(p, signal.SIGKILL)
+    deadline = time.monotonic() + REAP_TIMEOUT_S
+    for p in live:
+        try:
+            p.popen.wait(timeout=max(0.0, deadline - time.monotonic()))
+            p.reaped = True
+        except subprocess.TimeoutExpired:  # uninterruptible sleep; retried by the next stop()
+            pass
+
+
+def _tail(path: Path, lines: int = LOG_TAIL_LINES) -> str:
+    try:
+        with path.open("rb") as f:
+            f.seek(max(0, f.seek(0, os.SEEK_END) - 64 * 1024))
+            text = f.read().decode("utf-8", errors="replace")
+    except OSError as exc:
+        return f"(log unreadable: {exc})"
+    return "\n".join(text.splitlines()[-lines:])
+
+
+def _describe(rc: int) -> str:
+    signals = {int(s): s.name for s in signal.Signals}
+    return f"exit {rc}, {signals[-rc]}" if -rc in signals else f"exit {rc}"
+
+
+class Launcher:
+    """Runs ``components``, each logging stdout and stderr to ``log_dir/<name>.log``.
+
+    ``env``: variables set over the launcher's own environment (PYTHONUNBUFFERED=1 by default, so
+    a killed Python component's log is complete). Use as ``with Launcher(...) as launcher:
+    result = launcher.wait()``; stop() also runs when the object is collected or at exit.
+    """
+
+    def __init__(
+        self, components: Iterable[Component], log_dir: Path, env: dict[str, str] | None = None
+    ) -> None:
+        self.components = list(components)
+        names = [c.name for c in self.components]
+        if len(set(names)) != len(names):
+            raise ValueError(f"component names must be unique, got {names}")
+        if sum(c.role == "main" for c in self.components) > 1:
+            raise ValueError("at most one component may have role 'main'")
+        self.log_dir = Path(log_dir)
+        self.env = {**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}
+        self._procs: list[_Proc] = []
+        self._started = 0.0
+        self._finalizer = weakref.finalize(self, _stop_all, self._procs, 1.0)
+
+    def log_path(self, name: str) -> Path:
+        return self.log_dir / f"{name}.log"
+
+    @property
+    def pids(self) -> dict[str, int]:
+        """Pid (= process-group id) of every started component."""
+        return {p.component.name: p.popen.pid for p in self._procs}
+
+    def start(self) -> None:
+        """Spawn every component in order; if one cannot be spawned, stop the others and raise."""
+        if self._procs:
+            raise RuntimeError("launcher already started")
+        self.log_dir.mkdir(parents=True, exist_ok=True)
+        self._started = time.monotonic()
+        try:
+            for c in self.components:
+                log = self.log_path(c.name)
+                with log.open("wb") as out:
+                    popen = subprocess.Popen(
+                        c.argv,
+                        stdin=subprocess.DEVNULL,
+                        stdout=out,
+                        stderr=subprocess.STDOUT,
+                        env=self.env,
+                        start_new_session=True,
+                    )
+                self._procs.append(_Proc(c, popen, log))
+                for hook in SPAWN_HOOKS:
+                    hook(popen)
+        except BaseException:
+            self.stop()
+            raise
+
+    def returncodes(self) -> dict[str, int | None]:
+        return {p.component.name: _peek(p.popen) for p in self._procs}
+
+    def wait(
+        self, poll: float = 0.05, on_poll: Callable[[float], object] | None = None
+    ) -> LaunchResult:
+        """Watch the components every ``poll`` s until the main one exits with 0 (ok), any other
+        exit happens (failed), or Ctrl-C / SIGTERM / SIGHUP (interrupted); then stop() them all.
+        ``on_poll(elapsed_s)`` is called on every poll, e.g. to print progress."""
+        if not self._procs:
+            raise RuntimeError("launcher not started")
+        previous = {}
+        with contextlib.suppress(ValueError):  # ValueError: not the main thread, leave them alone
+            for sig in (signal.SIGTERM, signal.SIGHUP):
+                previous[sig] = signal.signal(sig, _raise_terminated)
+        main = [p for p in self._procs if p.component.role == "main"]
+        failed: _Proc | None = None
+        rc = 0
+        interrupted = ""
+        try:
+            while True:
+                if main and _peek(main[0].popen) == 0:
+                    break
+                for p in self._procs:
+                    if (code := _peek(p.popen)) is not None:
+                        failed, rc = p, code
+                        break
+                if failed is not None:
+                    break
+                if on_poll is not None:
+                    on_poll(time.monotonic() - self._started)
+                time.sleep(poll)
+        except KeyboardInterrupt:
+            interrupted = "Ctrl-C"
+        except _TerminatedError as exc:
+            interrupted = str(exc)
+        finally:
+            for sig, handler in previous.items():
+                signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
+            self.stop()
+        codes = self.returncodes()
+        if interrupted:
+            reason = f"interrupted ({interrupted}); all components stopped"
+            return LaunchResult(False, reason, None, codes, True)
+        if failed is None:
+            return LaunchResult(True, f"{main[0].component.name} finished", None, codes, False)
+        name, verb = failed.component.name, "failed" if failed.component.role == "main" else "died"
+        reason = f"{name} {verb} ({_describe(rc)}); see {failed.log}"
+        return LaunchResult(False, reason, name, codes, False, _tail(failed.log))
+
+    def stop(self, grace: float = 1.0) -> None:
+        """SIGTERM each component's process group, SIGKILL it after ``grace`` s, reap everything.
+
+        Returns within grace + 0.5 s; idempotent and safe in ``finally:``."""
+        _stop_all(self._procs, grace)
+        if all(p.reaped for p in self._procs):
+            self._finalizer.detach()
+
+    def __enter__(self) -> Launcher:
+        self.start()
+        return self
+
+    def __exit__(self, *exc_info: object) -> None:
+        self.stop()

@@ -1,0 +1,67 @@
+"""Network ports of one stack instance, so several stacks (or test runs) can share a machine.
+
+Instance ``n`` uses every default port plus ``n``: instance 0 is the default stack, tests pick a
+free instance with :func:`find_free_instance`.
+"""
+
+from __future__ import annotations
+
+import socket
+from dataclasses import dataclass, fields
+
+MAX_INSTANCE = 99
+
+
+@dataclass(frozen=True)
+class Ports:
+    """The ports of one stack instance (all on 127.0.0.1 unless configured otherwise).
+
+    hil: simulator <-> firmware link (sensor and actuator messages).
+    ground: firmware <-> ground station link.
+    zenoh: the Zenoh router.
+    """
+
+    hil: int
+    ground: int
+    zenoh: int
+
+
+DEFAULT_PORTS = Ports(hil=4560, ground=14580, zenoh=7447)
+
+
+def _check_instance(instance: int) -> None:
+    if isinstance(instance, bool) or not isinstance(instance, int):
+        raise ValueError(f"stack instance must be an integer 0..{MAX_INSTANCE}, got {instance!r}")
+    if not 0 <= instance <= MAX_INSTANCE:
+        raise ValueError(f"stack instance must be 0..{MAX_INSTANCE}, got {instance}")
+
+
+def ports_for(instance: int, base: Ports = DEFAULT_PORTS) -> Ports:
+    """The ports of stack ``instance`` (0..99): every port of ``base`` plus ``instance``."""
+    _check_instance(instance)
+    return Ports(**{f.name: getattr(base, f.name) + instance for f in fields(Ports)})
+
+
+def _port_free(port: int, host: str = "127.0.0.1") -> bool:
+    """Whether ``port`` can be bound on ``host`` for both UDP and TCP right now."""
+    for kind in (socket.SOCK_DGRAM, socket.SOCK_STREAM):
+        with socket.socket(socket.AF_INET, kind) as sock:
+            try:
+                sock.bind((host, port))
+            except OSError:
+                return False
+    return True
+
+
+def find_free_instance(start: int = 10, base: Ports = DEFAULT_PORTS) -> int:
+    """The first instance from ``start`` up to 99 whose ports are all free (UDP and TCP).
+
+    The ports are probed by binding and closing, so another process may still take them before the
+    caller does; good enough for tests, which use instances 10 and up by default.
+    """
+    _check_instance(start)
+    for instance in range(start, MAX_INSTANCE + 1):
+        ports = ports_for(instance, base)
+        if all(_port_free(getattr(ports, f.name)) for f in fields(Ports)):
+            return instance
+    raise RuntimeError(f"no stack instance in {start}..{MAX_INSTANCE} has all its ports free")
