@@ -319,7 +319,13 @@ class LowForce:
         3.0, "rad/s", "closed-loop natural frequency of the length loop", gt=0
     )
     damping_ratio: float = spec(1.0, "-", "closed-loop damping ratio of the length loop", gt=0)
-    rate_hz: float = spec(100.0, "Hz", "fixed rate of the winch controller", ge=1, le=2000)
+    rate_hz: float = spec(
+        125.0,
+        "Hz",
+        "fixed rate of the winch controller (on flight-software instants keeps lockstep fast)",
+        ge=1,
+        le=2000,
+    )
 
 
 @dataclass(frozen=True)
@@ -378,7 +384,13 @@ class WinchControl:
     reentry_speed_gain: float = spec(
         40.0, "N m s/m", "taut-tether reentry: torque per m/s of reel-speed error", gt=0
     )
-    rate_hz: float = spec(100.0, "Hz", "fixed rate of the winch controller", ge=1, le=2000)
+    rate_hz: float = spec(
+        125.0,
+        "Hz",
+        "fixed rate of the winch controller (on flight-software instants keeps lockstep fast)",
+        ge=1,
+        le=2000,
+    )
 
     def check(self) -> None:
         if self.min_force >= self.max_force:
@@ -443,6 +455,30 @@ class Supervisor:
 
 
 @dataclass(frozen=True)
+class Stack:
+    """The multi-process stack's links (docs/links.md). ``--instance N`` adds N to every port."""
+
+    host: str = spec(
+        "127.0.0.1", "-", "address every link binds and connects to (loopback by default)"
+    )
+    system_id: int = spec(1, "-", "MAVLink system id of the vehicle", ge=1, le=255)
+    hil_port: int = spec(4560, "-", "UDP port of the simulator's HIL endpoint", ge=1024, le=65000)
+    ground_port: int = spec(
+        14580, "-", "UDP port of the flight software's supervisor link", ge=1024, le=65000
+    )
+    zenoh_port: int = spec(
+        7447, "-", "TCP port of the Zenoh hub (the winch controller listens)", ge=1024, le=65000
+    )
+    key_prefix: str = spec("awe/sys1", "-", "prefix of every Zenoh key expression")
+    lockstep_timeout: float = spec(
+        10.0, "s", "lockstep: longest wait for a peer's message before giving up", gt=0
+    )
+    startup_timeout: float = spec(
+        120.0, "s", "longest wait for the other components to come up", gt=0
+    )
+
+
+@dataclass(frozen=True)
 class Steering:
     """Parameters of the steering-authority analysis (paper table radius_analysis_parameters)."""
 
@@ -496,6 +532,7 @@ class Params:
     tethered: Tethered = field(default_factory=Tethered)
     winch_control: WinchControl = field(default_factory=WinchControl)
     supervisor: Supervisor = field(default_factory=Supervisor)
+    stack: Stack = field(default_factory=Stack)
     steering: Steering = field(default_factory=Steering)
     plant_demo: PlantDemo = field(default_factory=PlantDemo)
 

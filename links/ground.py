@@ -173,7 +173,7 @@ def telemetry_messages(mav, tm: DroneTelemetry, system_status: int) -> list:
     ms = tm.time_usec // 1000
     return [
         mav.heartbeat_encode(
-            mavlink.MAV_TYPE_VTOL_TAILSITTER_QUADROTOR,
+            mavlink.MAV_TYPE_VTOL_QUADROTOR,
             mavlink.MAV_AUTOPILOT_PX4,
             base,
             custom_mode(tm.mode),

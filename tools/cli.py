@@ -12,6 +12,14 @@ from awe_core.params import ConfigError, Params, load_params, params_markdown, p
 from awe_core.schedule import Schedule
 
 MISSIONS = ("hover-demo", "plant-demo", "pumping")
+#: Missions the supervisor process can run (plant-demo has no flight software: in-process only).
+STACK_MISSIONS = ("hover-demo", "pumping")
+COMPONENT_HELP = {
+    "sim": "the plant process (HIL endpoint, winch drive, ground truth)",
+    "firmware": "the flight-software process (fixed-rate loop)",
+    "winch": "the winch-controller process",
+    "supervisor": "the supervisor process (runs a mission)",
+}
 
 
 def _common(p: argparse.ArgumentParser, with_out: bool = True) -> None:
@@ -29,16 +37,58 @@ def _common(p: argparse.ArgumentParser, with_out: bool = True) -> None:
         p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
 
 
+def _stack_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--instance",
+        type=int,
+        default=0,
+        help="offset every port by N so that stacks can run side by side (0-99)",
+    )
+    p.add_argument("--realtime", action="store_true", help="pace simulated time to the wall clock")
+    p.add_argument(
+        "--speed",
+        type=float,
+        default=1.0,
+        help="with --realtime: simulated seconds per wall-clock second",
+    )
+
+
+def _mission_options(p: argparse.ArgumentParser) -> None:
+    p.add_argument(
+        "--max-time",
+        type=float,
+        default=900.0,
+        help="pumping: give up after this simulated time [s]",
+    )
+
+
 def build_parser() -> argparse.ArgumentParser:
     parser = argparse.ArgumentParser(
         prog="awe-sitl",
         description="Software-in-the-loop flight stack of a pumping airborne-wind-energy drone.",
     )
     sub = parser.add_subparsers(dest="command", required=True)
-    run = sub.add_parser("run", help="fly a job and write a run folder")
+    run = sub.add_parser(
+        "run",
+        help="fly a job and write a run folder (the four processes in lockstep by default)",
+    )
     run.add_argument("--mission", choices=MISSIONS, default="hover-demo")
     run.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    run.add_argument(
+        "--in-process",
+        action="store_true",
+        help="fly in one process (the fast path; same flight as lockstep)",
+    )
+    _stack_options(run)
+    _mission_options(run)
     _common(run)
+    for name, text in COMPONENT_HELP.items():
+        comp = sub.add_parser(name, help=text)
+        _stack_options(comp)
+        if name == "supervisor":
+            comp.add_argument("--mission", choices=STACK_MISSIONS, default="hover-demo")
+            _mission_options(comp)
+        _common(comp)
     steering = sub.add_parser("steering", help="steering-authority analysis (paper section 3)")
     _common(steering)
     params = sub.add_parser("params", help="print the effective parameter tree as TOML")
@@ -51,26 +101,78 @@ def build_parser() -> argparse.ArgumentParser:
     return parser
 
 
-def _cmd_run(args: argparse.Namespace, params: Params) -> int:
-    from tools.missions.hover_demo import run_hover_demo
-    from tools.missions.plant_demo import run_plant_demo
-    from tools.missions.pumping import run_pumping
-    from tools.run_folder import create_run_folder, write_json
+def make_mission(name: str, params: Params, progress: bool, max_time: float):
+    from tools.missions.hover_demo import HoverDemo
+    from tools.missions.pumping import PumpingMission
 
+    if name == "hover-demo":
+        return HoverDemo(params, progress=progress)
+    return PumpingMission(params, progress=progress, max_time=max_time)
+
+
+def _check_stack_args(args: argparse.Namespace) -> None:
+    from tools.stack.ports import ports_for
+
+    try:
+        ports_for(args.instance)
+    except ValueError as exc:
+        raise ConfigError(f"--instance: {exc}") from None
+    if args.speed <= 0:
+        raise ConfigError("--speed: must be > 0")
+
+
+def _cmd_run(args: argparse.Namespace, params: Params) -> int:
+    from tools.closed_loop import run_in_process
+    from tools.missions.plant_demo import run_plant_demo
+    from tools.plots import plot_flight
+    from tools.run_folder import create_run_folder, write_json
+    from tools.stack.stack_run import run_stack
+
+    _check_stack_args(args)
     out = create_run_folder(args.out, args.mission, params)
-    if not args.quiet:
+    progress = not args.quiet
+    if progress:
         print(f"awe-sitl: run folder {out}", file=sys.stderr)
-    job = {"hover-demo": run_hover_demo, "plant-demo": run_plant_demo, "pumping": run_pumping}[
-        args.mission
-    ]
-    summary = job(params, out, progress=not args.quiet)
+    status = 0
+    if args.mission == "plant-demo":
+        summary = run_plant_demo(params, out, progress=progress)
+    elif args.in_process:
+        mission = make_mission(args.mission, params, progress, args.max_time)
+        summary = run_in_process(params, mission, out)
+    else:
+        mission_args = ["--mission", args.mission, "--max-time", repr(args.max_time)]
+        summary, result = run_stack(
+            out, mission_args, args.instance, args.realtime, args.speed, progress
+        )
+        if not result.ok:
+            print(f"awe-sitl: error: {result.reason}", file=sys.stderr)
+            status = 130 if result.interrupted else 1
+    if args.mission == "hover-demo" and (out / "log.csv").exists():
+        plot_flight(out / "log.csv", out)
     summary["run_folder"] = str(out)
     write_json(out / "summary.json", summary)
     if args.json:
         print(json.dumps(json.loads((out / "summary.json").read_text())))
-    elif not args.quiet:
+    elif progress:
         print(summary_table(json.loads((out / "summary.json").read_text())), file=sys.stderr)
-    return 0
+    return status
+
+
+def _cmd_component(args: argparse.Namespace, params: Params) -> int:
+    from tools.stack.component import ComponentContext, run_component
+    from tools.stack.firmware_process import run_firmware
+    from tools.stack.sim_process import run_sim
+    from tools.stack.supervisor_process import run_supervisor
+    from tools.stack.winch_process import run_winch
+
+    _check_stack_args(args)
+    out = args.out if args.out is not None else Path(".")
+    ctx = ComponentContext.make(args.command, params, args.instance, out, args.realtime, args.speed)
+    if args.command == "supervisor":
+        mission = make_mission(args.mission, params, True, args.max_time)
+        return run_component(ctx, lambda: run_supervisor(ctx, mission))
+    body = {"sim": run_sim, "firmware": run_firmware, "winch": run_winch}[args.command]
+    return run_component(ctx, lambda: body(ctx))
 
 
 def summary_table(summary: dict) -> str:
@@ -117,6 +219,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     try:
         params = load_params(args.config, args.overrides)
         Schedule.from_params(params)
+        if hasattr(args, "instance"):
+            _check_stack_args(args)
     except ConfigError as exc:
         print(f"awe-sitl: error: {exc}", file=sys.stderr)
         return 2
@@ -124,6 +228,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         sys.stdout.write(params_markdown() if args.markdown else params_to_toml(params))
         return 0
     handlers = {"run": _cmd_run, "steering": _cmd_steering, "aero-tables": _cmd_aero_tables}
+    handlers.update(dict.fromkeys(COMPONENT_HELP, _cmd_component))
     try:
         return handlers[args.command](args, params)
     except KeyboardInterrupt:

@@ -97,9 +97,10 @@ class ClosedLoop:
         drive = sim.drive_state() if winch_tick else None
         if k % s.mission == 0:
             assert drive is not None
+            drone = self.flight.ground_telemetry()
             inputs = MissionInputs(
-                t=sim.t,
-                drone=self.flight.ground_telemetry(),
+                t=drone.t,  # from the time stamp in us, as across processes
+                drone=drone,
                 winch=self.winch.report(drive),
                 wind_speed=sim.anemometer().wind_speed,
                 truth=TruthView(sim.truth()),

@@ -92,19 +92,24 @@ def read_log(path: Path) -> dict[str, list[float]]:
 COMPONENT_LOGS = ("plant.csv", "flight.csv", "mission.csv")
 
 
-def merge_run_logs(folder: Path) -> Path:
+def merge_run_logs(folder: Path) -> Path | None:
     """Join plant.csv and flight.csv (rows at the same log instants) with mission.csv (the last
     mission row at or before each instant) into log.csv; returns its path.
 
-    Stops at the shortest of the logs (a component that died early ends the merged log)."""
+    Stops at the shortest of the logs (a component that died early ends the merged log); None
+    when a log is missing or has no header (its component died before writing)."""
     plant, flight, mission = (folder / name for name in COMPONENT_LOGS)
+    if not all(p.exists() for p in (plant, flight, mission)):
+        return None
     with (
         plant.open(newline="") as fp,
         flight.open(newline="") as ff,
         mission.open(newline="") as fm,
     ):
         rp, rf, rm = csv.reader(fp), csv.reader(ff), csv.reader(fm)
-        hp, hf, hm = next(rp), next(rf), next(rm)
+        hp, hf, hm = next(rp, None), next(rf, None), next(rm, None)
+        if hp is None or hf is None or hm is None:
+            return None
         columns = hp + [c for c in hf[1:] if c not in hp] + [c for c in hm[1:] if c not in hp]
         f_keep = [i for i, c in enumerate(hf) if i > 0 and c not in hp]
         m_keep = [i for i, c in enumerate(hm) if i > 0 and c not in hp and c not in hf]

@@ -15,7 +15,6 @@ import math
 import sys
 from collections.abc import Callable
 from dataclasses import dataclass
-from pathlib import Path
 from typing import Any
 
 import numpy as np
@@ -252,13 +251,3 @@ class HoverDemo:
             "duration_s": self.t,
             "wind_mps": self.params.wind.speed,
         }
-
-
-def run_hover_demo(params: Params, out_dir: Path, progress: bool = True) -> dict[str, Any]:
-    """Fly the demo in-process, write the logs and the plots into out_dir, return the summary."""
-    from tools.closed_loop import run_in_process
-    from tools.plots import plot_flight
-
-    summary = run_in_process(params, HoverDemo(params, progress=progress), out_dir)
-    plot_flight(out_dir / "log.csv", out_dir)
-    return summary

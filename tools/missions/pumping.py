@@ -13,7 +13,6 @@ from __future__ import annotations
 
 import math
 import sys
-from pathlib import Path
 from typing import Any
 
 from awe_core.params import Params
@@ -186,12 +185,3 @@ class PumpingMission:
             "landed": out is not None and out.phase == Phase.LANDED,
             "duration_s": self.t,
         }
-
-
-def run_pumping(
-    params: Params, out_dir: Path, progress: bool = True, max_time: float = 900.0
-) -> dict[str, Any]:
-    """Fly the pumping mission in-process; logs into out_dir; returns the summary."""
-    from tools.closed_loop import run_in_process
-
-    return run_in_process(params, PumpingMission(params, progress, max_time), out_dir)

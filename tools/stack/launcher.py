@@ -230,7 +230,9 @@ class Launcher:
             return LaunchResult(False, reason, None, codes, True)
         if failed is None:
             return LaunchResult(True, f"{main[0].component.name} finished", None, codes, False)
-        name, verb = failed.component.name, "failed" if failed.component.role == "main" else "died"
+        # a service exiting at all, or anything killed by a signal, died; main exiting != 0 failed
+        died = failed.component.role != "main" or (rc is not None and rc < 0)
+        name, verb = failed.component.name, "died" if died else "failed"
         reason = f"{name} {verb} ({_describe(rc)}); see {failed.log}"
         return LaunchResult(False, reason, name, codes, False, _tail(failed.log))
 

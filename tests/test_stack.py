@@ -1,0 +1,176 @@
+"""The stack as four processes (issue: the stack as real processes): lockstep gives the in-process
+flight, a dead component stops the run within 2 s and is named, and two stacks side by side do not
+interfere. Every process started here is stopped by its id (tests/process_guard.py checks that
+none is left behind)."""
+
+from __future__ import annotations
+
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from tests.conftest import make_params
+from tools.closed_loop import run_in_process
+from tools.missions.pumping import PumpingMission
+from tools.run_folder import create_run_folder
+from tools.stack.ports import find_free_instance
+from tools.stack.stack_run import COMPONENTS
+
+#: A mission that reaches traction within the simulated time (as in test_pumping_wiring).
+OVERRIDES = (
+    "supervisor.strategy=rotation",
+    "supervisor.start_distance=150",
+    "supervisor.start_elevation=0.52",
+    "tethered.loops=up",
+)
+MAX_TIME = 45.0
+
+
+def cli(*args: str) -> list[str]:
+    return [sys.executable, "-m", "tools.cli", *args]
+
+
+def run_args(out: Path, instance: int, max_time: float, *overrides: str) -> list[str]:
+    sets = [a for o in overrides for a in ("--set", o)]
+    return cli(
+        "run", "--mission", "pumping", "--max-time", str(max_time), "--instance", str(instance),
+        "--out", str(out), "--quiet", "--json", *sets,
+    )  # fmt: skip
+
+
+def in_process_reference(out: Path, max_time: float, *overrides: str) -> dict:
+    params = make_params(*overrides)
+    create_run_folder(out, "pumping", params)
+    return run_in_process(params, PumpingMission(params, False, max_time), out)
+
+
+def children(pid: int) -> dict[str, int]:
+    """The stack's components started by launcher ``pid``: name -> pid (from /proc)."""
+    found = {}
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            stat = (entry / "stat").read_text()
+            argv = (entry / "cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        ppid = int(stat.rsplit(")", 1)[1].split()[1])
+        if ppid == pid and len(argv) > 3 and argv[2] == b"tools.cli":
+            found[argv[3].decode()] = int(entry.name)
+    return found
+
+
+def alive(pid: int) -> bool:
+    try:
+        os.kill(pid, 0)
+    except ProcessLookupError:
+        return False
+    try:  # a zombie is dead
+        return (Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]) != "Z"
+    except OSError:
+        return False
+
+
+def stop(proc: subprocess.Popen) -> None:
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)  # the launcher stops its components
+        try:
+            proc.wait(5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+def test_lockstep_flies_the_in_process_flight(tmp_path):
+    instance = find_free_instance()
+    ref = in_process_reference(tmp_path / "in-process", MAX_TIME, *OVERRIDES)
+    out = tmp_path / "lockstep"
+    proc = subprocess.run(
+        run_args(out, instance, MAX_TIME, *OVERRIDES), capture_output=True, text=True, timeout=300
+    )
+    # the mission ends by its time limit (traction is not yet sustained): exit 0, a summary
+    assert proc.returncode == 0, proc.stderr
+    got = json.loads(proc.stdout)
+    assert got["transport"] == "lockstep" and ref["transport"] == "in-process"
+    names = [p["name"] for p in got["phases"]]
+    assert "TRACTION" in names
+    assert got["phases"] == ref["phases"]
+    assert got["cycles"] == ref["cycles"]
+    for key in ("max_tether_force_n", "duration_s", "failure"):
+        assert got[key] == ref[key]
+    # stronger than the 1 % the issue asks: every logged value is the same, bit for bit
+    for name in ("plant.csv", "flight.csv", "mission.csv"):
+        assert (out / name).read_bytes() == (tmp_path / "in-process" / name).read_bytes(), name
+
+
+@pytest.mark.parametrize("victim", COMPONENTS)
+def test_a_dead_component_stops_the_stack_and_is_named(tmp_path, victim):
+    proc = subprocess.Popen(
+        run_args(tmp_path, find_free_instance(), 600.0),
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
+    try:
+        deadline = time.monotonic() + 120
+        sim_log = tmp_path / "logs" / "sim.log"
+        while not (sim_log.exists() and "simulating" in sim_log.read_text()):
+            assert time.monotonic() < deadline, "the stack did not come up"
+            assert proc.poll() is None, proc.communicate()
+            time.sleep(0.1)
+        time.sleep(1.0)  # mid-run
+        pids = children(proc.pid)
+        assert set(pids) == set(COMPONENTS)
+        os.kill(pids[victim], signal.SIGKILL)
+        killed = time.monotonic()
+        _, err = proc.communicate(timeout=10)
+        took = time.monotonic() - killed
+        assert took < 2.0, f"the launcher took {took:.2f} s"
+        assert proc.returncode != 0
+        assert f"{victim} died" in err
+        assert not any(alive(p) for p in pids.values())
+        summary = json.loads((tmp_path / "summary.json").read_text())
+        assert summary["incomplete"] and summary["completed"] is False
+    finally:
+        stop(proc)
+
+
+def test_two_instances_run_side_by_side(tmp_path):
+    first = find_free_instance()
+    second = find_free_instance(first + 1)
+    runs = {
+        "a": (first, ("wind.speed=7", *OVERRIDES)),
+        "b": (second, ("wind.speed=9", *OVERRIDES)),
+    }
+    procs = {
+        k: subprocess.Popen(
+            run_args(tmp_path / k, inst, 20.0, *sets),
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for k, (inst, sets) in runs.items()
+    }
+    try:
+        for p in procs.values():
+            _, err = p.communicate(timeout=300)
+            assert p.returncode == 0, err
+        for k, (_, sets) in runs.items():
+            ref_dir = tmp_path / f"{k}-in-process"
+            in_process_reference(ref_dir, 20.0, *sets)
+            for name in ("plant.csv", "flight.csv", "mission.csv"):
+                assert (tmp_path / k / name).read_bytes() == (ref_dir / name).read_bytes()
+        # different winds: different flights (each stack flew its own)
+        assert (tmp_path / "a" / "plant.csv").read_bytes() != (
+            tmp_path / "b" / "plant.csv"
+        ).read_bytes()
+    finally:
+        for p in procs.values():
+            stop(p)

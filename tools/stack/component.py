@@ -1,0 +1,88 @@
+"""What every process of the stack shares: its options, ports, the run folder's log files, and a
+clean ending on SIGTERM/Ctrl-C (logs flushed, sessions closed, exit 0)."""
+
+from __future__ import annotations
+
+import os
+import signal
+import sys
+from collections.abc import Callable
+from dataclasses import dataclass
+from pathlib import Path
+
+from awe_core.params import Params
+from awe_core.schedule import Schedule
+from tools.stack.ports import Ports, ports_for
+from tools.stack.zenoh_link import LinkTimeoutError
+
+#: Exit status of a component that gave up on a peer (lockstep timeout, lost link).
+EXIT_LINK_LOST = 3
+
+
+class StoppedError(Exception):
+    """Raised in the main thread by SIGTERM or SIGINT: end the loop, flush, exit 0."""
+
+
+@dataclass(frozen=True)
+class ComponentContext:
+    name: str
+    params: Params
+    schedule: Schedule
+    ports: Ports
+    out: Path
+    realtime: bool
+    speed: float  # simulated seconds per wall-clock second in real time
+
+    @staticmethod
+    def make(
+        name: str, params: Params, instance: int, out: Path, realtime: bool, speed: float
+    ) -> ComponentContext:
+        st = params.stack
+        base = Ports(hil=st.hil_port, ground=st.ground_port, zenoh=st.zenoh_port)
+        out.mkdir(parents=True, exist_ok=True)
+        return ComponentContext(
+            name,
+            params,
+            Schedule.from_params(params),
+            ports_for(instance, base),
+            out,
+            realtime,
+            speed,
+        )
+
+    @property
+    def host(self) -> str:
+        return self.params.stack.host
+
+    def log(self, message: str) -> None:
+        print(f"{self.name}: {message}", file=sys.stderr, flush=True)
+
+
+def run_component(ctx: ComponentContext, body: Callable[[], None]) -> int:
+    """Run ``body`` until it returns or a stop signal arrives; the exit status."""
+
+    def stop(signum: int, _frame: object) -> None:
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        raise StoppedError(signal.Signals(signum).name)
+
+    signal.signal(signal.SIGTERM, stop)
+    signal.signal(signal.SIGINT, stop)
+    profile = os.environ.get("AWE_SITL_PROFILE", "").split(",")
+    try:
+        if ctx.name in profile:  # performance work: AWE_SITL_PROFILE=sim,firmware
+            import cProfile
+
+            with cProfile.Profile() as prof:
+                try:
+                    body()
+                finally:
+                    prof.dump_stats(ctx.out / f"profile-{ctx.name}.prof")
+        else:
+            body()
+    except StoppedError as exc:
+        ctx.log(f"stopped ({exc})")
+    except LinkTimeoutError as exc:
+        ctx.log(f"error: {exc}")
+        return EXIT_LINK_LOST
+    return 0

@@ -1,0 +1,196 @@
+"""``awe-sitl firmware``: the flight-software process, one fixed-rate loop (control.rate_hz) around
+:class:`FlightNode` (estimator, commander, mode controllers, rate loop, mixer).
+
+Links: the HIL link to the simulator (client) and the supervisor link (a MAVLink server on
+``stack.ground_port``: it answers whoever writes to it first). At every mission instant it sends the
+telemetry bundle, ended by a TIMESYNC request stamped with the sample time; in lockstep it then
+handles the supervisor's commands until the supervisor answers that TIMESYNC, and only then steps.
+Real time: its own scheduler ticks at the fixed rate on the newest sample; the loop period is
+measured and written to flight_timing.csv.
+"""
+
+from __future__ import annotations
+
+import time
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from firmware_py.flight_node import FLIGHT_COLUMNS, FlightNode
+from links.ground import AWE_FLIGHT_COMMAND, command_from_params, telemetry_messages
+from links.hil import HilSample, actuator_message, hil_sample_from_messages
+from tools.run_folder import TimeSeriesLog
+from tools.stack.component import ComponentContext
+from tools.stack.mavlink_udp import MavlinkUdp
+from tools.stack.zenoh_link import LinkTimeoutError
+
+COMPONENT_ID = mavlink.MAV_COMP_ID_AUTOPILOT1
+ANNOUNCE_PERIOD = 0.5  # s between heartbeats to the simulator until it answers
+
+
+class HilReceiver:
+    """Pairs HIL_STATE_QUATERNION and HIL_SENSOR of the same time stamp into samples."""
+
+    def __init__(self, hil: MavlinkUdp) -> None:
+        self.hil = hil
+        self._state = None
+
+    def feed(self, msgs: list) -> HilSample | None:
+        sample = None
+        for m in msgs:
+            kind = m.get_type()
+            if kind == "HIL_STATE_QUATERNION":
+                self._state = m
+            elif (
+                kind == "HIL_SENSOR"
+                and self._state is not None
+                and self._state.time_usec == m.time_usec
+            ):
+                sample = hil_sample_from_messages(self._state, m)
+        return sample
+
+    def next(self, timeout: float, announce: bool) -> HilSample:
+        deadline = time.monotonic() + timeout
+        next_announce = 0.0
+        while True:
+            now = time.monotonic()
+            if now > deadline:
+                raise LinkTimeoutError(f"no HIL sample from the simulator for {timeout:g} s")
+            if announce and now >= next_announce:
+                self.hil.send(self.hil.mav.heartbeat_encode(
+                    mavlink.MAV_TYPE_VTOL_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4,
+                    mavlink.MAV_MODE_FLAG_HIL_ENABLED, 0, mavlink.MAV_STATE_BOOT))  # fmt: skip
+                next_announce = now + ANNOUNCE_PERIOD
+            sample = self.feed(self.hil.recv(min(ANNOUNCE_PERIOD, deadline - now)))
+            if sample is not None:
+                return sample
+
+    def newest(self) -> HilSample | None:
+        newest = None
+        while msgs := self.hil.recv(0.0):
+            newest = self.feed(msgs) or newest
+        return newest
+
+
+class GroundLink:
+    """The supervisor link: telemetry out, commands in (each acknowledged to its sender)."""
+
+    def __init__(self, ctx: ComponentContext, node: FlightNode) -> None:
+        self.ctx = ctx
+        self.node = node
+        self.udp = MavlinkUdp(
+            ctx.params.stack.system_id, COMPONENT_ID, bind=(ctx.host, ctx.ports.ground)
+        )
+        self.commands = 0
+
+    def wait_for_supervisor(self, timeout: float) -> None:
+        deadline = time.monotonic() + timeout
+        while self.udp.peer is None:
+            if time.monotonic() > deadline:
+                raise LinkTimeoutError(f"no supervisor on the ground port for {timeout:g} s")
+            self.handle(self.udp.recv(0.1))
+
+    def send_telemetry(self, time_usec: int) -> None:
+        tm = self.node.ground_telemetry()
+        status = mavlink.MAV_STATE_ACTIVE if tm.armed else mavlink.MAV_STATE_STANDBY
+        mav = self.udp.mav
+        self.udp.send(
+            *telemetry_messages(mav, tm, status), mav.timesync_encode(0, time_usec * 1000)
+        )
+
+    def handle(self, msgs: list, time_usec: int | None = None) -> bool:
+        """Handle ground messages; True when one is the supervisor's answer for ``time_usec``."""
+        answered = False
+        for m in msgs:
+            kind = m.get_type()
+            if kind == "COMMAND_LONG":
+                self._command(m)
+            elif kind == "TIMESYNC" and m.tc1 != 0 and time_usec is not None:
+                answered = answered or m.ts1 == time_usec * 1000
+        return answered
+
+    def _command(self, m) -> None:
+        sysid = self.ctx.params.stack.system_id
+        if m.target_system not in (0, sysid) or m.target_component not in (0, COMPONENT_ID):
+            return
+        if m.command != AWE_FLIGHT_COMMAND:
+            result = mavlink.MAV_RESULT_UNSUPPORTED
+        else:
+            params = [m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7]
+            try:
+                result = self.node.command(command_from_params(params))
+            except ValueError as exc:
+                self.ctx.log(f"command refused: {exc}")
+                result = mavlink.MAV_RESULT_DENIED
+        self.commands += 1
+        self.udp.send(
+            self.udp.mav.command_ack_encode(
+                m.command, result, 0, 0, m.get_srcSystem(), m.get_srcComponent()
+            )
+        )
+
+    def wait_answer(self, time_usec: int, timeout: float) -> None:
+        deadline = time.monotonic() + timeout
+        while True:
+            left = deadline - time.monotonic()
+            if left <= 0:
+                raise LinkTimeoutError(f"no supervisor answer for t = {time_usec} us")
+            if self.handle(self.udp.recv(left), time_usec):
+                return
+
+
+def run_firmware(ctx: ComponentContext) -> None:
+    params, s = ctx.params, ctx.schedule
+    st = params.stack
+    node = FlightNode(params)
+    hil = MavlinkUdp(st.system_id, COMPONENT_ID, peer=(ctx.host, ctx.ports.hil))
+    receiver = HilReceiver(hil)
+    ground = GroundLink(ctx, node)
+    with TimeSeriesLog(ctx.out / "flight.csv", FLIGHT_COLUMNS) as log:
+        ground.wait_for_supervisor(st.startup_timeout)
+        sample = receiver.next(st.startup_timeout, announce=True)
+        ctx.log("simulator and supervisor connected")
+        if ctx.realtime:
+            _realtime_loop(ctx, node, receiver, ground, log, sample)
+            return
+        timeout = st.startup_timeout
+        while True:
+            node.receive(sample)
+            k = s.step_of(sample.time_usec)
+            if k % s.mission == 0:
+                ground.send_telemetry(sample.time_usec)
+                ground.wait_answer(sample.time_usec, timeout)
+            hil.send(actuator_message(hil.mav, node.step(), lockstep=True))
+            if k % s.log == 0:
+                log.write(node.log_row())
+            timeout = st.lockstep_timeout
+            sample = receiver.next(timeout, announce=False)
+
+
+def _realtime_loop(ctx, node, receiver, ground, log, sample) -> None:
+    """Fixed-rate scheduler on the wall clock (absolute deadlines, so errors do not accumulate)."""
+    s = ctx.schedule
+    period = 1.0 / ctx.params.control.rate_hz / ctx.speed
+    ticks_per_mission = s.mission // s.fsw
+    ticks_per_log = s.log // s.fsw
+    with TimeSeriesLog(ctx.out / "flight_timing.csv", ("tick", "wall_s", "period_s")) as timing:
+        start = time.monotonic()
+        last = start
+        tick = 0
+        while True:
+            newest = receiver.newest()
+            sample = newest or sample
+            node.receive(sample)
+            ground.handle(ground.udp.recv(0.0))
+            if tick % ticks_per_mission == 0:
+                ground.send_telemetry(sample.time_usec)
+            receiver.hil.send(actuator_message(receiver.hil.mav, node.step(), lockstep=False))
+            if tick % ticks_per_log == 0:
+                log.write(node.log_row())
+            tick += 1
+            deadline = start + tick * period
+            while (left := deadline - time.monotonic()) > 0:
+                if left > 0.0005:
+                    time.sleep(left - 0.0003)  # sleep most of it, spin the rest for precision
+            now = time.monotonic()
+            timing.write((tick, now - start, now - last))
+            last = now

@@ -1,0 +1,104 @@
+"""``awe-sitl sim``: the plant process. Owns simulated time; MAVLink HIL endpoint (sends
+HIL_STATE_QUATERNION + HIL_SENSOR, receives HIL_ACTUATOR_CONTROLS); the winch drive on Zenoh
+(publishes the drive state, takes the torque command); the anemometer and the ground truth.
+
+Lockstep: after sending what a step's instants need, it waits for the actuator controls and the
+torque of the same time stamp, then integrates. Real time: it paces to the wall clock and holds the
+newest inputs that arrived.
+"""
+
+from __future__ import annotations
+
+import time
+
+import zenoh
+from pymavlink.dialects.v20 import common as mavlink
+
+from links.hil import actuators_from_message, hil_messages
+from links.winch import Anemometer, DriveCommand, DriveState, Truth
+from sim.simulator import PLANT_COLUMNS, Simulator
+from tools.run_folder import TimeSeriesLog
+from tools.stack.component import ComponentContext
+from tools.stack.mavlink_udp import MavlinkUdp
+from tools.stack.zenoh_link import Inbox, LinkTimeoutError, Outbox, session_config
+
+COMPONENT_ID = mavlink.MAV_COMP_ID_USER1  # the simulator's MAVLink component id
+
+
+def _wait_for_flight_software(hil: MavlinkUdp, timeout: float) -> None:
+    deadline = time.monotonic() + timeout
+    while hil.peer is None:
+        if time.monotonic() > deadline:
+            raise LinkTimeoutError(f"no flight software on the HIL port for {timeout:g} s")
+        hil.recv(0.1)
+
+
+def _actuators_at(hil: MavlinkUdp, time_usec: int, timeout: float):
+    deadline = time.monotonic() + timeout
+    while True:
+        left = deadline - time.monotonic()
+        if left <= 0:
+            raise LinkTimeoutError(f"no HIL_ACTUATOR_CONTROLS for t = {time_usec} us")
+        for m in hil.recv(left):
+            if m.get_type() == "HIL_ACTUATOR_CONTROLS" and m.time_usec == time_usec:
+                return actuators_from_message(m)
+
+
+def _newest_actuators(hil: MavlinkUdp):
+    newest = None
+    while msgs := hil.recv(0.0):
+        for m in msgs:
+            if m.get_type() == "HIL_ACTUATOR_CONTROLS":
+                newest = actuators_from_message(m)
+    return newest
+
+
+def run_sim(ctx: ComponentContext) -> None:
+    params, s = ctx.params, ctx.schedule
+    st = params.stack
+    sim = Simulator(params)
+    hil = MavlinkUdp(st.system_id, COMPONENT_ID, bind=(ctx.host, ctx.ports.hil))
+    cfg = session_config(ctx.host, ctx.ports.zenoh, is_hub=False)
+    with zenoh.open(cfg) as session, TimeSeriesLog(ctx.out / "plant.csv", PLANT_COLUMNS) as log:
+        _token = session.liveliness().declare_token(f"{st.key_prefix}/sim/alive")
+        drive_out = Outbox(session, st.key_prefix, DriveState)
+        truth_out = Outbox(session, st.key_prefix, Truth)
+        wind_out = Outbox(session, st.key_prefix, Anemometer)
+        torque_in = Inbox(session, st.key_prefix, DriveCommand)
+        _wait_for_flight_software(hil, st.startup_timeout)
+        for out in (drive_out, truth_out, wind_out):
+            out.wait_subscribed(st.startup_timeout)
+        ctx.log("all peers up, simulating" + (" in real time" if ctx.realtime else " in lockstep"))
+        timeout = st.startup_timeout  # the first replies may wait for the peers' imports
+        wall0 = time.monotonic()
+        while True:
+            k = sim.step_count
+            t_us = sim.time_usec
+            fsw_tick, winch_tick = k % s.fsw == 0, k % s.winch == 0
+            if k % s.mission == 0:
+                truth_out.put(sim.truth())
+                wind_out.put(sim.anemometer())
+            drive = sim.drive_state() if winch_tick else None
+            if drive is not None:
+                drive_out.put(drive)
+            if fsw_tick:
+                hil.send(*hil_messages(hil.mav, sim.hil_sample()))
+            if ctx.realtime:
+                lag = wall0 + sim.t / ctx.speed - time.monotonic()
+                if lag > 0:
+                    time.sleep(lag)
+                actuators = _newest_actuators(hil)
+                if actuators is not None:
+                    sim.apply_actuators(actuators)
+                torque = torque_in.latest()
+                if torque is not None:
+                    sim.apply_torque(torque)
+            else:
+                if fsw_tick:
+                    sim.apply_actuators(_actuators_at(hil, t_us, timeout))
+                if winch_tick:
+                    sim.apply_torque(torque_in.at(t_us, timeout))
+                timeout = st.lockstep_timeout
+            if k % s.log == 0:
+                log.write(sim.log_row())
+            sim.advance(s.next_event(k))

@@ -1,0 +1,94 @@
+"""``awe-sitl run`` across processes: start sim, firmware, winch and supervisor with the run
+folder's params.toml, show progress, stop them all when the mission ends, on Ctrl-C or when one
+dies, then merge the logs. The summary is the supervisor's, marked incomplete if the run was not.
+"""
+
+from __future__ import annotations
+
+import json
+import sys
+import time
+from pathlib import Path
+from typing import Any
+
+from tools.run_folder import merge_run_logs, write_json
+from tools.stack.launcher import Component, Launcher, LaunchResult
+
+COMPONENTS = ("sim", "firmware", "winch", "supervisor")
+
+
+def component_argv(
+    name: str,
+    out: Path,
+    instance: int,
+    realtime: bool,
+    speed: float,
+    mission_args: list[str],
+) -> list[str]:
+    argv = [sys.executable, "-m", "tools.cli", name, "--config", str(out / "params.toml")]
+    argv += ["--instance", str(instance), "--out", str(out)]
+    if realtime:
+        argv += ["--realtime", "--speed", repr(speed)]
+    if name == "supervisor":
+        argv += mission_args
+    return argv
+
+
+class Progress:
+    """A live line on stderr: wall time and the supervisor's last progress line."""
+
+    def __init__(self, log: Path, enabled: bool) -> None:
+        self.log = log
+        self.enabled = enabled
+        self._next = 0.0
+
+    def __call__(self, elapsed: float) -> None:
+        if not self.enabled or elapsed < self._next:
+            return
+        self._next = elapsed + 0.5
+        last = ""
+        if self.log.exists():
+            lines = self.log.read_text(errors="replace").splitlines()
+            last = lines[-1] if lines else ""
+        print(f"\r\033[Kawe-sitl: {elapsed:6.1f} s wall | {last[:90]}", end="", file=sys.stderr)
+
+    def end(self) -> None:
+        if self.enabled:
+            print(file=sys.stderr)
+
+
+def run_stack(
+    out: Path,
+    mission_args: list[str],
+    instance: int = 0,
+    realtime: bool = False,
+    speed: float = 1.0,
+    progress: bool = True,
+) -> tuple[dict[str, Any], LaunchResult]:
+    """Fly the mission across the four processes; returns (summary, how the launch ended)."""
+    logs = out / "logs"
+    components = [
+        Component(
+            name,
+            component_argv(name, out, instance, realtime, speed, mission_args),
+            role="main" if name == "supervisor" else "service",
+        )
+        for name in COMPONENTS
+    ]
+    show = Progress(logs / "supervisor.log", progress)
+    start = time.monotonic()
+    with Launcher(components, logs) as launcher:
+        result = launcher.wait(on_poll=show)
+    show.end()
+    wall = time.monotonic() - start
+    path = out / "summary.json"
+    summary: dict[str, Any] = json.loads(path.read_text()) if path.exists() else {}
+    if not result.ok:
+        summary["completed"] = False
+        summary["failure"] = result.reason
+        summary["incomplete"] = True
+    summary["wall_time_s"] = wall
+    summary["components_exit"] = result.returncodes
+    write_json(path, summary)
+    merge_run_logs(out)
+    return summary, result

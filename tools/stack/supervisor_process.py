@@ -1,0 +1,111 @@
+"""``awe-sitl supervisor``: the process that runs the mission (the supervisor's phase machine or a
+scripted job). It reaches the drone only through MAVLink, as a client of the flight software
+(telemetry in, commands out), and the winch controller only through Zenoh. It is the Zenoh hub.
+
+At each telemetry bundle (one per mission instant) it reads the winch report, the anemometer and
+the ground truth of the same time stamp, updates the mission, sends its commands, answers the
+bundle's TIMESYNC (in lockstep the flight software waits for that answer) and publishes the winch
+set-point. When the mission is done it writes summary.json and exits 0; the launcher then stops
+the others.
+"""
+
+from __future__ import annotations
+
+import time
+
+import zenoh
+from pymavlink.dialects.v20 import common as mavlink
+
+from links.ground import AWE_FLIGHT_COMMAND, TelemetryAssembler
+from links.winch import Anemometer, Truth, WinchReport, WinchSetpoint
+from tools.missions.mission import MISSION_COLUMNS, Mission, MissionInputs, TruthView
+from tools.run_folder import TimeSeriesLog, write_json
+from tools.stack.component import ComponentContext
+from tools.stack.mavlink_udp import MavlinkUdp
+from tools.stack.zenoh_link import Inbox, LinkTimeoutError, Outbox, session_config
+
+SYSTEM_ID = 255  # a ground station's MAVLink ids
+COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER
+ANNOUNCE_PERIOD = 0.5  # s between heartbeats to the flight software until telemetry arrives
+
+
+def _next_telemetry(ground: MavlinkUdp, assembler: TelemetryAssembler, timeout: float, announce):
+    deadline = time.monotonic() + timeout
+    next_announce = 0.0
+    while True:
+        now = time.monotonic()
+        if now > deadline:
+            raise LinkTimeoutError(f"no telemetry from the flight software for {timeout:g} s")
+        if announce and now >= next_announce:
+            ground.send(
+                ground.mav.heartbeat_encode(
+                    mavlink.MAV_TYPE_GCS,
+                    mavlink.MAV_AUTOPILOT_INVALID,
+                    0,
+                    0,
+                    mavlink.MAV_STATE_ACTIVE,
+                )
+            )
+            next_announce = now + ANNOUNCE_PERIOD
+        for m in ground.recv(min(ANNOUNCE_PERIOD, deadline - now)):
+            tm = assembler.add(m)
+            if tm is not None:
+                return tm
+
+
+def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:
+    st = ctx.params.stack
+    ground = MavlinkUdp(SYSTEM_ID, COMPONENT_ID, peer=(ctx.host, ctx.ports.ground))
+    assembler = TelemetryAssembler()
+    cfg = session_config(ctx.host, ctx.ports.zenoh, is_hub=True)
+    transport = "realtime" if ctx.realtime else "lockstep"
+    try:
+        with (
+            zenoh.open(cfg) as session,
+            TimeSeriesLog(ctx.out / "mission.csv", MISSION_COLUMNS) as log,
+        ):
+            _token = session.liveliness().declare_token(f"{st.key_prefix}/supervisor/alive")
+            report_in = Inbox(session, st.key_prefix, WinchReport)
+            wind_in = Inbox(session, st.key_prefix, Anemometer)
+            truth_in = Inbox(session, st.key_prefix, Truth)
+            setpoint_out = Outbox(session, st.key_prefix, WinchSetpoint)
+            setpoint_out.wait_subscribed(st.startup_timeout)
+            timeout = st.startup_timeout
+            announce = True
+            latest: dict[str, object] = {}
+            while not mission.done:
+                tm = _next_telemetry(ground, assembler, timeout, announce)
+                announce = False
+                if ctx.realtime:
+                    for name, inbox in (("r", report_in), ("w", wind_in), ("t", truth_in)):
+                        latest[name] = inbox.latest() or latest.get(name) or inbox.next(timeout)
+                else:
+                    latest["r"] = report_in.at(tm.time_usec, timeout)
+                    latest["w"] = wind_in.at(tm.time_usec, timeout)
+                    latest["t"] = truth_in.at(tm.time_usec, timeout)
+                inputs = MissionInputs(
+                    t=tm.t,
+                    drone=tm,
+                    winch=latest["r"],  # type: ignore[arg-type]
+                    wind_speed=latest["w"].wind_speed,  # type: ignore[attr-defined]
+                    truth=TruthView(latest["t"]),  # type: ignore[arg-type]
+                )
+                out = mission.update(inputs)
+                for cmd in out.commands:
+                    ground.send(
+                        ground.mav.command_long_encode(
+                            st.system_id, 1, AWE_FLIGHT_COMMAND, 0, *cmd.params()
+                        )
+                    )
+                log.write(mission.log_row())
+                if mission.done:
+                    break
+                # the answer: tc1 = our clock (never 0), ts1 = the request's stamp
+                ground.send(ground.mav.timesync_encode(time.monotonic_ns(), tm.time_usec * 1000))
+                if out.winch is not None:
+                    setpoint_out.put(out.winch)
+                timeout = st.lockstep_timeout
+    finally:
+        summary = mission.summary()
+        summary["transport"] = transport
+        write_json(ctx.out / "summary.json", summary)

@@ -1,0 +1,42 @@
+"""``awe-sitl winch``: the winch-controller process. Reaches the drive and the supervisor only
+through Zenoh: drive state in, torque out; report out and set-point in at every mission instant
+(in lockstep it waits for the set-point of the same time stamp before the torque)."""
+
+from __future__ import annotations
+
+import zenoh
+
+from groundstation.winch_node import WinchNode
+from links.winch import DriveCommand, DriveState, WinchReport, WinchSetpoint
+from tools.stack.component import ComponentContext
+from tools.stack.zenoh_link import Inbox, Outbox, session_config
+
+
+def run_winch(ctx: ComponentContext) -> None:
+    params, s = ctx.params, ctx.schedule
+    st = params.stack
+    node = WinchNode(params)
+    cfg = session_config(ctx.host, ctx.ports.zenoh, is_hub=False)
+    with zenoh.open(cfg) as session:
+        _token = session.liveliness().declare_token(f"{st.key_prefix}/winch/alive")
+        drive_in = Inbox(session, st.key_prefix, DriveState)
+        setpoint_in = Inbox(session, st.key_prefix, WinchSetpoint)
+        torque_out = Outbox(session, st.key_prefix, DriveCommand)
+        report_out = Outbox(session, st.key_prefix, WinchReport)
+        for out in (torque_out, report_out):
+            out.wait_subscribed(st.startup_timeout)
+        ctx.log("drive and supervisor connected")
+        timeout = st.startup_timeout
+        while True:
+            drive = drive_in.next(timeout)
+            if s.step_of(drive.time_usec) % s.mission == 0:
+                report_out.put(node.report(drive))
+                setpoint = (
+                    setpoint_in.latest()
+                    if ctx.realtime
+                    else setpoint_in.at(drive.time_usec, timeout)
+                )
+                if setpoint is not None:
+                    node.set_setpoint(setpoint)
+            torque_out.put(node.update(drive))
+            timeout = st.lockstep_timeout
