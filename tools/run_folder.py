@@ -93,39 +93,41 @@ COMPONENT_LOGS = ("plant.csv", "flight.csv", "mission.csv")
 
 
 def merge_run_logs(folder: Path) -> Path | None:
-    """Join plant.csv and flight.csv (rows at the same log instants) with mission.csv (the last
-    mission row at or before each instant) into log.csv; returns its path.
-
-    Stops at the shortest of the logs (a component that died early ends the merged log); None
-    when a log is missing or has no header (its component died before writing)."""
-    plant, flight, mission = (folder / name for name in COMPONENT_LOGS)
-    if not all(p.exists() for p in (plant, flight, mission)):
+    """Join flight.csv and mission.csv onto plant.csv into log.csv: each plant row takes the last
+    flight and mission rows at or before its time (in lockstep the flight rows have the plant's
+    instants; in real time the components' clocks differ). Returns log.csv's path, or None when a
+    log is missing or has no header (its component died before writing)."""
+    paths = [folder / name for name in COMPONENT_LOGS]
+    if not all(p.exists() for p in paths):
         return None
-    with (
-        plant.open(newline="") as fp,
-        flight.open(newline="") as ff,
-        mission.open(newline="") as fm,
-    ):
-        rp, rf, rm = csv.reader(fp), csv.reader(ff), csv.reader(fm)
-        hp, hf, hm = next(rp, None), next(rf, None), next(rm, None)
-        if hp is None or hf is None or hm is None:
+    tables = []
+    for path in paths:
+        with path.open(newline="") as f:
+            rows = list(csv.reader(f))
+        if not rows:
             return None
-        columns = hp + [c for c in hf[1:] if c not in hp] + [c for c in hm[1:] if c not in hp]
-        f_keep = [i for i, c in enumerate(hf) if i > 0 and c not in hp]
-        m_keep = [i for i, c in enumerate(hm) if i > 0 and c not in hp and c not in hf]
-        mission_rows = [(float(r[0]), [r[i] for i in m_keep]) for r in rm if r]
-        out = folder / "log.csv"
-        with out.open("w", newline="") as fo:
-            w = csv.writer(fo, lineterminator="\r\n")
-            w.writerow(columns)
-            j = -1
-            for row_p, row_f in zip(rp, rf, strict=False):
-                t = float(row_p[0])
-                if abs(float(row_f[0]) - t) > 1e-7:
-                    raise ValueError(f"{flight.name}: row at t = {row_f[0]} s, plant at {t} s")
-                while j + 1 < len(mission_rows) and mission_rows[j + 1][0] <= t + 1e-7:
-                    j += 1
-                if j < 0:
-                    continue
-                w.writerow(row_p + [row_f[i] for i in f_keep] + mission_rows[j][1])
+        tables.append((rows[0], [r for r in rows[1:] if r]))
+    (hp, plant_rows), *others = tables
+    columns = list(hp)
+    joins = []
+    for header, rows in others:
+        keep = [i for i, c in enumerate(header) if i > 0 and c not in columns]
+        columns += [header[i] for i in keep]
+        joins.append((keep, [float(r[0]) for r in rows], rows))
+    out = folder / "log.csv"
+    with out.open("w", newline="") as fo:
+        w = csv.writer(fo, lineterminator="\r\n")
+        w.writerow(columns)
+        at = [-1] * len(joins)
+        for row in plant_rows:
+            t = float(row[0])
+            merged = list(row)
+            for n, (keep, times, rows) in enumerate(joins):
+                while at[n] + 1 < len(times) and times[at[n] + 1] <= t + 1e-7:
+                    at[n] += 1
+                if at[n] < 0:
+                    break
+                merged += [rows[at[n]][i] for i in keep]
+            else:
+                w.writerow(merged)
     return out

@@ -35,14 +35,23 @@ def component_argv(
 
 
 class Progress:
-    """A live line on stderr: wall time and the supervisor's last progress line."""
+    """A live line on stderr (wall time and the supervisor's last progress line); also notes when
+    the simulation started (the components' start-up time)."""
 
-    def __init__(self, log: Path, enabled: bool) -> None:
-        self.log = log
+    def __init__(self, logs: Path, enabled: bool) -> None:
+        self.log = logs / "supervisor.log"
+        self.sim_log = logs / "sim.log"
         self.enabled = enabled
+        self.startup: float | None = None
         self._next = 0.0
 
     def __call__(self, elapsed: float) -> None:
+        if (
+            self.startup is None
+            and self.sim_log.exists()
+            and "simulating" in self.sim_log.read_text(errors="replace")
+        ):
+            self.startup = elapsed
         if not self.enabled or elapsed < self._next:
             return
         self._next = elapsed + 0.5
@@ -75,7 +84,7 @@ def run_stack(
         )
         for name in COMPONENTS
     ]
-    show = Progress(logs / "supervisor.log", progress)
+    show = Progress(logs, progress)
     start = time.monotonic()
     with Launcher(components, logs) as launcher:
         result = launcher.wait(on_poll=show)
@@ -88,6 +97,7 @@ def run_stack(
         summary["failure"] = result.reason
         summary["incomplete"] = True
     summary["wall_time_s"] = wall
+    summary["startup_wall_time_s"] = show.startup
     summary["components_exit"] = result.returncodes
     write_json(path, summary)
     merge_run_logs(out)
