@@ -328,20 +328,51 @@ class Tethered:
     "Taut-tether flight controller")."""
 
     target_azimuth: float = spec(0.52, "rad", "azimuth of the side target points (+-)", gt=0)
-    target_elevation: float = spec(0.38, "rad", "elevation of the target points", gt=0, lt=1.5)
+    target_elevation: float = spec(0.7, "rad", "elevation of the target points", gt=0, lt=1.5)
     switch_azimuth: float = spec(
         0.35, "rad", "the target switches side when |azimuth| exceeds this", gt=0
+    )
+    switch_elevation_margin: float = spec(
+        0.05,
+        "rad",
+        "the target switches side only within this of the target elevation (or past the target "
+        "azimuth)",
+        ge=0,
+    )
+    down_loop_min_height: float = spec(
+        90.0,
+        "m",
+        "a down-loop needs this height above the ground station (about twice the smallest turn "
+        "radius); lower, the loop turns upwards",
+        ge=0,
     )
     thrust: float = spec(
         10.0, "N", "rotor thrust along the nose in taut-tether flight (room for moments)", ge=0
     )
+    min_airspeed: float = spec(
+        30.0,
+        "m/s",
+        "speed floor: below this airspeed the rotors push along the nose (0: never)",
+        ge=0,
+    )
+    max_thrust: float = spec(
+        60.0, "N", "largest rotor thrust of the speed floor in taut-tether flight", ge=0
+    )
     max_turn_rate: float = spec(
-        1.0, "rad/s", "largest rate of the heading (psi_L) about the tether", gt=0
+        2.0, "rad/s", "largest rate of the heading (psi_L) about the tether", gt=0
     )
     max_sideslip: float = spec(
         0.25, "rad", "largest lead of the nose over the velocity (below lateral-wing stall)", gt=0
     )
-    lead_gain: float = spec(1.0, "-", "nose lead per rad of velocity-angle error", gt=0)
+    lead_gain: float = spec(
+        1.0, "-", "scale of the side-slip the side-force design model asks for", gt=0
+    )
+    design_side_force_slope: float = spec(
+        8.0,
+        "1/rad",
+        "flight software's side-force model: |dc_S/dbeta| on the wing surface (lateral wings)",
+        gt=0,
+    )
     pitch_offset: float = spec(
         0.0,
         "rad",
@@ -372,6 +403,13 @@ class WinchControl:
     force_limit_gain: float = spec(
         0.05, "N m/N", "torque per N by which the force leaves its limits", gt=0
     )
+    generation_max_reel_in_speed: float = spec(
+        0.0,
+        "m/s",
+        "generation: fastest reel-in to hold min_force, scaled by F/min_force (a slack tether "
+        "is not reeled in; 0: the drum stops instead)",
+        ge=0,
+    )
     reentry_speed: float = spec(
         -3.0, "m/s", "taut-tether reentry: reel-speed reference (< 0 reels in)", lt=0
     )
@@ -400,10 +438,10 @@ class Supervisor:
     cut_out_wind: float = spec(14.0, "m/s", "land when the wind exceeds this", gt=0)
     takeoff_altitude: float = spec(30.0, "m", "hover altitude after take-off", gt=0)
     start_distance: float = spec(
-        100.0, "m", "distance from the ground station of the generation start point", gt=0
+        180.0, "m", "distance from the ground station of the generation start point", gt=0
     )
     start_elevation: float = spec(
-        0.436, "rad", "elevation of the generation start point (25 deg)", gt=0, lt=1.5
+        0.85, "rad", "elevation of the generation start point (49 deg)", gt=0, lt=1.5
     )
     start_azimuth: float = spec(
         -0.35,
@@ -414,10 +452,10 @@ class Supervisor:
         le=1.0,
     )
     traction_end_length: float = spec(
-        200.0, "m", "traction ends when the tether reaches this length", gt=0
+        260.0, "m", "traction ends when the tether reaches this length", gt=0
     )
     reentry_end_length: float = spec(
-        110.0, "m", "reentry ends when the tether is back to this length", gt=0
+        180.0, "m", "reentry ends when the tether is back to this length", gt=0
     )
     tethered_min_airspeed: float = spec(
         18.0, "m/s", "transition -> taut tether: engage above this airspeed", gt=0

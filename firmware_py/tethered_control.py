@@ -7,6 +7,13 @@ current target point, each with the tethered-attitude pole (5 rad/s):
 The Euler rates become body rates through the kinematics of the set (attitude.tether_body_rates),
 plus the rotation rate of the tether frame itself (the drone moves over the sphere).
 
+The heading is where the steering happens: the nose leads the air-relative velocity by the
+side-slip whose lateral-wing force gives nu' = k (nu_ref - nu) and carries the weight's share
+across the path (design model in :meth:`TetheredController.sideslip_for`), limited below the
+lateral wings' stall; psi_L tracks that heading with the pole plus the heading's own rate.
+tethered.pitch_offset pitches the body nose-up against the tether (angle of attack), and a speed
+floor (tethered.min_airspeed) lets the rotors push when the drone is slow (docs/control.md).
+
 Velocity angle (paper): nu = atan2(v . L_W, v . L_N), 0 towards the zenith, +pi/2 towards local west.
 Reference towards a target (azimuth phi_t, elevation theta_t) from (phi, theta):
     nu_ref = atan2(-(phi_t - phi) cos(theta), theta_t - theta).
@@ -47,13 +54,22 @@ def velocity_angle_reference(
 
 class FigureEightPlanner:
     """Switching target points: aim at the opposite side once |azimuth| passes the switch
-    azimuth, and turn downwards there (down-loops)."""
+    azimuth, and turn there downwards (down-loops) or upwards (up-loops).
+
+    A down-loop dives: a half turn at the lateral wings' smallest radius r_min drops the drone by
+    about 2 r_min (docs/control.md). So the switch also waits until the drone has climbed to
+    within tethered.switch_elevation_margin of the target elevation, and a down-loop is flown
+    only with at least tethered.down_loop_min_height [m] below the drone; otherwise the loop
+    turns upwards. Past the target azimuth the switch happens whatever the elevation.
+    """
 
     def __init__(self, params: Params) -> None:
         t = params.tethered
         self.target_azimuth = t.target_azimuth
         self.target_elevation = t.target_elevation
         self.switch_azimuth = t.switch_azimuth
+        self.elevation_margin = t.switch_elevation_margin
+        self.down_min_height = t.down_loop_min_height
         self.down = 1.0 if t.loops == "down" else -1.0
         self.side = 1.0  # +1: aiming at positive azimuth
         self.turning = 0.0  # forced turn direction of nu during a loop (0: none)
@@ -66,17 +82,24 @@ class FigureEightPlanner:
         # no switch before the drone has once been inside the switch azimuths
         self.armed = abs(azimuth) < self.switch_azimuth
 
-    def target(self, azimuth: float) -> tuple[float, float]:
+    def target(
+        self, azimuth: float, elevation: float = math.inf, height: float = math.inf
+    ) -> tuple[float, float]:
+        """Target (azimuth, elevation) [rad] for the drone at ``azimuth``, ``elevation`` [rad]
+        and ``height`` [m] above the ground station."""
         if not self.armed:
             self.armed = abs(azimuth) < self.switch_azimuth
             if not self.armed:  # head back towards the middle first
                 self.side = -math.copysign(1.0, azimuth)
             return self.side * self.target_azimuth, self.target_elevation
-        if self.side > 0 and azimuth > self.switch_azimuth:
-            self.side, self.turning = -1.0, -self.down
-            self.figures += 1
-        elif self.side < 0 and azimuth < -self.switch_azimuth:
-            self.side, self.turning = 1.0, self.down
+        outward = self.side * azimuth
+        high_enough = elevation >= self.target_elevation - self.elevation_margin
+        if (outward > self.switch_azimuth and high_enough) or outward > self.target_azimuth:
+            down = self.down
+            if down > 0 and height < self.down_min_height:
+                down = -1.0  # too low to dive through a down-loop: turn upwards
+            self.turning = -self.side * down
+            self.side = -self.side
             self.figures += 1
         return self.side * self.target_azimuth, self.target_elevation
 
@@ -95,13 +118,56 @@ class TetheredController:
     def __init__(self, params: Params, gains: Gains) -> None:
         self.params = params
         self.k = gains.tethered_attitude
+        self.speed_gain = gains.hover_speed
         self.max_turn_rate = params.tethered.max_turn_rate
         self.max_sideslip = params.tethered.max_sideslip
         self.lead_gain = params.tethered.lead_gain
         self.pitch_offset = params.tethered.pitch_offset
         self.planner = FigureEightPlanner(params)
+        self.lead = 0.0  # last side-slip lead [rad] (telemetry)
+        self.psi_ref = 0.0  # last heading reference psi_L [rad] (telemetry)
+        self._psi_ref_prev: float | None = None
+
+    def tilt_reference(self, psi_l: float) -> tuple[float, float]:
+        """(phi_L, theta_L) references [rad] of a body pitched nose-up by tethered.pitch_offset
+        about its own y_B against the tether, at heading psi_L.
+
+        phi_L and theta_L tilt x_B towards L_N and L_W, fixed in the tether frame; a pitch of the
+        body (which sets the angle of attack whatever the heading) is a tilt of x_B away from the
+        nose, so it appears in both, depending on psi_L. With x_B = cos(d) L_T - sin(d) n, n the
+        nose direction in the tangent plane (nu_n = pi/2 - psi_L):
+            phi_L = atan2(sin(d) sin(psi_L), cos(d)),   theta_L = -asin(sin(d) cos(psi_L)).
+        """
+        d = self.pitch_offset
+        if d == 0.0:
+            return 0.0, 0.0
+        s = math.sin(d)
+        return math.atan2(s * math.sin(psi_l), math.cos(d)), -math.asin(s * math.cos(psi_l))
+
+    def sideslip_for(
+        self, nu_error: float, nu: float, elevation: float, airspeed: float, speed: float
+    ) -> float:
+        """Lead of the nose over the air velocity [rad] (the side-slip magnitude, positive
+        towards increasing nu) for a velocity-angle error [rad].
+
+        Design model on the sphere (x_B along the tether, so lift and tether are radial and only
+        the lateral wings' side force F_S and gravity act across the path):
+            m V nu' = F_S + m g cos(theta) sin(nu),   F_S = q S c_S,beta * lead
+        Asking nu' = k (nu_ref - nu) (tethered-attitude pole) gives the side force, and through
+        the design slope c_S,beta (tethered.design_side_force_slope) the lead.
+        """
+        g = self.params.environment.gravity
+        m = self.params.drone.mass
+        q_s = (
+            0.5 * self.params.environment.air_density * airspeed * airspeed
+        ) * self.params.drone.wing_surface
+        force = m * (speed * self.k * nu_error - g * math.cos(elevation) * math.sin(nu))
+        slope = self.params.tethered.design_side_force_slope
+        lead = self.lead_gain * force / max(q_s * slope, 1e-6)
+        return max(-self.max_sideslip, min(self.max_sideslip, lead))
 
     def reset(self, state: VehicleState) -> None:
+        self._psi_ref_prev = None
         p = state.position
         azimuth = math.atan2(p[1], p[0])
         elevation = math.atan2(p[2], math.hypot(p[0], p[1]))
@@ -117,7 +183,7 @@ class TetheredController:
         elevation = math.atan2(z, horizontal)
         L = tether_frame(elevation, azimuth)
         nu = velocity_angle(v, L)
-        target = self.planner.target(azimuth)
+        target = self.planner.target(azimuth, elevation, z)
         nu_ref = velocity_angle_reference(azimuth, elevation, *target)
         err = wrap_angle(nu_ref - nu)
         turning = self.planner.turning
@@ -129,12 +195,25 @@ class TetheredController:
         angles = tether_euler_from_dcm(state.H, elevation, azimuth)
         phi_l, theta_l, psi_l = angles.tolist()
         k = self.k
-        # The nose leads the velocity by a side-slip proportional to the nu error, limited below
-        # the lateral wings' stall; nu = pi/2 - psi_L for a drone aligned with the tether.
-        lead = max(-self.max_sideslip, min(self.max_sideslip, self.lead_gain * err))
-        psi_ref = math.pi / 2 - (nu + lead)
-        turn = max(-self.max_turn_rate, min(self.max_turn_rate, k * wrap_angle(psi_ref - psi_l)))
-        euler_rates = (-k * phi_l, -k * (theta_l - self.pitch_offset), turn)
+        # The nose leads the air-relative velocity by the side-slip whose side force turns the
+        # velocity at nu' = k (nu_ref - nu) and carries the weight's share across the path;
+        # limited below the lateral wings' stall. nu = pi/2 - psi_L for a drone aligned with the
+        # tether, so the nose heading is the air velocity's angle plus the lead.
+        air = state.H.T @ state.air_velocity  # velocity relative to the air, in F
+        nu_air = velocity_angle(air, L)
+        lead = self.sideslip_for(err, nu, elevation, state.airspeed, math.hypot(*v.tolist()))
+        psi_ref = math.pi / 2 - (nu_air + lead)
+        self.lead, self.psi_ref = lead, psi_ref
+        # heading rate: the reference's own rate (finite difference over one step) plus the
+        # pole-5 correction, so that a turning reference is tracked without a lag of rate / k
+        dt = 1.0 / self.params.control.rate_hz
+        ff = 0.0 if self._psi_ref_prev is None else wrap_angle(psi_ref - self._psi_ref_prev) / dt
+        self._psi_ref_prev = psi_ref
+        ff = max(-self.max_turn_rate, min(self.max_turn_rate, ff))
+        turn = ff + k * wrap_angle(psi_ref - psi_l)
+        turn = max(-self.max_turn_rate, min(self.max_turn_rate, turn))
+        phi_ref, theta_ref = self.tilt_reference(psi_l)
+        euler_rates = (-k * (phi_l - phi_ref), -k * (theta_l - theta_ref), turn)
         rate_ref = tether_body_rates(angles, euler_rates)
         # rotation of the tether frame: azimuth rate about z_F, elevation rate about L_W
         r2 = x * x + y * y
@@ -144,4 +223,16 @@ class TetheredController:
         )
         omega_l = d_az * np.array([0.0, 0.0, 1.0]) + d_el * L[2]
         rate_ref = rate_ref + state.H @ omega_l
-        return TetheredOutput(self.params.tethered.thrust, rate_ref, angles, nu, nu_ref, target)
+        return TetheredOutput(self.thrust_for(state.airspeed), rate_ref, angles, nu, nu_ref, target)
+
+    def thrust_for(self, airspeed: float) -> float:
+        """Rotor thrust along the nose [N]: tethered.thrust, plus a speed floor that pushes when
+        the airspeed is below tethered.min_airspeed (first-order loop with the hover-speed
+        pole, m k (V_min - V)), at most tethered.max_thrust.
+
+        Caution: the plant's propellers give b w^2 at any airspeed, so the push costs the rotor
+        shaft power of static thrust, far below T V (docs/model.md, docs/control.md).
+        """
+        t = self.params.tethered
+        push = self.params.drone.mass * self.speed_gain * (t.min_airspeed - airspeed)
+        return min(max(t.thrust, t.thrust + push), max(t.max_thrust, t.thrust))

@@ -27,6 +27,10 @@ Array = NDArray[np.float64]
 
 UP = np.array([0.0, 0.0, 1.0])
 
+#: Tethered transition: share of the ramp spent pitching over to level flight before the roll
+#: about the nose onto the tether (the rest of the ramp).
+TETHERED_PITCH_SHARE = 0.6
+
 
 def ramp_attitude(direction: Array, sigma: float) -> Array:
     """H_BF on the transition ramp at pitch-over angle sigma [rad] for flight direction f."""
@@ -107,9 +111,8 @@ class TransitionController:
             )
         nxt = self.sigma + (step if self.sigma != self.target else 0.0)
         if self.tethered:
-            H_end = tethered_attitude(state.position, self.direction)
-            H_ref = slerp_dcm(self.start_attitude, H_end, self.sigma / (math.pi / 2))
-            H_next = slerp_dcm(self.start_attitude, H_end, nxt / (math.pi / 2))
+            H_ref = self._tethered_reference(state.position, self.sigma)
+            H_next = self._tethered_reference(state.position, nxt)
         else:
             H_ref = ramp_attitude(self.direction, self.sigma)
             H_next = ramp_attitude(self.direction, nxt)
@@ -122,5 +125,40 @@ class TransitionController:
         vertical = max(nose[2], 0.2)
         thrust = self.mass * (self.g + a_z - dist[2]) / vertical
         thrust = min(max(thrust, 0.2 * self.mass * self.g), 2.0 * self.mass * self.g)
+        if self.tethered:
+            thrust = min(thrust, self._tethered_speed_thrust(state, dist))
         done = self.sigma == self.target
         return TransitionOutput(thrust, rate_ref, self.sigma, done)
+
+    def _tethered_reference(self, position: Array, sigma: float) -> Array:
+        """Attitude reference of the tethered transition at ramp angle sigma [rad].
+
+        Two stages, so that the body never has to turn fast about its nose z_B while the nose
+        points up (in hover only the rotors' drag torques turn the drone about z_B, a few N m):
+        first the plain pitch-over about y_B (rotor differential thrust, strong) to level flight
+        crosswind with x_B up, over TETHERED_PITCH_SHARE of the ramp; then the roll about the
+        now horizontal nose that brings x_B onto the tether (surfaces at speed, and the tether's
+        own pull on the attachment point below the centre of gravity).
+        """
+        s = sigma / (math.pi / 2)
+        pitch = min(s / TETHERED_PITCH_SHARE, 1.0)
+        H_level = ramp_attitude(self.direction, pitch * math.pi / 2)
+        if s <= TETHERED_PITCH_SHARE:
+            return H_level
+        roll = (s - TETHERED_PITCH_SHARE) / (1.0 - TETHERED_PITCH_SHARE)
+        return slerp_dcm(H_level, tethered_attitude(position, self.direction), roll)
+
+    def _tethered_speed_thrust(self, state: VehicleState, disturbance: Array) -> float:
+        """Upper bound of the thrust in the tethered transition [N]: a speed loop along the nose
+        towards control.transition_min_airspeed (pole: hover speed), cancelling the observed
+        drag along the nose, never below tethered.thrust.
+
+        Lift and tether take over the weight as the nose turns crosswind; the altitude-hold thrust
+        (divided by a nose that becomes horizontal) would otherwise run the rotors to twice the
+        weight and dive the drone into the first loop at twice the airspeed it needs.
+        """
+        nose = state.H[2]
+        speed_error = self.params.control.transition_min_airspeed - state.airspeed
+        along = float(disturbance @ nose)  # observed aerodynamic + tether acceleration along z_B
+        thrust = self.mass * (self.gains.hover_speed * speed_error - along)
+        return max(thrust, self.params.tethered.thrust)

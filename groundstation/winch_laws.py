@@ -34,7 +34,8 @@ force follows the torque directly.
 
 A lower force limit alone would reel in without bound on a slack tether (F ~ 0 while the limit keeps
 braking), so both controllers also bound the reel-in speed: the torque is clamped from above by the
-speed controller on v_floor = -max_reel_in_speed. Everything ends in
+speed controller on v_floor = -max_reel_in_speed (the generation law scales the bound down by
+F / min_force, so that a slack tether is not reeled in at all). Everything ends in
 :func:`groundstation.low_force.limit_torque` (machine torque and power limits). docs/winch.md has the
 derivations and the numbers.
 """
@@ -183,14 +184,24 @@ class _ForceLimitedWinch:
         )
 
     def _limited(
-        self, torque: float, tether_force: float, reel_speed: float, force_feedforward: float
+        self,
+        torque: float,
+        tether_force: float,
+        reel_speed: float,
+        force_feedforward: float,
+        max_reel_in_speed: float | None = None,
     ) -> float:
-        """Apply lower force limit, reel-in bound, upper force limit, drive limits (in this order)."""
+        """Apply lower force limit, reel-in bound, upper force limit, drive limits (in this order).
+
+        ``max_reel_in_speed`` [m/s]: the reel-in bound of this call (default: the controller's).
+        """
+        if max_reel_in_speed is None:
+            max_reel_in_speed = self.max_reel_in_speed
         limit = WinchLimit.NONE
         lower = self.force_hold_torque(self.config.min_force, tether_force, reel_speed)
         if lower > torque:
             torque, limit = lower, WinchLimit.LOWER_FORCE
-        floor = self.speed_torque(-self.max_reel_in_speed, force_feedforward, reel_speed)
+        floor = self.speed_torque(-max_reel_in_speed, force_feedforward, reel_speed)
         if floor < torque:
             torque, limit = floor, WinchLimit.REEL_IN_SPEED
         upper = self.force_hold_torque(self.config.max_force, tether_force, reel_speed)
@@ -212,9 +223,10 @@ class GenerationController(_ForceLimitedWinch):
     on the drum, machine plus bearing friction, is k lambda'^2 and the equilibrium is exactly
     F = 4 C_F v_r^2), and 0 for lambda' <= 0, so that the tether pays out from rest. Around it: the
     lower force limit (brake more when F < min_force), the reel-in bound (never reel in faster than
-    ``max_reel_in_speed`` [m/s], default |winch_control.reentry_speed| = 3 m/s; 0: when min_force
-    cannot be held the winch stops instead of reeling in), the upper force limit (brake less when
-    F > max_force), then the machine's torque and power limits.
+    ``max_reel_in_speed`` [m/s], default winch_control.generation_max_reel_in_speed = 0: when
+    min_force cannot be held the winch stops instead of reeling in; a bound > 0 is scaled down
+    by F / min_force so that a slack tether is never reeled in, :meth:`reel_in_bound`), the upper
+    force limit (brake less when F > max_force), then the machine's torque and power limits.
     ``feedforward_time_constant`` [s] filters the force fed forward by the reel-in bound.
     """
 
@@ -226,7 +238,7 @@ class GenerationController(_ForceLimitedWinch):
         feedforward_time_constant: float = FEEDFORWARD_TIME_CONSTANT,
     ) -> None:
         if max_reel_in_speed is None:
-            max_reel_in_speed = abs(params.winch_control.reentry_speed)
+            max_reel_in_speed = params.winch_control.generation_max_reel_in_speed
         super().__init__(params, max_reel_in_speed, feedforward_time_constant)
         self.gain = generation_constant(params)  # N m s^2
 
@@ -237,10 +249,26 @@ class GenerationController(_ForceLimitedWinch):
             return 0.0
         return max(self.gain * drum_speed * drum_speed - self.winch.friction * drum_speed, 0.0)
 
+    def reel_in_bound(self, tether_force: float) -> float:
+        """Fastest reel-in [m/s] allowed at this tether force [N]: max_reel_in_speed scaled by
+        F / min_force (at most 1). A slack tether (F ~ 0, e.g. handed over from the low-force
+        law, or a drone that lost its pull) is never reeled in: the drum would snatch it taut
+        against the drone when it comes back. Under load the full bound holds min_force."""
+        if self.config.min_force <= 0.0:
+            return self.max_reel_in_speed
+        share = min(max(tether_force / self.config.min_force, 0.0), 1.0)
+        return self.max_reel_in_speed * share
+
     def update(self, tether_force: float, reel_speed: float) -> float:
         """Torque command [N m] for the measured tether force [N] and reel speed [m/s]."""
         feedforward = self._filter_force(tether_force)
-        return self._limited(self.law_torque(reel_speed), tether_force, reel_speed, feedforward)
+        return self._limited(
+            self.law_torque(reel_speed),
+            tether_force,
+            reel_speed,
+            feedforward,
+            self.reel_in_bound(tether_force),
+        )
 
 
 class ReentryController(_ForceLimitedWinch):

@@ -333,27 +333,38 @@ def test_weak_kite_is_held_at_min_force_while_paying_out(min_force):
     assert_within_drive_limits(run, params)
 
 
+def test_generation_reel_in_bound_comes_from_the_parameters():
+    assert GenerationController(load_params()).max_reel_in_speed == 0.0
+    params = load_params(overrides=["winch_control.generation_max_reel_in_speed=2.5"])
+    assert GenerationController(params).max_reel_in_speed == 2.5
+
+
 def test_weak_kite_reels_in_to_keep_min_force():
     params = load_params(overrides=["winch_control.min_force=100"])
     c_f = 0.1 * hand_c_f(params)  # at rest the kite pulls only 61 N
-    run = simulate(GenerationController(params), kite(c_f), params, 5.0)
+    run = simulate(GenerationController(params, max_reel_in_speed=3.0), kite(c_f), params, 5.0)
     tail = run.tail(2.0)
     expected_speed = WIND * math.cos(ELEVATION) - math.sqrt(100.0 / c_f)  # -1.78 m/s
     assert np.all(np.abs(run.speed[tail] - expected_speed) < 0.005)
     assert np.all(np.abs(run.force[tail] / 100.0 - 1) < 1e-3)
 
 
-def test_very_weak_kite_reels_in_no_faster_than_the_bound():
+def test_very_weak_kite_reels_in_no_faster_than_the_force_scaled_bound():
     params = load_params()
+    bound, f_min = 3.0, params.winch_control.min_force
     c_f = 0.1 * hand_c_f(params)  # even at -3 m/s the kite pulls only C_F (6.34 + 3)^2 = 132 N
-    run = simulate(GenerationController(params), kite(c_f), params, 5.0)
+    run = simulate(GenerationController(params, max_reel_in_speed=bound), kite(c_f), params, 5.0)
     tail = run.tail(2.0)
-    floor = params.winch_control.reentry_speed
-    assert np.all(np.abs(run.speed[tail] - floor) < 0.01)
-    assert np.all(run.force[tail] < params.winch_control.min_force)
+    # the bound is 3 m/s * F / min_force: the drum settles where v = -3 c_f (u - v)^2 / F_min
+    u = WIND * math.cos(ELEVATION)
+    a = bound * c_f / f_min  # a v^2 + (1 - 2 a u) v + a u^2 = 0, the root with v in (-3, 0)
+    v_star = ((2 * a * u - 1) + math.sqrt((1 - 2 * a * u) ** 2 - 4 * a * a * u * u)) / (2 * a)
+    assert -bound < v_star < -2.0  # -2.23 m/s
+    assert np.all(np.abs(run.speed[tail] - v_star) < 0.01)
+    assert np.all(run.force[tail] < f_min)
     assert np.all(run.limit[tail] == WinchLimit.REEL_IN_SPEED)
     # Either the force is at least min_force or the winch does not pay out.
-    ok = (run.force >= params.winch_control.min_force * 0.999) | (run.speed <= 1e-3)
+    ok = (run.force >= f_min * 0.999) | (run.speed <= 1e-3)
     assert np.all(ok[run.t > 1.0])
 
 
@@ -366,11 +377,15 @@ def test_very_weak_kite_stops_the_winch_when_reel_in_is_not_allowed():
     assert np.allclose(run.force[tail], c_f * (WIND * math.cos(ELEVATION)) ** 2, rtol=1e-3)
 
 
-def test_slack_tether_reels_in_at_the_bound_not_faster():
+def test_slack_tether_is_not_reeled_in_even_with_a_reel_in_bound():
+    """A slack tether (handed over from low force) must not be snatched taut by the drum."""
     params = load_params()
-    run = simulate(GenerationController(params), lambda _t, _v: 0.0, params, 3.0, v0=1.0)
-    assert np.all(run.speed >= params.winch_control.reentry_speed - 0.05)
-    assert abs(run.speed[-1] - params.winch_control.reentry_speed) < 0.01
+    controller = GenerationController(params, max_reel_in_speed=3.0)
+    assert controller.reel_in_bound(0.0) == 0.0
+    assert controller.reel_in_bound(params.winch_control.min_force) == 3.0
+    run = simulate(controller, lambda _t, _v: 0.0, params, 3.0, v0=1.0)
+    assert np.all(run.speed >= -0.01)
+    assert abs(run.speed[-1]) < 0.01
 
 
 # ------------------------------------------------------------------------------------------------
