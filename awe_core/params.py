@@ -328,7 +328,7 @@ class Tethered:
     "Taut-tether flight controller")."""
 
     target_azimuth: float = spec(0.52, "rad", "azimuth of the side target points (+-)", gt=0)
-    target_elevation: float = spec(0.7, "rad", "elevation of the target points", gt=0, lt=1.5)
+    target_elevation: float = spec(0.55, "rad", "elevation of the target points", gt=0, lt=1.5)
     switch_azimuth: float = spec(
         0.35, "rad", "the target switches side when |azimuth| exceeds this", gt=0
     )
@@ -438,10 +438,10 @@ class Supervisor:
     cut_out_wind: float = spec(14.0, "m/s", "land when the wind exceeds this", gt=0)
     takeoff_altitude: float = spec(30.0, "m", "hover altitude after take-off", gt=0)
     start_distance: float = spec(
-        180.0, "m", "distance from the ground station of the generation start point", gt=0
+        280.0, "m", "distance from the ground station of the generation start point", gt=0
     )
     start_elevation: float = spec(
-        0.85, "rad", "elevation of the generation start point (49 deg)", gt=0, lt=1.5
+        0.75, "rad", "elevation of the generation start point (43 deg)", gt=0, lt=1.5
     )
     start_azimuth: float = spec(
         -0.35,
@@ -452,10 +452,10 @@ class Supervisor:
         le=1.0,
     )
     traction_end_length: float = spec(
-        260.0, "m", "traction ends when the tether reaches this length", gt=0
+        360.0, "m", "traction ends when the tether reaches this length", gt=0
     )
     reentry_end_length: float = spec(
-        180.0, "m", "reentry ends when the tether is back to this length", gt=0
+        280.0, "m", "reentry ends when the tether is back to this length", gt=0
     )
     tethered_min_airspeed: float = spec(
         18.0, "m/s", "transition -> taut tether: engage above this airspeed", gt=0
