@@ -43,7 +43,6 @@ N_CONTROLS = 16
 FIELDS_UPDATED = 0x1FFF
 
 _C = np.array([1.0, -1.0, -1.0])  # F <-> NED and B <-> FRD (diagonal of C)
-_MAG_NED = np.array(MAG_NED)
 _LAT_SCALE = 1e7 * math.degrees(1.0) / EARTH_RADIUS  # 1e-7 deg per m north
 _LON_SCALE = _LAT_SCALE / math.cos(math.radians(HOME_LAT_DEG))
 _HOME_LAT_E7 = round(HOME_LAT_DEG * 1e7)
@@ -52,6 +51,7 @@ _HOME_ALT_MM = round(HOME_ALT_M * 1000.0)
 
 
 _F32 = {n: struct.Struct(f"<{n}f") for n in (1, 3, 4, 16)}
+_F32_SAMPLE = struct.Struct("<17f")
 
 
 def f32(x: float) -> float:
@@ -102,56 +102,89 @@ def hil_sample(
     position: list[float],
     velocity: list[float],
     acceleration: list[float],
+    H: list[float],
     quaternion: list[float],
     rates: list[float],
     airspeed: float,
     params: Params,
 ) -> HilSample:
     """Encode the true state as the HIL messages carry it: position, velocity, acceleration in F
-    [m, m/s, m/s^2], the plant's quaternion (F onto B, scalar first), body rates [rad/s] and the
-    true airspeed [m/s]."""
+    [m, m/s, m/s^2], H_BF row-major (9 values) and the plant's quaternion (F onto B, scalar
+    first) of the same attitude, body rates [rad/s] and the true airspeed [m/s]."""
     g = params.environment.gravity
     rho = params.environment.air_density
     w, qx, qy, qz = quaternion
-    q_frd = (w, qx, -qy, -qz)  # C H C is the conjugation by the 180 deg turn about x
-    H = quat_to_dcm(quaternion)
+    h00, h01, h02, h10, h11, h12, h20, h21, h22 = H
     ax, ay, az = acceleration
-    f_b = H @ np.array([ax, ay, az + g])  # specific force in B
-    H_m = (_C[:, None] * H) * _C[None, :]
-    mag = H_m @ _MAG_NED
+    az += g
+    # specific force in FRD: C H (a - g_F); C flips y and z
+    fx = h00 * ax + h01 * ay + h02 * az
+    fy = -(h10 * ax + h11 * ay + h12 * az)
+    fz = -(h20 * ax + h21 * ay + h22 * az)
+    # magnetic field in FRD: C H C m_NED
+    mn, me, md = MAG_NED
+    mx = h00 * mn - h01 * me - h02 * md
+    my = -h10 * mn + h11 * me + h12 * md
+    mz = -h20 * mn + h21 * me + h22 * md
     x, y, z = position
     vx, vy, vz = velocity
     p, q, r = rates
     height = z + HOME_ALT_M
     pressure = SEA_LEVEL_PRESSURE * (1.0 - 2.25577e-5 * height) ** 5.25588  # ISA troposphere
-    fx, fy, fz = f_b.tolist()
-    f_frd = (fx, -fy, -fz)
-    w32 = _f32s((p, -q, -r))
+    (q0, q1, q2, q3, rs, ps, ys, ax32, ay32, az32, mx32, my32, mz32, p32, dp32, alt32, tc32) = (
+        _F32_SAMPLE.unpack(
+            _F32_SAMPLE.pack(
+                w,
+                qx,
+                -qy,
+                -qz,  # C H C is the conjugation by the 180 deg turn about x
+                p,
+                -q,
+                -r,
+                fx,
+                fy,
+                fz,
+                mx,
+                my,
+                mz,
+                pressure,
+                0.5 * rho * airspeed * airspeed / 100.0,
+                height,
+                SEA_LEVEL_TEMPERATURE - 6.5e-3 * height,
+            )
+        )
+    )
+    mg = 1000.0 / g
     return HilSample(
         time_usec=round(t * 1e6),
-        attitude_quaternion=_f32s(q_frd),  # type: ignore[arg-type]
-        rollspeed=w32[0],
-        pitchspeed=w32[1],
-        yawspeed=w32[2],
+        attitude_quaternion=(q0, q1, q2, q3),
+        rollspeed=rs,
+        pitchspeed=ps,
+        yawspeed=ys,
         lat=_HOME_LAT_E7 + round(x * _LAT_SCALE),
         lon=_HOME_LON_E7 + round(-y * _LON_SCALE),
         alt=_HOME_ALT_MM + round(z * 1000.0),
         vx=_int16(vx * 100.0),
         vy=_int16(-vy * 100.0),
         vz=_int16(-vz * 100.0),
-        ind_airspeed=min(65535, round(airspeed * math.sqrt(rho / 1.225) * 100.0)),
+        ind_airspeed=min(65535, round(airspeed * _ias_factor(rho) * 100.0)),
         true_airspeed=min(65535, round(airspeed * 100.0)),
-        xacc_mg=_int16(f_frd[0] / g * 1000.0),
-        yacc_mg=_int16(f_frd[1] / g * 1000.0),
-        zacc_mg=_int16(f_frd[2] / g * 1000.0),
-        acc=_f32s(f_frd),  # type: ignore[arg-type]
-        gyro=w32,  # type: ignore[arg-type]
-        mag=_f32s(mag.tolist()),  # type: ignore[arg-type]
-        abs_pressure=f32(pressure),
-        diff_pressure=f32(0.5 * rho * airspeed * airspeed / 100.0),
-        pressure_alt=f32(height),
-        temperature=f32(SEA_LEVEL_TEMPERATURE - 6.5e-3 * height),
+        xacc_mg=_int16(fx * mg),
+        yacc_mg=_int16(fy * mg),
+        zacc_mg=_int16(fz * mg),
+        acc=(ax32, ay32, az32),
+        gyro=(rs, ps, ys),
+        mag=(mx32, my32, mz32),
+        abs_pressure=p32,
+        diff_pressure=dp32,
+        pressure_alt=alt32,
+        temperature=tc32,
     )
+
+
+def _ias_factor(rho: float) -> float:
+    """Indicated over true airspeed (sea-level density 1.225 kg/m^3)."""
+    return math.sqrt(rho / 1.225)
 
 
 class HilEstimator:
@@ -295,6 +328,20 @@ def hil_sample_from_messages(state, sensor) -> HilSample:
         diff_pressure=sensor.diff_pressure,
         pressure_alt=sensor.pressure_alt,
         temperature=sensor.temperature,
+    )
+
+
+#: HIL_GPS rate [Hz] (the estimator takes position and velocity from HIL_STATE_QUATERNION; the
+#: GPS message is there for tools and estimators that expect it, as PX4's simulators send it).
+GPS_RATE = 10.0
+
+
+def gps_message(mav, s: HilSample):
+    """HIL_GPS of the sample: 3D fix, position and NED velocity as in HIL_STATE_QUATERNION."""
+    ground_speed = round(math.hypot(s.vx, s.vy))
+    cog = round(math.degrees(math.atan2(s.vy, s.vx)) * 100.0) % 36000
+    return mav.hil_gps_encode(
+        s.time_usec, 3, s.lat, s.lon, s.alt, 80, 120, ground_speed, s.vx, s.vy, s.vz, cog, 12
     )
 
 

@@ -120,6 +120,7 @@ class Simulator:
             m[MEAS_POS],
             m[MEAS_VEL],
             m[MEAS_ACC],
+            m[MEAS_H],
             self.x[QUAT].tolist(),
             m[MEAS_RATES],
             float(self._diag[D["airspeed"]]),

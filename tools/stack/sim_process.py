@@ -1,5 +1,6 @@
 """``awe-sitl sim``: the plant process. Owns simulated time; MAVLink HIL endpoint (sends
-HIL_STATE_QUATERNION + HIL_SENSOR, receives HIL_ACTUATOR_CONTROLS); the winch drive on Zenoh
+HIL_STATE_QUATERNION + HIL_SENSOR at every flight-software instant and HIL_GPS at 10 Hz, receives
+HIL_ACTUATOR_CONTROLS); the winch drive on Zenoh
 (publishes the drive state, takes the torque command); the anemometer and the ground truth.
 
 Lockstep: after sending what a step's instants need, it waits for the actuator controls and the
@@ -14,7 +15,7 @@ import time
 import zenoh
 from pymavlink.dialects.v20 import common as mavlink
 
-from links.hil import actuators_from_message, hil_messages
+from links.hil import GPS_RATE, actuators_from_message, gps_message, hil_messages
 from links.winch import Anemometer, DriveCommand, DriveState, Truth
 from sim.simulator import PLANT_COLUMNS, Simulator
 from tools.run_folder import TimeSeriesLog
@@ -71,6 +72,7 @@ def run_sim(ctx: ComponentContext) -> None:
         ctx.log("all peers up, simulating" + (" in real time" if ctx.realtime else " in lockstep"))
         timeout = st.startup_timeout  # the first replies may wait for the peers' imports
         wall0 = time.monotonic()
+        gps_period = round(params.simulation.physics_rate / GPS_RATE)
         while True:
             k = sim.step_count
             t_us = sim.time_usec
@@ -82,7 +84,10 @@ def run_sim(ctx: ComponentContext) -> None:
             if drive is not None:
                 drive_out.put(drive)
             if fsw_tick:
-                hil.send(*hil_messages(hil.mav, sim.hil_sample()))
+                sample = sim.hil_sample()
+                hil.send(*hil_messages(hil.mav, sample))
+                if k % gps_period == 0:
+                    hil.send(gps_message(hil.mav, sample))
             if ctx.realtime:
                 lag = wall0 + sim.t / ctx.speed - time.monotonic()
                 if lag > 0:

@@ -1,0 +1,197 @@
+"""The links' coding: what the in-process runner passes is exactly what pymavlink and the Zenoh
+records carry, the frames map as documented (PX4 conventions as the oracle), and bad payloads are
+refused."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from pymavlink.dialects.v20 import common as mavlink
+
+from awe_core.frames import dcm_to_quat, rot_x, rot_z
+from awe_core.params import load_params
+from firmware_py.modes import FlightMode
+from links.ground import (
+    AWE_FLIGHT_COMMAND,
+    Action,
+    DroneCommand,
+    DroneTelemetry,
+    TelemetryAssembler,
+    command_from_params,
+    custom_mode,
+    flight_mode,
+    telemetry_messages,
+)
+from links.hil import (
+    ActuatorControls,
+    HilEstimator,
+    actuator_message,
+    actuators_from_message,
+    gps_message,
+    hil_messages,
+    hil_sample,
+    hil_sample_from_messages,
+)
+from links.winch import (
+    N_TRUTH,
+    DriveState,
+    RecordError,
+    Truth,
+    WinchReport,
+    WinchSetpoint,
+)
+from sim.plant import N_DIAG, N_STATE
+
+PARAMS = load_params(overrides=["wind.speed=0"])
+
+
+def mav() -> mavlink.MAVLink:
+    return mavlink.MAVLink(None, srcSystem=1, srcComponent=1)
+
+
+def through_the_wire(*msgs):
+    """Pack with pymavlink, parse with a second pymavlink instance."""
+    sender, receiver = mav(), mav()
+    data = b"".join(m.pack(sender) for m in msgs)
+    return receiver.parse_buffer(data)
+
+
+def sample_for(H, position=(10.0, -20.0, 30.0), velocity=(1.0, 2.0, -3.0), acc=(0.1, 0.2, 0.3)):
+    H = np.asarray(H, dtype=float)
+    q = dcm_to_quat(H)
+    return hil_sample(
+        12.345,
+        list(position),
+        list(velocity),
+        list(acc),
+        H.reshape(-1).tolist(),
+        q.tolist(),
+        [0.1, -0.2, 0.3],
+        25.0,
+        PARAMS,
+    )
+
+
+def test_hil_sample_survives_pymavlink_exactly():
+    s = sample_for(rot_x(0.3) @ rot_z(1.2))
+    state, sensor = through_the_wire(*hil_messages(mav(), s))
+    assert hil_sample_from_messages(state, sensor) == s
+
+
+def test_estimator_recovers_the_state_within_the_field_resolution():
+    H = rot_x(0.3) @ rot_z(1.2)
+    s = sample_for(H)
+    est = HilEstimator(PARAMS).estimate(s)
+    assert est.t == pytest.approx(12.345, abs=1e-6)
+    assert np.allclose(est.position, [10.0, -20.0, 30.0], atol=0.012)  # 1e-7 deg, 1 mm
+    assert np.allclose(est.velocity, [1.0, 2.0, -3.0], atol=0.005)  # 1 cm/s
+    assert np.allclose(est.acceleration, [0.1, 0.2, 0.3], atol=1e-5)
+    assert np.allclose(est.H, H, atol=1e-6)
+    assert np.allclose(est.rates, [0.1, -0.2, 0.3], atol=1e-6)
+    # no wind: the air-relative velocity is the velocity, in B
+    assert np.allclose(est.air_velocity, H @ est.velocity, atol=1e-9)
+
+
+def test_level_hover_is_px4s_identity_attitude_and_the_accelerometer_reads_minus_g():
+    s = sample_for(np.eye(3), acc=(0.0, 0.0, 0.0))
+    assert s.attitude_quaternion == (1.0, 0.0, 0.0, 0.0)
+    g = PARAMS.environment.gravity
+    assert s.acc == pytest.approx((0.0, 0.0, -g), abs=1e-5)  # FRD: resting on the gear
+    assert s.zacc_mg == -1000
+
+
+def test_yaw_towards_plus_y_is_west_in_ned():
+    # x_B along +y_F (rot_z is the passive yaw): y_F is west, so the heading is -90 deg
+    s = sample_for(rot_z(math.pi / 2))
+    w, x, y, z = s.attitude_quaternion
+    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    assert yaw == pytest.approx(-math.pi / 2, abs=1e-6)
+    # and the position: +y_F is west, i.e. a longitude below home
+    s2 = sample_for(np.eye(3), position=(0.0, 100.0, 0.0))
+    assert s2.lon < sample_for(np.eye(3), position=(0.0, 0.0, 0.0)).lon
+
+
+def test_gps_message_parses():
+    s = sample_for(np.eye(3))
+    (gps,) = through_the_wire(gps_message(mav(), s))
+    assert (gps.lat, gps.lon, gps.alt, gps.vn, gps.ve, gps.vd) == (
+        s.lat,
+        s.lon,
+        s.alt,
+        s.vx,
+        s.vy,
+        s.vz,
+    )
+    assert gps.fix_type == 3
+
+
+def test_actuator_controls_survive_pymavlink_exactly():
+    a = ActuatorControls.encode(
+        1000, np.array([500.0, 510.0, 520.0, 530.0]), np.array([0.1, -0.5, 1.0]), True, PARAMS
+    )
+    (msg,) = through_the_wire(actuator_message(mav(), a, lockstep=True))
+    assert actuators_from_message(msg) == a
+    assert np.allclose(a.rotor_speeds(PARAMS), [500.0, 510.0, 520.0, 530.0], rtol=1e-6)
+    assert msg.flags & 1  # the lockstep flag
+
+
+def test_ground_telemetry_survives_pymavlink_exactly():
+    tm = DroneTelemetry.rounded(
+        40_000, (1.5, -2.25, 30.1), (0.3, 0.2, -0.1), 17.3, True, False, FlightMode.TETHERED, 3
+    )
+    msgs = through_the_wire(
+        *telemetry_messages(mav(), tm, mavlink.MAV_STATE_ACTIVE),
+        mav().timesync_encode(0, tm.time_usec * 1000),
+    )
+    assembler = TelemetryAssembler()
+    got = [assembler.add(m) for m in msgs]
+    assert got[:-1] == [None] * (len(msgs) - 1)
+    assert got[-1] == tm
+
+
+def test_every_flight_mode_has_its_own_custom_mode():
+    modes = {custom_mode(m) for m in FlightMode}
+    assert len(modes) == len(FlightMode)
+    for m in FlightMode:
+        assert flight_mode(custom_mode(m)) == m
+    with pytest.raises(ValueError):
+        flight_mode(12345)
+
+
+def test_commands_survive_command_long_and_bad_ones_are_refused():
+    cmd = DroneCommand.make(Action.HOVER_TO, 50.1, -3.3, 30.0, 0.7)
+    (msg,) = through_the_wire(mav().command_long_encode(1, 1, AWE_FLIGHT_COMMAND, 0, *cmd.params()))
+    params = [msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6, msg.param7]
+    assert command_from_params(params) == cmd
+    with pytest.raises(ValueError, match="not an AWE action"):
+        command_from_params([99.0] + [math.nan] * 6)
+    with pytest.raises(ValueError, match="not an AWE action"):
+        command_from_params([1.5] + [math.nan] * 6)
+    with pytest.raises(ValueError, match="finite"):
+        command_from_params([float(Action.TAKEOFF), math.nan] + [math.nan] * 5)
+    # LAND without a target point means straight down
+    land = command_from_params([float(Action.LAND)] + [math.nan] * 6)
+    assert land.action == Action.LAND
+
+
+def test_winch_records_round_trip_and_bad_payloads_are_refused():
+    assert N_TRUTH == N_STATE + N_DIAG
+    records = [
+        DriveState(4000, 1.5, -0.2, 321.0),
+        WinchReport(4000, 101.5, -0.4, 321.0, 1),
+        WinchSetpoint(4000, 2, (1.0, 2.0, 3.0), (0.1, 0.2, 0.3)),
+        Truth(4000, tuple(float(i) for i in range(N_TRUTH))),
+    ]
+    for r in records:
+        assert type(r).unpack(r.pack()) == r
+    data = records[0].pack()
+    with pytest.raises(RecordError, match="bytes"):
+        DriveState.unpack(data[:-1])
+    with pytest.raises(RecordError, match="version"):
+        DriveState.unpack(b"\x09" + data[1:])
+    with pytest.raises(RecordError, match="record type"):
+        DriveState.unpack(data[:1] + b"\x02" + data[2:])
+    with pytest.raises(RecordError, match="winch mode"):
+        WinchSetpoint.unpack(WinchSetpoint(0, 99, (0.0,) * 3, (0.0,) * 3).pack())
