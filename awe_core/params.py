@@ -511,6 +511,13 @@ class Stack:
     lockstep_timeout: float = spec(
         10.0, "s", "lockstep: longest wait for a peer's message before giving up", gt=0
     )
+    realtime_priority: int = spec(
+        10,
+        "-",
+        "real time: SCHED_FIFO priority of the flight-software loop (0: normal scheduling)",
+        ge=0,
+        le=99,
+    )
     startup_timeout: float = spec(
         120.0, "s", "longest wait for the other components to come up", gt=0
     )

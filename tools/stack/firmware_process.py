@@ -11,6 +11,7 @@ measured and written to flight_timing.csv.
 
 from __future__ import annotations
 
+import os
 import time
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -25,6 +26,10 @@ from tools.stack.zenoh_link import LinkTimeoutError
 
 COMPONENT_ID = mavlink.MAV_COMP_ID_AUTOPILOT1
 ANNOUNCE_PERIOD = 0.5  # s between heartbeats to the simulator until it answers
+#: Real time: the last part of each period is spun instead of slept [s]. On this 2-vCPU VM a sleep
+#: wakes up to ~1 ms late under load; spinning the last 1 ms of the 4 ms period took the p99 of the
+#: period's deviation from 1.06 ms to 0.11 ms (bench/stack.py), for a quarter of a core.
+SPIN_WINDOW = 0.001
 
 
 class HilReceiver:
@@ -166,8 +171,23 @@ def run_firmware(ctx: ComponentContext) -> None:
             sample = receiver.next(timeout, announce=False)
 
 
+def _realtime_priority(ctx: ComponentContext) -> None:
+    """Ask for a real-time scheduling priority (as flight software runs), if the OS allows it.
+    The loop sleeps most of each period, so it cannot starve the machine (and the kernel's RT
+    throttling bounds it anyway)."""
+    priority = ctx.params.stack.realtime_priority
+    if priority <= 0 or not hasattr(os, "sched_setscheduler"):
+        return
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+        ctx.log(f"real-time priority SCHED_FIFO {priority}")
+    except OSError as exc:
+        ctx.log(f"no real-time priority ({exc.strerror}); loop timing may suffer")
+
+
 def _realtime_loop(ctx, node, receiver, ground, log, sample) -> None:
     """Fixed-rate scheduler on the wall clock (absolute deadlines, so errors do not accumulate)."""
+    _realtime_priority(ctx)
     s = ctx.schedule
     period = 1.0 / ctx.params.control.rate_hz / ctx.speed
     ticks_per_mission = s.mission // s.fsw
@@ -189,8 +209,8 @@ def _realtime_loop(ctx, node, receiver, ground, log, sample) -> None:
             tick += 1
             deadline = start + tick * period
             while (left := deadline - time.monotonic()) > 0:
-                if left > 0.0005:
-                    time.sleep(left - 0.0003)  # sleep most of it, spin the rest for precision
+                if left > SPIN_WINDOW:
+                    time.sleep(left - SPIN_WINDOW)  # sleep most of it, spin the rest
             now = time.monotonic()
             timing.write((tick, now - start, now - last))
             last = now
