@@ -514,7 +514,7 @@ class Stack:
     realtime_priority: int = spec(
         10,
         "-",
-        "real time: SCHED_FIFO priority of the flight-software loop (0: normal scheduling)",
+        "SCHED_FIFO priority of the stack's processes, where the OS allows it (0: normal scheduling)",
         ge=0,
         le=99,
     )

@@ -58,6 +58,20 @@ class ComponentContext:
         print(f"{self.name}: {message}", file=sys.stderr, flush=True)
 
 
+def _realtime_priority(ctx: ComponentContext) -> None:
+    """Ask for a real-time scheduling priority, if the OS allows it: a woken component then runs at
+    once instead of queueing behind other work (lockstep hands off about 400 times per simulated
+    second; +20 % real-time factor measured), and the real-time loop keeps its period. Every
+    component blocks or sleeps between its steps, and the kernel's RT throttling bounds it anyway."""
+    priority = ctx.params.stack.realtime_priority
+    if priority <= 0 or not hasattr(os, "sched_setscheduler"):
+        return
+    try:
+        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
+    except OSError as exc:
+        ctx.log(f"no real-time priority ({exc.strerror}); runs slower and less regularly")
+
+
 def run_component(ctx: ComponentContext, body: Callable[[], None]) -> int:
     """Run ``body`` until it returns or a stop signal arrives; the exit status."""
 
@@ -68,6 +82,7 @@ def run_component(ctx: ComponentContext, body: Callable[[], None]) -> int:
 
     signal.signal(signal.SIGTERM, stop)
     signal.signal(signal.SIGINT, stop)
+    _realtime_priority(ctx)
     profile = os.environ.get("AWE_SITL_PROFILE", "").split(",")
     try:
         if ctx.name in profile:  # performance work: AWE_SITL_PROFILE=sim,firmware

@@ -11,7 +11,6 @@ measured and written to flight_timing.csv.
 
 from __future__ import annotations
 
-import os
 import time
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -171,23 +170,8 @@ def run_firmware(ctx: ComponentContext) -> None:
             sample = receiver.next(timeout, announce=False)
 
 
-def _realtime_priority(ctx: ComponentContext) -> None:
-    """Ask for a real-time scheduling priority (as flight software runs), if the OS allows it.
-    The loop sleeps most of each period, so it cannot starve the machine (and the kernel's RT
-    throttling bounds it anyway)."""
-    priority = ctx.params.stack.realtime_priority
-    if priority <= 0 or not hasattr(os, "sched_setscheduler"):
-        return
-    try:
-        os.sched_setscheduler(0, os.SCHED_FIFO, os.sched_param(priority))
-        ctx.log(f"real-time priority SCHED_FIFO {priority}")
-    except OSError as exc:
-        ctx.log(f"no real-time priority ({exc.strerror}); loop timing may suffer")
-
-
 def _realtime_loop(ctx, node, receiver, ground, log, sample) -> None:
     """Fixed-rate scheduler on the wall clock (absolute deadlines, so errors do not accumulate)."""
-    _realtime_priority(ctx)
     s = ctx.schedule
     period = 1.0 / ctx.params.control.rate_hz / ctx.speed
     ticks_per_mission = s.mission // s.fsw
