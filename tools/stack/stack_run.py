@@ -44,6 +44,8 @@ class Progress:
         self.enabled = enabled
         self.startup: float | None = None
         self._next = 0.0
+        self._tty = sys.stderr.isatty()
+        self._last = ""
 
     def __call__(self, elapsed: float) -> None:
         if (
@@ -59,10 +61,14 @@ class Progress:
         if self.log.exists():
             lines = self.log.read_text(errors="replace").splitlines()
             last = lines[-1] if lines else ""
-        print(f"\r\033[Kawe-sitl: {elapsed:6.1f} s wall | {last[:90]}", end="", file=sys.stderr)
+        if self._tty:  # one live line
+            print(f"\r\033[Kawe-sitl: {elapsed:6.1f} s wall | {last[:90]}", end="", file=sys.stderr)
+        elif last != self._last:  # a log: one line per change
+            print(f"awe-sitl: {elapsed:6.1f} s wall | {last}", file=sys.stderr)
+        self._last = last
 
     def end(self) -> None:
-        if self.enabled:
+        if self.enabled and self._tty:
             print(file=sys.stderr)
 
 
