@@ -4,12 +4,14 @@ calls, in the same order and with the same coded values as the multi-process sta
 
 At every physics step where a controller runs (awe_core.schedule), in this order:
 1. flight-software instant: the simulator's HIL sample goes to the estimator;
-2. mission instant: the mission reads the ground telemetry, the winch report, the anemometer and
-   the truth, and its commands reach the flight software (through the command codec) and its
-   set-point the winch controller;
-3. the flight software steps and its actuator controls reach the plant; the winch controller steps
+   the commands of the last mission instant are applied (through the command codec);
+2. winch instant: the last mission instant's set-point is applied;
+3. mission instant: the mission reads the ground telemetry, the winch report, the anemometer and
+   the truth; its commands and set-point take effect at the next flight-software and winch
+   instants (a link's latency of one step, which lockstep hides behind the next round trip);
+4. the flight software steps and its actuator controls reach the plant; the winch controller steps
    on the drive state and its torque reaches the plant;
-4. log rows at log instants; the plant integrates to the next instant with the inputs held.
+5. log rows at log instants; the plant integrates to the next instant with the inputs held.
 """
 
 from __future__ import annotations
@@ -24,7 +26,8 @@ from firmware_py.flight_node import FLIGHT_COLUMNS, FlightNode, SteppedFlightSof
 from firmware_py.flight_software import Telemetry
 from firmware_py.vehicle_state import VehicleState
 from groundstation.winch_node import WinchNode
-from links.ground import command_from_params
+from links.ground import DroneCommand, command_from_params
+from links.winch import WinchSetpoint
 from sim.simulator import PLANT_COLUMNS, Simulator
 from tools.missions.mission import MISSION_COLUMNS, HoldMission, Mission, MissionInputs, TruthView
 from tools.run_folder import COMPONENT_LOGS, TimeSeriesLog, merge_run_logs, write_json
@@ -59,6 +62,9 @@ class ClosedLoop:
                 )
             ]
         self._estimate: tuple[int, VehicleState] | None = None
+        # a mission instant's answer takes effect at the next flight-software / winch instant
+        self._commands: list[DroneCommand] = []
+        self._setpoint: WinchSetpoint | None = None
 
     # --- views for tests and benches ----------------------------------------------------------
 
@@ -88,13 +94,20 @@ class ClosedLoop:
 
     def tick(self) -> bool:
         """Run the controllers due at this step and integrate to the next instant; False once the
-        mission is done (nothing is stepped then)."""
+        mission is done (after the instant at which it finished)."""
         sim, s = self.sim, self.schedule
         k = sim.step_count
         fsw_tick, winch_tick = k % s.fsw == 0, k % s.winch == 0
         if fsw_tick:
             self.flight.receive(sim.hil_sample())
+            for cmd in self._commands:  # the last mission instant's commands
+                self.flight.command(command_from_params(cmd.params()))
+            self._commands = []
         drive = sim.drive_state() if winch_tick else None
+        if winch_tick and self._setpoint is not None:  # the last mission instant's set-point
+            self.winch.set_setpoint(self._setpoint)
+            self._setpoint = None
+        done = False
         if k % s.mission == 0:
             assert drive is not None
             drone = self.flight.ground_telemetry()
@@ -106,14 +119,10 @@ class ClosedLoop:
                 truth=TruthView(sim.truth()),
             )
             out = self.mission.update(inputs)
-            for cmd in out.commands:
-                self.flight.command(command_from_params(cmd.params()))
-            if out.winch is not None:
-                self.winch.set_setpoint(out.winch)
+            self._commands, self._setpoint = out.commands, out.winch
             if self.logs:
                 self.logs[2].write(self.mission.log_row())
-            if self.mission.done:
-                return False
+            done = self.mission.done
         if fsw_tick:
             sim.apply_actuators(self.flight.step())
         if drive is not None:
@@ -121,6 +130,8 @@ class ClosedLoop:
         if self.logs and k % s.log == 0:
             self.logs[0].write(sim.log_row())
             self.logs[1].write(self.flight.log_row())
+        if done:
+            return False
         sim.advance(s.next_event(k))
         return True
 

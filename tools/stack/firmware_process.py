@@ -3,8 +3,10 @@
 
 Links: the HIL link to the simulator (client) and the supervisor link (a MAVLink server on
 ``stack.ground_port``: it answers whoever writes to it first). At every mission instant it sends the
-telemetry bundle, ended by a TIMESYNC request stamped with the sample time; in lockstep it then
-handles the supervisor's commands until the supervisor answers that TIMESYNC, and only then steps.
+telemetry bundle, ended by a TIMESYNC request stamped with the sample time, and steps. In lockstep,
+at the next instant it handles the supervisor's commands until the supervisor has answered that
+TIMESYNC, and only then steps (the commands act one step after the mission instant, in-process
+too, so the supervisor's work overlaps the next HIL round trip).
 Real time: its own scheduler ticks at the fixed rate on the newest sample; the loop period is
 measured and written to flight_timing.csv.
 """
@@ -157,13 +159,17 @@ def run_firmware(ctx: ComponentContext) -> None:
             _realtime_loop(ctx, node, receiver, ground, log, sample)
             return
         timeout = st.startup_timeout
+        asked: int | None = None  # time stamp of the telemetry bundle not yet answered
         while True:
             node.receive(sample)
-            k = s.step_of(sample.time_usec)
-            if k % s.mission == 0:
+            if asked is not None:  # the last mission instant's commands apply now
+                ground.wait_answer(asked, timeout)
+                asked = None
+            if s.step_of(sample.time_usec) % s.mission == 0:
                 ground.send_telemetry(sample.time_usec)
-                ground.wait_answer(sample.time_usec, timeout)
+                asked = sample.time_usec
             hil.send(actuator_message(hil.mav, node.step(), lockstep=True))
+            k = s.step_of(sample.time_usec)
             if k % s.log == 0:
                 log.write(node.log_row())
             timeout = st.lockstep_timeout

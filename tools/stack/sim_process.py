@@ -77,17 +77,17 @@ def run_sim(ctx: ComponentContext) -> None:
             k = sim.step_count
             t_us = sim.time_usec
             fsw_tick, winch_tick = k % s.fsw == 0, k % s.winch == 0
-            if k % s.mission == 0:
-                truth_out.put(sim.truth())
-                wind_out.put(sim.anemometer())
-            drive = sim.drive_state() if winch_tick else None
-            if drive is not None:
-                drive_out.put(drive)
+            # the HIL sample first: the flight software's round trip is the longest
             if fsw_tick:
                 sample = sim.hil_sample()
                 hil.send(*hil_messages(hil.mav, sample))
                 if k % gps_period == 0:
                     hil.send(gps_message(hil.mav, sample))
+            if winch_tick:
+                drive_out.put(sim.drive_state())
+            if k % s.mission == 0:
+                truth_out.put(sim.truth())
+                wind_out.put(sim.anemometer())
             if ctx.realtime:
                 lag = wall0 + sim.t / ctx.speed - time.monotonic()
                 if lag > 0:

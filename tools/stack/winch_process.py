@@ -1,6 +1,7 @@
 """``awe-sitl winch``: the winch-controller process. Reaches the drive and the supervisor only
-through Zenoh: drive state in, torque out; report out and set-point in at every mission instant
-(in lockstep it waits for the set-point of the same time stamp before the torque)."""
+through Zenoh: drive state in, torque out; report out at every mission instant, and the
+supervisor's set-point for it applied at the next winch instant (in lockstep it waits for it
+there)."""
 
 from __future__ import annotations
 
@@ -27,16 +28,19 @@ def run_winch(ctx: ComponentContext) -> None:
             out.wait_subscribed(st.startup_timeout)
         ctx.log("drive and supervisor connected")
         timeout = st.startup_timeout
+        asked: int | None = None  # time stamp of the report whose set-point is still due
         while True:
             drive = drive_in.next(timeout)
+            if ctx.realtime:
+                setpoint = setpoint_in.latest()
+            elif asked is not None:  # the last mission instant's set-point applies now
+                setpoint, asked = setpoint_in.at(asked, timeout), None
+            else:
+                setpoint = None
+            if setpoint is not None:
+                node.set_setpoint(setpoint)
             if s.step_of(drive.time_usec) % s.mission == 0:
                 report_out.put(node.report(drive))
-                setpoint = (
-                    setpoint_in.latest()
-                    if ctx.realtime
-                    else setpoint_in.at(drive.time_usec, timeout)
-                )
-                if setpoint is not None:
-                    node.set_setpoint(setpoint)
+                asked = drive.time_usec
             torque_out.put(node.update(drive))
             timeout = st.lockstep_timeout
