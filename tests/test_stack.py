@@ -7,6 +7,7 @@ from __future__ import annotations
 
 import json
 import os
+import random
 import signal
 import subprocess
 import sys
@@ -19,7 +20,7 @@ from tests.conftest import make_params
 from tools.closed_loop import run_in_process
 from tools.missions.pumping import PumpingMission
 from tools.run_folder import create_run_folder
-from tools.stack.ports import find_free_instance
+from tools.stack.ports import find_free_instance as _find_free_instance
 from tools.stack.stack_run import COMPONENTS
 
 #: A mission that reaches traction within the simulated time (as in test_pumping_wiring).
@@ -30,6 +31,11 @@ OVERRIDES = (
     "tethered.loops=up",
 )
 MAX_TIME = 45.0
+
+
+def find_free_instance(start: int | None = None) -> int:
+    """A free instance, searched from a random start (other test sessions on this machine)."""
+    return _find_free_instance(random.randrange(10, 80) if start is None else start)
 
 
 def cli(*args: str) -> list[str]:

@@ -3,6 +3,7 @@ clean ending on SIGTERM/Ctrl-C (logs flushed, sessions closed, exit 0)."""
 
 from __future__ import annotations
 
+import errno
 import os
 import signal
 import sys
@@ -10,10 +11,12 @@ from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
 
+import zenoh
+
 from awe_core.params import Params
 from awe_core.schedule import Schedule
+from tools.stack.errors import LinkTimeoutError
 from tools.stack.ports import Ports, ports_for
-from tools.stack.zenoh_link import LinkTimeoutError
 
 #: Exit status of a component that gave up on a peer (lockstep timeout, lost link).
 EXIT_LINK_LOST = 3
@@ -99,5 +102,13 @@ def run_component(ctx: ComponentContext, body: Callable[[], None]) -> int:
         ctx.log(f"stopped ({exc})")
     except LinkTimeoutError as exc:
         ctx.log(f"error: {exc}")
+        return EXIT_LINK_LOST
+    except OSError as exc:
+        if exc.errno != errno.EADDRINUSE:
+            raise
+        ctx.log(f"error: a port is in use ({exc.strerror}); another stack with this --instance?")
+        return EXIT_LINK_LOST
+    except zenoh.ZError as exc:  # e.g. the hub's port is taken
+        ctx.log(f"error: zenoh: {exc}")
         return EXIT_LINK_LOST
     return 0

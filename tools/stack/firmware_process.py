@@ -23,10 +23,8 @@ from links.hil import HilSample, actuator_message, hil_sample_from_messages
 from tools.run_folder import TimeSeriesLog
 from tools.stack.component import ComponentContext
 from tools.stack.mavlink_udp import MavlinkUdp
-from tools.stack.zenoh_link import LinkTimeoutError
 
 COMPONENT_ID = mavlink.MAV_COMP_ID_AUTOPILOT1
-ANNOUNCE_PERIOD = 0.5  # s between heartbeats to the simulator until it answers
 #: Real time: the last part of each period is spun instead of slept [s]. On this 2-vCPU VM a sleep
 #: wakes up to ~1 ms late under load; spinning the last 1 ms of the 4 ms period took the p99 of the
 #: period's deviation from 1.06 ms to 0.11 ms (bench/stack.py), for a quarter of a core.
@@ -55,20 +53,17 @@ class HilReceiver:
         return sample
 
     def next(self, timeout: float, announce: bool) -> HilSample:
-        deadline = time.monotonic() + timeout
-        next_announce = 0.0
-        while True:
-            now = time.monotonic()
-            if now > deadline:
-                raise LinkTimeoutError(f"no HIL sample from the simulator for {timeout:g} s")
-            if announce and now >= next_announce:
-                self.hil.send(self.hil.mav.heartbeat_encode(
-                    mavlink.MAV_TYPE_VTOL_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4,
-                    mavlink.MAV_MODE_FLAG_HIL_ENABLED, 0, mavlink.MAV_STATE_BOOT))  # fmt: skip
-                next_announce = now + ANNOUNCE_PERIOD
-            sample = self.feed(self.hil.recv(min(ANNOUNCE_PERIOD, deadline - now)))
-            if sample is not None:
-                return sample
+        """The next sample; with ``announce``, heartbeats tell the simulator where we are."""
+        hello = None
+        if announce:
+            hello = self.hil.mav.heartbeat_encode(
+                mavlink.MAV_TYPE_VTOL_QUADROTOR,
+                mavlink.MAV_AUTOPILOT_PX4,
+                mavlink.MAV_MODE_FLAG_HIL_ENABLED,
+                0,
+                mavlink.MAV_STATE_BOOT,
+            )
+        return self.hil.wait_for(self.feed, timeout, "HIL sample from the simulator", hello)
 
     def newest(self) -> HilSample | None:
         newest = None
@@ -89,11 +84,11 @@ class GroundLink:
         self.commands = 0
 
     def wait_for_supervisor(self, timeout: float) -> None:
-        deadline = time.monotonic() + timeout
-        while self.udp.peer is None:
-            if time.monotonic() > deadline:
-                raise LinkTimeoutError(f"no supervisor on the ground port for {timeout:g} s")
-            self.handle(self.udp.recv(0.1))
+        def connected(msgs: list) -> bool | None:
+            self.handle(msgs)
+            return True if self.udp.peer is not None else None
+
+        self.udp.wait_for(connected, timeout, "supervisor on the ground port")
 
     def send_telemetry(self, time_usec: int) -> None:
         tm = self.node.ground_telemetry()
@@ -135,13 +130,12 @@ class GroundLink:
         )
 
     def wait_answer(self, time_usec: int, timeout: float) -> None:
-        deadline = time.monotonic() + timeout
-        while True:
-            left = deadline - time.monotonic()
-            if left <= 0:
-                raise LinkTimeoutError(f"no supervisor answer for t = {time_usec} us")
-            if self.handle(self.udp.recv(left), time_usec):
-                return
+        """Handle the supervisor's commands until it has answered the bundle of ``time_usec``."""
+        self.udp.wait_for(
+            lambda msgs: True if self.handle(msgs, time_usec) else None,
+            timeout,
+            f"supervisor answer for t = {time_usec} us",
+        )
 
 
 def run_firmware(ctx: ComponentContext) -> None:

@@ -4,8 +4,16 @@ only moves the bytes and remembers the peer (a server endpoint answers whoever w
 from __future__ import annotations
 
 import socket
+import time
+from collections.abc import Callable
+from typing import TypeVar
 
 from pymavlink.dialects.v20 import common as mavlink
+
+from tools.stack.errors import LinkTimeoutError
+
+T = TypeVar("T")
+ANNOUNCE_PERIOD = 0.5  # s between announcements while waiting for a peer
 
 
 class MavlinkUdp:
@@ -56,6 +64,28 @@ class MavlinkUdp:
         good = [m for m in msgs if not isinstance(m, mavlink.MAVLink_bad_data)]
         self.rejected += len(msgs) - len(good)
         return good
+
+    def wait_for(
+        self,
+        accept: Callable[[list[mavlink.MAVLink_message]], T | None],
+        timeout: float,
+        what: str,
+        announce: mavlink.MAVLink_message | None = None,
+    ) -> T:
+        """Receive until ``accept(messages)`` returns something; meanwhile send ``announce`` every
+        ANNOUNCE_PERIOD s (so the peer learns this address). LinkTimeoutError after ``timeout``."""
+        deadline = time.monotonic() + timeout
+        next_announce = 0.0
+        while True:
+            now = time.monotonic()
+            if now > deadline:
+                raise LinkTimeoutError(f"no {what} for {timeout:g} s")
+            if announce is not None and now >= next_announce:
+                self.send(announce)
+                next_announce = now + ANNOUNCE_PERIOD
+            got = accept(self.recv(min(ANNOUNCE_PERIOD, deadline - now)))
+            if got is not None:
+                return got
 
     def close(self) -> None:
         self.sock.close()

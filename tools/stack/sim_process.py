@@ -15,34 +15,29 @@ import time
 import zenoh
 from pymavlink.dialects.v20 import common as mavlink
 
-from links.hil import GPS_RATE, actuators_from_message, gps_message, hil_messages
+from links.hil import GPS_RATE, ActuatorControls, actuators_from_message, gps_message, hil_messages
 from links.winch import Anemometer, DriveCommand, DriveState, Truth
 from sim.simulator import PLANT_COLUMNS, Simulator
 from tools.run_folder import TimeSeriesLog
 from tools.stack.component import ComponentContext
 from tools.stack.mavlink_udp import MavlinkUdp
-from tools.stack.zenoh_link import Inbox, LinkTimeoutError, Outbox, session_config
+from tools.stack.zenoh_link import Inbox, Outbox, session_config
 
 COMPONENT_ID = mavlink.MAV_COMP_ID_USER1  # the simulator's MAVLink component id
 
 
 def _wait_for_flight_software(hil: MavlinkUdp, timeout: float) -> None:
-    deadline = time.monotonic() + timeout
-    while hil.peer is None:
-        if time.monotonic() > deadline:
-            raise LinkTimeoutError(f"no flight software on the HIL port for {timeout:g} s")
-        hil.recv(0.1)
+    hil.wait_for(lambda msgs: hil.peer, timeout, "flight software on the HIL port")
 
 
-def _actuators_at(hil: MavlinkUdp, time_usec: int, timeout: float):
-    deadline = time.monotonic() + timeout
-    while True:
-        left = deadline - time.monotonic()
-        if left <= 0:
-            raise LinkTimeoutError(f"no HIL_ACTUATOR_CONTROLS for t = {time_usec} us")
-        for m in hil.recv(left):
+def _actuators_at(hil: MavlinkUdp, time_usec: int, timeout: float) -> ActuatorControls:
+    def controls(msgs: list) -> ActuatorControls | None:
+        for m in msgs:
             if m.get_type() == "HIL_ACTUATOR_CONTROLS" and m.time_usec == time_usec:
                 return actuators_from_message(m)
+        return None
+
+    return hil.wait_for(controls, timeout, f"HIL_ACTUATOR_CONTROLS for t = {time_usec} us")
 
 
 def _newest_actuators(hil: MavlinkUdp):

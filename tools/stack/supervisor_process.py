@@ -16,41 +16,36 @@ import time
 import zenoh
 from pymavlink.dialects.v20 import common as mavlink
 
-from links.ground import AWE_FLIGHT_COMMAND, TelemetryAssembler
+from links.ground import AWE_FLIGHT_COMMAND, DroneTelemetry, TelemetryAssembler
 from links.winch import Anemometer, Truth, WinchReport, WinchSetpoint
 from tools.missions.mission import MISSION_COLUMNS, Mission, MissionInputs, TruthView
 from tools.run_folder import TimeSeriesLog, write_json
 from tools.stack.component import ComponentContext
 from tools.stack.mavlink_udp import MavlinkUdp
-from tools.stack.zenoh_link import Inbox, LinkTimeoutError, Outbox, session_config
+from tools.stack.zenoh_link import Inbox, Outbox, session_config
 
 SYSTEM_ID = 255  # a ground station's MAVLink ids
 COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER
-ANNOUNCE_PERIOD = 0.5  # s between heartbeats to the flight software until telemetry arrives
 
 
-def _next_telemetry(ground: MavlinkUdp, assembler: TelemetryAssembler, timeout: float, announce):
-    deadline = time.monotonic() + timeout
-    next_announce = 0.0
-    while True:
-        now = time.monotonic()
-        if now > deadline:
-            raise LinkTimeoutError(f"no telemetry from the flight software for {timeout:g} s")
-        if announce and now >= next_announce:
-            ground.send(
-                ground.mav.heartbeat_encode(
-                    mavlink.MAV_TYPE_GCS,
-                    mavlink.MAV_AUTOPILOT_INVALID,
-                    0,
-                    0,
-                    mavlink.MAV_STATE_ACTIVE,
-                )
-            )
-            next_announce = now + ANNOUNCE_PERIOD
-        for m in ground.recv(min(ANNOUNCE_PERIOD, deadline - now)):
-            tm = assembler.add(m)
-            if tm is not None:
-                return tm
+def _next_telemetry(
+    ground: MavlinkUdp, assembler: TelemetryAssembler, timeout: float, announce: bool
+) -> DroneTelemetry:
+    """The next telemetry bundle; with ``announce``, heartbeats tell the flight software where the
+    supervisor is."""
+    hello = None
+    if announce:
+        hello = ground.mav.heartbeat_encode(
+            mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE
+        )
+
+    def bundle(msgs: list) -> DroneTelemetry | None:
+        done = None
+        for m in msgs:
+            done = assembler.add(m) or done
+        return done
+
+    return ground.wait_for(bundle, timeout, "telemetry from the flight software", hello)
 
 
 def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:

@@ -11,10 +11,7 @@ import time
 import zenoh
 
 from links.winch import KEYS, Record, RecordError
-
-
-class LinkTimeoutError(RuntimeError):
-    """A peer did not send what lockstep waits for in time."""
+from tools.stack.errors import LinkTimeoutError
 
 
 def session_config(host: str, hub_port: int, is_hub: bool) -> zenoh.Config:
