@@ -507,6 +507,20 @@ class Stack:
     zenoh_port: int = spec(
         7447, "-", "TCP port of the Zenoh hub (the winch controller listens)", ge=1024, le=65000
     )
+    gcs_port: int = spec(
+        14550,
+        "-",
+        "UDP port the vehicle sends its telemetry to for ground stations (QGroundControl)",
+        ge=1024,
+        le=65000,
+    )
+    api_port: int = spec(
+        14540,
+        "-",
+        "UDP port the vehicle sends its telemetry to for API clients (MAVSDK)",
+        ge=1024,
+        le=65000,
+    )
     key_prefix: str = spec("awe/sys1", "-", "prefix of every Zenoh key expression")
     lockstep_timeout: float = spec(
         10.0, "s", "lockstep: longest wait for a peer's message before giving up", gt=0

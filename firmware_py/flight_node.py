@@ -65,12 +65,14 @@ class FlightNode:
         self.fsw = FlightSoftware(params) if flight_software is None else flight_software
         self.estimator = HilEstimator(params)
         self.state: VehicleState | None = None
+        self.sample: HilSample | None = None
         self.time_usec = 0
         self.telemetry = Telemetry()
 
     def receive(self, sample: HilSample) -> VehicleState:
         """Estimate the state from one HIL sample (the next step and commands use it)."""
         self.state = self.estimator.estimate(sample)
+        self.sample = sample
         self.time_usec = sample.time_usec
         return self.state
 

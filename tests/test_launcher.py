@@ -247,9 +247,11 @@ def test_components_are_validated(tmp_path):
 
 
 def test_ports_for_offsets_every_port():
-    assert ports_for(0) == DEFAULT_PORTS == Ports(hil=4560, ground=14580, zenoh=7447)
-    assert ports_for(7) == Ports(hil=4567, ground=14587, zenoh=7454)
-    assert ports_for(2, base=Ports(1000, 2000, 3000)) == Ports(1002, 2002, 3002)
+    assert ports_for(0) == DEFAULT_PORTS == Ports(4560, 14580, 7447, 14550, 14540)
+    assert ports_for(7) == Ports(hil=4567, ground=14587, zenoh=7454, gcs=14557, api=14547)
+    assert ports_for(2, base=Ports(1000, 2000, 3000, 4000, 5000)) == Ports(
+        1002, 2002, 3002, 4002, 5002
+    )
 
 
 @pytest.mark.parametrize("instance", [-1, 100, 1.5, "3", True])

@@ -41,7 +41,7 @@ class ComponentContext:
         name: str, params: Params, instance: int, out: Path, realtime: bool, speed: float
     ) -> ComponentContext:
         st = params.stack
-        base = Ports(hil=st.hil_port, ground=st.ground_port, zenoh=st.zenoh_port)
+        base = Ports(st.hil_port, st.ground_port, st.zenoh_port, st.gcs_port, st.api_port)
         out.mkdir(parents=True, exist_ok=True)
         return ComponentContext(
             name,

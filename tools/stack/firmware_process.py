@@ -13,6 +13,7 @@ measured and written to flight_timing.csv.
 
 from __future__ import annotations
 
+import contextlib
 import time
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -22,6 +23,7 @@ from links.ground import AWE_FLIGHT_COMMAND, command_from_params, telemetry_mess
 from links.hil import HilSample, actuator_message, hil_sample_from_messages
 from tools.run_folder import TimeSeriesLog
 from tools.stack.component import ComponentContext
+from tools.stack.gcs_link import GroundToolLink
 from tools.stack.mavlink_udp import MavlinkUdp
 
 COMPONENT_ID = mavlink.MAV_COMP_ID_AUTOPILOT1
@@ -145,12 +147,16 @@ def run_firmware(ctx: ComponentContext) -> None:
     hil = MavlinkUdp(st.system_id, COMPONENT_ID, peer=(ctx.host, ctx.ports.hil))
     receiver = HilReceiver(hil)
     ground = GroundLink(ctx, node)
-    with TimeSeriesLog(ctx.out / "flight.csv", FLIGHT_COLUMNS) as log:
+    tools = GroundToolLink(
+        node, ctx.host, (ctx.ports.gcs, ctx.ports.api), st.system_id, COMPONENT_ID,
+        ctx.out / "ground.tlog",
+    )  # fmt: skip
+    with TimeSeriesLog(ctx.out / "flight.csv", FLIGHT_COLUMNS) as log, contextlib.closing(tools):
         ground.wait_for_supervisor(st.startup_timeout)
         sample = receiver.next(st.startup_timeout, announce=True)
         ctx.log("simulator and supervisor connected")
         if ctx.realtime:
-            _realtime_loop(ctx, node, receiver, ground, log, sample)
+            _realtime_loop(ctx, node, receiver, ground, tools, log, sample)
             return
         timeout = st.startup_timeout
         asked: int | None = None  # time stamp of the telemetry bundle not yet answered
@@ -163,6 +169,7 @@ def run_firmware(ctx: ComponentContext) -> None:
                 ground.send_telemetry(sample.time_usec)
                 asked = sample.time_usec
             hil.send(actuator_message(hil.mav, node.step(), lockstep=True))
+            tools.update(sample.time_usec)  # while the simulator integrates
             k = s.step_of(sample.time_usec)
             if k % s.log == 0:
                 log.write(node.log_row())
@@ -170,7 +177,7 @@ def run_firmware(ctx: ComponentContext) -> None:
             sample = receiver.next(timeout, announce=False)
 
 
-def _realtime_loop(ctx, node, receiver, ground, log, sample) -> None:
+def _realtime_loop(ctx, node, receiver, ground, tools, log, sample) -> None:
     """Fixed-rate scheduler on the wall clock (absolute deadlines, so errors do not accumulate)."""
     s = ctx.schedule
     period = 1.0 / ctx.params.control.rate_hz / ctx.speed
@@ -188,6 +195,7 @@ def _realtime_loop(ctx, node, receiver, ground, log, sample) -> None:
             if tick % ticks_per_mission == 0:
                 ground.send_telemetry(sample.time_usec)
             receiver.hil.send(actuator_message(receiver.hil.mav, node.step(), lockstep=False))
+            tools.update(sample.time_usec)
             if tick % ticks_per_log == 0:
                 log.write(node.log_row())
             tick += 1

@@ -32,6 +32,9 @@ class MavlinkUdp:
         self.mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
         self.mav.robust_parsing = True
         self.rejected = 0  # datagrams or frames that did not parse (bad CRC, garbage)
+        # see every frame sent / received (a .tlog writer)
+        self.tap_sent: Callable[[bytes], None] | None = None
+        self.tap_received: Callable[[bytes], None] | None = None
 
     @property
     def port(self) -> int:
@@ -45,6 +48,8 @@ class MavlinkUdp:
         for m in msgs:
             frames.append(m.pack(self.mav))
             self.mav.seq = (self.mav.seq + 1) % 256
+            if self.tap_sent is not None:
+                self.tap_sent(frames[-1])
         self.sock.sendto(b"".join(frames), self.peer)
 
     def recv(self, timeout: float | None) -> list[mavlink.MAVLink_message]:
@@ -63,6 +68,9 @@ class MavlinkUdp:
             return []
         good = [m for m in msgs if not isinstance(m, mavlink.MAVLink_bad_data)]
         self.rejected += len(msgs) - len(good)
+        if self.tap_received is not None:
+            for m in good:
+                self.tap_received(m.get_msgbuf())
         return good
 
     def wait_for(

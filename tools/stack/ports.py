@@ -17,16 +17,21 @@ class Ports:
     """The ports of one stack instance (all on 127.0.0.1 unless configured otherwise).
 
     hil: simulator <-> firmware link (sensor and actuator messages).
-    ground: firmware <-> ground station link.
-    zenoh: the Zenoh router.
+    ground: firmware <-> supervisor link.
+    zenoh: the Zenoh hub.
+    gcs, api: where the vehicle sends its telemetry for ground stations (QGroundControl listens on
+    14550) and for API clients (MAVSDK listens on 14540), as PX4's SITL does. Like PX4's, these
+    two ranges overlap for instances 10 and up (API of instance n + 10 = GCS of instance n).
     """
 
     hil: int
     ground: int
     zenoh: int
+    gcs: int
+    api: int
 
 
-DEFAULT_PORTS = Ports(hil=4560, ground=14580, zenoh=7447)
+DEFAULT_PORTS = Ports(hil=4560, ground=14580, zenoh=7447, gcs=14550, api=14540)
 
 
 def _check_instance(instance: int) -> None:

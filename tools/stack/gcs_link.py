@@ -1,0 +1,262 @@
+"""The vehicle's link to ground tools (QGroundControl, MAVProxy, MAVSDK, pymavlink), PX4 style: the
+flight-software process sends its telemetry streams to ``stack.gcs_port`` (ground stations listen
+on 14550) and ``stack.api_port`` (APIs on 14540), plus the instance, and answers whoever writes
+back. Every message in and out is written to ``ground.tlog`` in the run folder.
+
+Served now: the streams below (rates in simulated time, SET_MESSAGE_INTERVAL changes them),
+REQUEST_MESSAGE (AUTOPILOT_VERSION, HOME_POSITION and any streamed message), GET_HOME_POSITION,
+PING. Every other command is acknowledged UNSUPPORTED, so a tool does not wait for its timeout.
+Modes, commands, parameters and missions for ground tools are the next step (docs/links.md).
+"""
+
+from __future__ import annotations
+
+import math
+import struct
+import time
+from pathlib import Path
+from typing import BinaryIO
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from awe_core.rotor_geometry import RPM_TO_RAD_S
+from firmware_py.flight_node import FlightNode
+from links.ground import VTOL_STATES, custom_mode
+from links.hil import HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG
+from tools.stack.mavlink_udp import MavlinkUdp
+
+#: Default stream rates [Hz of simulated time] (PX4's GCS-link defaults, attitude a little faster).
+DEFAULT_RATES = {
+    "HEARTBEAT": 1.0,
+    "SYS_STATUS": 1.0,
+    "EXTENDED_SYS_STATE": 1.0,
+    "ATTITUDE": 20.0,
+    "ATTITUDE_QUATERNION": 20.0,
+    "GLOBAL_POSITION_INT": 10.0,
+    "LOCAL_POSITION_NED": 10.0,
+    "GPS_RAW_INT": 1.0,
+    "VFR_HUD": 4.0,
+    "HOME_POSITION": 0.5,
+    "BATTERY_STATUS": 0.5,
+}
+MSG_ID = {name: getattr(mavlink, f"MAVLINK_MSG_ID_{name}") for name in DEFAULT_RATES}
+NAME_OF_ID = {i: name for name, i in MSG_ID.items()}
+#: Sensors present, enabled and healthy (SYS_STATUS): IMU, magnetometer, pressures, GPS, motors,
+#: attitude and position estimates, and the pre-arm check bit MAVSDK reads for "armable".
+SENSORS = (
+    mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO
+    | mavlink.MAV_SYS_STATUS_SENSOR_3D_ACCEL
+    | mavlink.MAV_SYS_STATUS_SENSOR_3D_MAG
+    | mavlink.MAV_SYS_STATUS_SENSOR_ABSOLUTE_PRESSURE
+    | mavlink.MAV_SYS_STATUS_SENSOR_DIFFERENTIAL_PRESSURE
+    | mavlink.MAV_SYS_STATUS_SENSOR_GPS
+    | mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
+    | mavlink.MAV_SYS_STATUS_AHRS
+    | mavlink.MAV_SYS_STATUS_PREARM_CHECK
+)
+CAPABILITIES = (
+    mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
+    | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_COMMAND_INT
+    | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
+)
+FLIGHT_SW_VERSION = (0 << 24) | (1 << 16) | (0 << 8) | 0  # 0.1.0, development
+
+
+class TlogWriter:
+    """A .tlog: each frame led by its wall-clock time in µs (big-endian uint64), as pymavlink's
+    ``mavutil.mavlink_connection("x.tlog")`` reads it."""
+
+    def __init__(self, path: Path, flush_every: float = 0.5) -> None:
+        self._file: BinaryIO = path.open("wb")
+        self._flush_every = flush_every  # s of wall time: a crash loses at most this much
+        self._flushed = time.monotonic()
+
+    def write(self, frame: bytes) -> None:
+        self._file.write(struct.pack(">Q", int(time.time() * 1e6)) + frame)
+        now = time.monotonic()
+        if now - self._flushed > self._flush_every:
+            self._file.flush()
+            self._flushed = now
+
+    def close(self) -> None:
+        self._file.close()
+
+
+def _euler_frd(q: tuple[float, float, float, float]) -> tuple[float, float, float]:
+    """Roll, pitch, yaw [rad] (aerospace z-y-x) of an FRD-in-NED quaternion."""
+    w, x, y, z = q
+    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return roll, pitch, yaw
+
+
+class GroundToolLink:
+    def __init__(self, node: FlightNode, host: str, ports: tuple[int, int], system_id: int,
+                 component_id: int, tlog: Path) -> None:  # fmt: skip
+        self.node = node
+        self.endpoints = [MavlinkUdp(system_id, component_id, peer=(host, port)) for port in ports]
+        self.system_id = system_id
+        self.component_id = component_id
+        self.tlog = TlogWriter(tlog)
+        # the tlog holds what the ground-station link sent (the API link sends the same) and
+        # everything either link received
+        self.endpoints[0].tap_sent = self.tlog.write
+        for ep in self.endpoints:
+            ep.tap_received = self.tlog.write
+        self.intervals = {name: round(1e6 / rate) for name, rate in DEFAULT_RATES.items()}
+        self._due = dict.fromkeys(DEFAULT_RATES, 0)
+        self.received = 0
+
+    # --- streams ----------------------------------------------------------------------------
+
+    def update(self, time_usec: int) -> None:
+        """Send every stream that is due, then handle what the tools sent."""
+        msgs = []
+        for name, interval in self.intervals.items():
+            if interval > 0 and time_usec >= self._due[name]:
+                msgs.append(self.message(name))
+                self._due[name] = time_usec + interval
+        if msgs:
+            for ep in self.endpoints:
+                ep.send(*msgs)
+        for ep in self.endpoints:
+            while batch := ep.recv(0.0):
+                for m in batch:
+                    self._handle(ep, m)
+
+    def message(self, name: str) -> mavlink.MAVLink_message:
+        """The message ``name`` now (any of DEFAULT_RATES and AUTOPILOT_VERSION)."""
+        node = self.node
+        s, tm, fsw = node.sample, node.telemetry, node.fsw
+        assert s is not None and node.state is not None
+        mav = self.endpoints[0].mav
+        ms = s.time_usec // 1000
+        armed = bool(getattr(fsw, "armed", False))
+        landed = bool(getattr(fsw, "landed", True))
+        x, y, z = node.state.position.tolist()
+        vx, vy, vz = node.state.velocity.tolist()
+        heading = math.degrees(math.atan2(-vy, vx)) % 360.0
+        if name == "HEARTBEAT":
+            base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_HIL_ENABLED
+            if armed:
+                base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+            status = mavlink.MAV_STATE_ACTIVE if armed else mavlink.MAV_STATE_STANDBY
+            return mav.heartbeat_encode(
+                mavlink.MAV_TYPE_VTOL_QUADROTOR,
+                mavlink.MAV_AUTOPILOT_PX4,
+                base,
+                custom_mode(tm.mode),
+                status,
+            )
+        if name == "SYS_STATUS":
+            return mav.sys_status_encode(
+                SENSORS, SENSORS, SENSORS, 0, 65535, -1, -1, 0, 0, 0, 0, 0, 0
+            )
+        if name == "EXTENDED_SYS_STATE":
+            landed_state = (
+                mavlink.MAV_LANDED_STATE_ON_GROUND if landed else mavlink.MAV_LANDED_STATE_IN_AIR
+            )
+            return mav.extended_sys_state_encode(VTOL_STATES[tm.mode], landed_state)
+        if name == "ATTITUDE":
+            return mav.attitude_encode(
+                ms, *_euler_frd(s.attitude_quaternion), s.rollspeed, s.pitchspeed, s.yawspeed
+            )
+        if name == "ATTITUDE_QUATERNION":
+            return mav.attitude_quaternion_encode(
+                ms, *s.attitude_quaternion, s.rollspeed, s.pitchspeed, s.yawspeed, [0.0] * 4
+            )
+        if name == "GLOBAL_POSITION_INT":
+            return mav.global_position_int_encode(
+                ms, s.lat, s.lon, s.alt, round(z * 1000), s.vx, s.vy, s.vz, round(heading * 100)
+            )
+        if name == "LOCAL_POSITION_NED":
+            return mav.local_position_ned_encode(ms, x, -y, -z, vx, -vy, -vz)
+        if name == "GPS_RAW_INT":
+            vel = round(math.hypot(s.vx, s.vy))
+            return mav.gps_raw_int_encode(
+                s.time_usec, 3, s.lat, s.lon, s.alt, 80, 120, vel, round(heading * 100), 12
+            )
+        if name == "VFR_HUD":
+            throttle = round(100.0 * max(tm.rotor_speeds.tolist(), default=0.0) / _max_speed(node))
+            return mav.vfr_hud_encode(
+                node.state.airspeed, math.hypot(vx, vy), round(heading), throttle, z, vz
+            )
+        if name == "HOME_POSITION":
+            return mav.home_position_encode(
+                round(HOME_LAT_DEG * 1e7), round(HOME_LON_DEG * 1e7), round(HOME_ALT_M * 1000),
+                0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, s.time_usec,
+            )  # fmt: skip
+        if name == "BATTERY_STATUS":
+            # powered through the tether in the paper's set-up: no battery model, values unknown
+            return mav.battery_status_encode(
+                0, mavlink.MAV_BATTERY_FUNCTION_ALL, mavlink.MAV_BATTERY_TYPE_UNKNOWN, 32767,
+                [65535] * 10, -1, -1, -1, -1,
+            )  # fmt: skip
+        if name == "AUTOPILOT_VERSION":
+            return mav.autopilot_version_encode(
+                CAPABILITIES, FLIGHT_SW_VERSION, 0, 0, 0, [0] * 8, [0] * 8, [0] * 8, 0, 0,
+                self.system_id,
+            )  # fmt: skip
+        raise KeyError(name)
+
+    # --- requests ---------------------------------------------------------------------------
+
+    def _handle(self, ep: MavlinkUdp, m: mavlink.MAVLink_message) -> None:
+        self.received += 1
+        kind = m.get_type()
+        if kind == "PING" and m.target_system == 0:
+            ep.send(ep.mav.ping_encode(m.time_usec, m.seq, m.get_srcSystem(), m.get_srcComponent()))
+        elif kind == "COMMAND_LONG" and self._for_us(m):
+            params = (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7)
+            result, reply = self._command(m.command, params)
+            ep.send(
+                ep.mav.command_ack_encode(
+                    m.command, result, 0, 0, m.get_srcSystem(), m.get_srcComponent()
+                )
+            )
+            if reply is not None:
+                ep.send(self.message(reply))
+
+    def _for_us(self, m: mavlink.MAVLink_message) -> bool:
+        return m.target_system in (0, self.system_id) and m.target_component in (
+            0,
+            self.component_id,
+        )
+
+    def _command(self, command: int, p: tuple) -> tuple[int, str | None]:
+        """(MAV_RESULT, name of a message to send after the ACK)."""
+        if command == mavlink.MAV_CMD_REQUEST_MESSAGE:
+            msg_id = int(p[0]) if math.isfinite(p[0]) else -1
+            if msg_id == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
+                return mavlink.MAV_RESULT_ACCEPTED, "AUTOPILOT_VERSION"
+            if msg_id in NAME_OF_ID:
+                return mavlink.MAV_RESULT_ACCEPTED, NAME_OF_ID[msg_id]
+            return mavlink.MAV_RESULT_UNSUPPORTED, None
+        if command == mavlink.MAV_CMD_GET_HOME_POSITION:
+            return mavlink.MAV_RESULT_ACCEPTED, "HOME_POSITION"
+        if command == mavlink.MAV_CMD_SET_MESSAGE_INTERVAL:
+            msg_id = int(p[0]) if math.isfinite(p[0]) else -1
+            name = NAME_OF_ID.get(msg_id)
+            if name is None or not math.isfinite(p[1]):
+                return mavlink.MAV_RESULT_UNSUPPORTED, None
+            interval = p[1]
+            if interval == 0:
+                self.intervals[name] = round(1e6 / DEFAULT_RATES[name])
+            elif interval < 0:
+                self.intervals[name] = 0  # disabled
+            else:
+                self.intervals[name] = round(interval)
+            self._due[name] = 0
+            return mavlink.MAV_RESULT_ACCEPTED, None
+        return mavlink.MAV_RESULT_UNSUPPORTED, None
+
+    def close(self) -> None:
+        self.tlog.close()
+        for ep in self.endpoints:
+            ep.close()
+
+
+def _max_speed(node: FlightNode) -> float:
+    return node.params.propellers.max_speed * RPM_TO_RAD_S
