@@ -13,7 +13,7 @@ from awe_core.schedule import Schedule
 
 MISSIONS = ("hover-demo", "plant-demo", "pumping")
 #: Missions the supervisor process can run (plant-demo has no flight software: in-process only).
-STACK_MISSIONS = ("hover-demo", "pumping")
+STACK_MISSIONS = ("hover-demo", "pumping", "idle")
 COMPONENT_HELP = {
     "sim": "the plant process (HIL endpoint, winch drive, ground truth)",
     "firmware": "the flight-software process (fixed-rate loop)",
@@ -37,19 +37,22 @@ def _common(p: argparse.ArgumentParser, with_out: bool = True) -> None:
         p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
 
 
-def _stack_options(p: argparse.ArgumentParser) -> None:
+def _stack_options(p: argparse.ArgumentParser, realtime_flag: bool = True) -> None:
     p.add_argument(
         "--instance",
         type=int,
         default=0,
         help="offset every port by N so that stacks can run side by side (0-99)",
     )
-    p.add_argument("--realtime", action="store_true", help="pace simulated time to the wall clock")
+    if realtime_flag:
+        p.add_argument(
+            "--realtime", action="store_true", help="pace simulated time to the wall clock"
+        )
     p.add_argument(
         "--speed",
         type=float,
         default=1.0,
-        help="with --realtime: simulated seconds per wall-clock second",
+        help="in real time: simulated seconds per wall-clock second",
     )
 
 
@@ -82,6 +85,15 @@ def build_parser() -> argparse.ArgumentParser:
     _stack_options(run)
     _mission_options(run)
     _common(run)
+    up = sub.add_parser(
+        "up",
+        help="start the stack idle in real time (drone disarmed on the pad) for ground tools; "
+        "Ctrl-C stops it",
+    )
+    _stack_options(up, realtime_flag=False)
+    up.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    _common(up, with_out=False)
+    up.add_argument("--out", type=Path, help="output folder (default runs/<date>-<time>-up)")
     for name, text in COMPONENT_HELP.items():
         comp = sub.add_parser(name, help=text)
         _stack_options(comp)
@@ -103,10 +115,13 @@ def build_parser() -> argparse.ArgumentParser:
 
 def make_mission(name: str, params: Params, progress: bool, max_time: float):
     from tools.missions.hover_demo import HoverDemo
+    from tools.missions.mission import HoldMission
     from tools.missions.pumping import PumpingMission
 
     if name == "hover-demo":
         return HoverDemo(params, progress=progress)
+    if name == "idle":
+        return HoldMission()
     return PumpingMission(params, progress=progress, max_time=max_time)
 
 
@@ -156,6 +171,31 @@ def _cmd_run(args: argparse.Namespace, params: Params) -> int:
     elif progress:
         print(summary_table(json.loads((out / "summary.json").read_text())), file=sys.stderr)
     return status
+
+
+def _cmd_up(args: argparse.Namespace, params: Params) -> int:
+    from tools.run_folder import create_run_folder
+    from tools.stack.ports import ports_for
+    from tools.stack.stack_run import run_stack
+
+    _check_stack_args(args)
+    out = create_run_folder(args.out, "up", params)
+    ports = ports_for(args.instance)
+    print(
+        f"awe-sitl up: the stack runs at {args.speed:g}x real time (run folder {out}).\n"
+        f"  ground stations: listen on udp {params.stack.host}:{ports.gcs} (QGroundControl, "
+        f"MAVProxy); APIs: udp {params.stack.host}:{ports.api} (MAVSDK, pymavlink)\n"
+        "  Ctrl-C stops it.",
+        file=sys.stderr,
+    )
+    _, result = run_stack(
+        out, ["--mission", "idle"], args.instance, True, args.speed, not args.quiet
+    )
+    if result.interrupted:
+        print("awe-sitl up: stopped", file=sys.stderr)
+        return 0
+    print(f"awe-sitl: error: {result.reason}", file=sys.stderr)
+    return 1
 
 
 def _cmd_component(args: argparse.Namespace, params: Params) -> int:
@@ -227,7 +267,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     if args.command == "params":
         sys.stdout.write(params_markdown() if args.markdown else params_to_toml(params))
         return 0
-    handlers = {"run": _cmd_run, "steering": _cmd_steering, "aero-tables": _cmd_aero_tables}
+    handlers = {
+        "run": _cmd_run,
+        "up": _cmd_up,
+        "steering": _cmd_steering,
+        "aero-tables": _cmd_aero_tables,
+    }
     handlers.update(dict.fromkeys(COMPONENT_HELP, _cmd_component))
     try:
         return handlers[args.command](args, params)

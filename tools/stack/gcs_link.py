@@ -3,10 +3,12 @@ flight-software process sends its telemetry streams to ``stack.gcs_port`` (groun
 on 14550) and ``stack.api_port`` (APIs on 14540), plus the instance, and answers whoever writes
 back. Every message in and out is written to ``ground.tlog`` in the run folder.
 
-Served now: the streams below (rates in simulated time, SET_MESSAGE_INTERVAL changes them),
+Served: the streams below (rates in simulated time, SET_MESSAGE_INTERVAL changes them),
 REQUEST_MESSAGE (AUTOPILOT_VERSION, HOME_POSITION and any streamed message), GET_HOME_POSITION,
-PING. Every other command is acknowledged UNSUPPORTED, so a tool does not wait for its timeout.
-Modes, commands, parameters and missions for ground tools are the next step (docs/links.md).
+PING, and through :class:`firmware_py.commander.Commander` arm/disarm, take-off, land, return and
+the PX4 modes Takeoff, Hold, Land, Return (DO_SET_MODE and SET_MODE), each refusal with a
+STATUSTEXT saying why. Every other command is acknowledged UNSUPPORTED, so a tool does not wait for
+its timeout. Parameters and missions for ground tools are not served yet (docs/links.md).
 """
 
 from __future__ import annotations
@@ -20,7 +22,9 @@ from typing import BinaryIO
 from pymavlink.dialects.v20 import common as mavlink
 
 from awe_core.rotor_geometry import RPM_TO_RAD_S
+from firmware_py.commander import Commander
 from firmware_py.flight_node import FlightNode
+from firmware_py.flight_software import FlightSoftware
 from links.ground import VTOL_STATES, custom_mode
 from links.hil import HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG
 from tools.stack.mavlink_udp import MavlinkUdp
@@ -108,11 +112,24 @@ class GroundToolLink:
         self.intervals = {name: round(1e6 / rate) for name, rate in DEFAULT_RATES.items()}
         self._due = dict.fromkeys(DEFAULT_RATES, 0)
         self.received = 0
+        fsw = node.fsw
+        self.commander = Commander(node.params, fsw) if isinstance(fsw, FlightSoftware) else None
+        self._shown: tuple[bool, int] | None = None  # (armed, mode) of the last HEARTBEAT
+        self._said: list[tuple[str, int]] = []  # STATUSTEXT to send after the COMMAND_ACK
 
     # --- streams ----------------------------------------------------------------------------
 
     def update(self, time_usec: int) -> None:
-        """Send every stream that is due, then handle what the tools sent."""
+        """Step the commander, send every stream that is due (a HEARTBEAT at once when the armed
+        state or the mode changed), then handle what the tools sent."""
+        if self.commander is not None and self.node.state is not None:
+            text = self.commander.step(self.node.state)
+            if text:
+                self.status(text)
+        shown = (bool(getattr(self.node.fsw, "armed", False)), int(self.node.telemetry.mode))
+        if shown != self._shown:
+            self._due["HEARTBEAT"] = 0
+            self._shown = shown
         msgs = []
         for name, interval in self.intervals.items():
             if interval > 0 and time_usec >= self._due[name]:
@@ -203,10 +220,20 @@ class GroundToolLink:
 
     # --- requests ---------------------------------------------------------------------------
 
+    def status(self, text: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> None:
+        """STATUSTEXT to every tool (at most 50 characters, as the message holds)."""
+        for ep in self.endpoints:
+            ep.send(ep.mav.statustext_encode(severity, text[:50].encode()))
+
     def _handle(self, ep: MavlinkUdp, m: mavlink.MAVLink_message) -> None:
         self.received += 1
         kind = m.get_type()
-        if kind == "PING" and m.target_system == 0:
+        if kind == "SET_MODE" and m.target_system == self.system_id:
+            if self.commander is not None and self.node.state is not None:
+                cm = m.custom_mode
+                self._say(*self.commander.set_mode((cm >> 16) & 0xFF, cm >> 24, self.node.state))
+                self._flush_said()
+        elif kind == "PING" and m.target_system == 0:
             ep.send(ep.mav.ping_encode(m.time_usec, m.seq, m.get_srcSystem(), m.get_srcComponent()))
         elif kind == "COMMAND_LONG" and self._for_us(m):
             params = (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7)
@@ -218,6 +245,7 @@ class GroundToolLink:
             )
             if reply is not None:
                 ep.send(self.message(reply))
+            self._flush_said()
 
     def _for_us(self, m: mavlink.MAVLink_message) -> bool:
         return m.target_system in (0, self.system_id) and m.target_component in (
@@ -225,8 +253,26 @@ class GroundToolLink:
             self.component_id,
         )
 
+    def _say(self, result: int, text: str | None) -> None:
+        """Keep the commander's words for after the acknowledgement."""
+        if text:
+            ok = result == mavlink.MAV_RESULT_ACCEPTED
+            self._said.append(
+                (text, mavlink.MAV_SEVERITY_INFO if ok else mavlink.MAV_SEVERITY_WARNING)
+            )
+
+    def _flush_said(self) -> None:
+        for text, severity in self._said:
+            self.status(text, severity)
+        self._said.clear()
+
     def _command(self, command: int, p: tuple) -> tuple[int, str | None]:
         """(MAV_RESULT, name of a message to send after the ACK)."""
+        if self.commander is not None and self.node.state is not None:
+            answer = self.commander.command(command, p, self.node.state)
+            if answer is not None:
+                self._say(*answer)
+                return answer[0], None
         if command == mavlink.MAV_CMD_REQUEST_MESSAGE:
             msg_id = int(p[0]) if math.isfinite(p[0]) else -1
             if msg_id == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:

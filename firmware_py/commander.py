@@ -1,0 +1,164 @@
+"""The commander's ground-tool side: standard MAVLink commands and PX4 modes onto the flight
+software, with the checks that decide whether a request fits the state, and the return-to-launch
+sequence. Pure: it gets the MAVLink numbers and the state, and answers MAV_RESULT and a message for
+STATUSTEXT; the process sends both.
+
+Operator commands act at once, also while the supervisor flies a mission: an operator's Land or
+Return overrides the mission (the supervisor sees the vehicle's mode change in its telemetry).
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
+
+from awe_core.params import Params
+from firmware_py.flight_software import FlightSoftware
+from firmware_py.modes import FlightMode
+from firmware_py.vehicle_state import VehicleState
+from links.hil import HOME_ALT_M
+
+#: MAV_CMD_COMPONENT_ARM_DISARM param2 that forces a disarm in the air (PX4, MAVSDK kill).
+FORCE_DISARM = 21196
+#: Return to launch: the point above the pad counts as reached within this distance [m] and below
+#: this speed [m/s]; then the landing starts.
+RETURN_RADIUS = 1.5
+RETURN_SPEED = 0.7
+MIN_TAKEOFF_HEIGHT = 2.0  # m
+
+PX4_TAKEOFF = (4, 2)
+PX4_HOLD = (4, 3)
+PX4_MISSION = (4, 4)
+PX4_RTL = (4, 5)
+PX4_LAND = (4, 6)
+
+Answer = tuple[int, str | None]  # MAV_RESULT, text for STATUSTEXT (None: nothing to say)
+ACCEPTED: Answer = (mavlink.MAV_RESULT_ACCEPTED, None)
+
+
+def _denied(text: str) -> Answer:
+    return mavlink.MAV_RESULT_DENIED, text
+
+
+class Commander:
+    def __init__(self, params: Params, fsw: FlightSoftware) -> None:
+        self.fsw = fsw
+        self.takeoff_height = params.supervisor.takeoff_altitude
+        self.pending_takeoff: float | None = None  # asked while disarmed: climbs when armed
+        self.returning = False
+
+    def _hovering(self) -> bool:
+        return self.fsw.mode in (FlightMode.HOVER, FlightMode.LAND)
+
+    # --- commands -----------------------------------------------------------------------------
+
+    def command(self, command: int, p: tuple[float, ...], state: VehicleState) -> Answer | None:
+        """Answer a COMMAND_LONG (params 1-7); None: not a commander command."""
+        if command == mavlink.MAV_CMD_COMPONENT_ARM_DISARM:
+            return self.arm(state) if p[0] == 1 else self.disarm(p[1] == FORCE_DISARM)
+        if command == mavlink.MAV_CMD_NAV_TAKEOFF:
+            # param7: altitude above mean sea level (PX4); NaN: the take-off altitude parameter
+            height = p[6] - HOME_ALT_M if math.isfinite(p[6]) else self.takeoff_height
+            return self.takeoff(state, height)
+        if command == mavlink.MAV_CMD_NAV_LAND:
+            return self.land(state)
+        if command == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
+            return self.return_to_launch(state)
+        if command == mavlink.MAV_CMD_DO_SET_MODE:
+            if not (math.isfinite(p[1]) and math.isfinite(p[2])):
+                return _denied("set mode: main and sub mode must be numbers")
+            return self.set_mode(int(p[1]), int(p[2]), state)
+        return None
+
+    def set_mode(self, main: int, sub: int, state: VehicleState) -> Answer:
+        """A PX4 mode request (DO_SET_MODE or SET_MODE)."""
+        mode = (main, sub)
+        if mode == PX4_HOLD:
+            if self.fsw.landed:
+                return ACCEPTED  # holding on the pad: nothing to do
+            if not self._hovering():
+                return _denied("Hold: only while hovering (transition to hover first)")
+            self.returning = False
+            self.fsw.goto(state, state.position.copy(), _yaw_of(self.fsw))
+            return ACCEPTED
+        if mode == PX4_LAND:
+            return self.land(state)
+        if mode == PX4_RTL:
+            return self.return_to_launch(state)
+        if mode == PX4_TAKEOFF:
+            return self.takeoff(state, self.takeoff_height)
+        if mode == PX4_MISSION:
+            return _denied("Mission: power generation runs from the supervisor")
+        return _denied(f"mode {main}.{sub} is not offered by this vehicle")
+
+    def arm(self, state: VehicleState) -> Answer:
+        fsw = self.fsw
+        if fsw.armed:
+            return ACCEPTED
+        if not fsw.landed:
+            return _denied("Arming refused: not on the ground")
+        fsw.arm()
+        if self.pending_takeoff is not None:
+            fsw.takeoff(state, self.pending_takeoff)
+            self.pending_takeoff = None
+        return mavlink.MAV_RESULT_ACCEPTED, "Armed"
+
+    def disarm(self, force: bool) -> Answer:
+        fsw = self.fsw
+        if not fsw.landed and not force:
+            return _denied("Disarming refused: in the air")
+        fsw.disarm()
+        self.returning = False
+        return mavlink.MAV_RESULT_ACCEPTED, "Disarmed"
+
+    def takeoff(self, state: VehicleState, height: float) -> Answer:
+        if height < MIN_TAKEOFF_HEIGHT:
+            return _denied(f"Takeoff refused: {height:.1f} m above home is too low")
+        if not self.fsw.landed:
+            return _denied("Takeoff refused: already flying")
+        if not self.fsw.armed:  # QGroundControl asks for take-off first, then arms
+            self.pending_takeoff = height
+            return mavlink.MAV_RESULT_ACCEPTED, f"Takeoff to {height:.0f} m on arming"
+        self.fsw.takeoff(state, height)
+        return mavlink.MAV_RESULT_ACCEPTED, f"Taking off to {height:.0f} m"
+
+    def land(self, state: VehicleState) -> Answer:
+        if self.fsw.landed:
+            return _denied("Land refused: on the ground")
+        if not self._hovering():
+            return _denied("Land: only while hovering (transition to hover first)")
+        self.returning = False
+        self.fsw.land(state)
+        return mavlink.MAV_RESULT_ACCEPTED, "Landing"
+
+    def return_to_launch(self, state: VehicleState) -> Answer:
+        if self.fsw.landed:
+            return _denied("Return refused: on the ground")
+        if not self._hovering():
+            return _denied("Return: only while hovering (transition to hover first)")
+        height = max(float(state.position[2]), self.takeoff_height)
+        self.fsw.goto(state, np.array([0.0, 0.0, height]), _yaw_of(self.fsw))
+        self.returning = True
+        return mavlink.MAV_RESULT_ACCEPTED, "Returning to the pad"
+
+    # --- every step -------------------------------------------------------------------------
+
+    def step(self, state: VehicleState) -> str | None:
+        """Advance the return-to-launch sequence; returns a message when it lands."""
+        if not self.returning:
+            return None
+        if self.fsw.mode != FlightMode.HOVER:
+            self.returning = False  # something else took over
+            return None
+        x, y, _ = state.position.tolist()
+        if math.hypot(x, y) < RETURN_RADIUS and math.hypot(*state.velocity.tolist()) < RETURN_SPEED:
+            self.returning = False
+            self.fsw.land(state, np.array([0.0, 0.0, 0.0]))
+            return "Above the pad: landing"
+        return None
+
+
+def _yaw_of(fsw: FlightSoftware) -> float:
+    return float(fsw.setpoint.yaw)
