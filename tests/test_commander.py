@@ -1,0 +1,112 @@
+"""The commander's answers to ground tools on synthetic states: each request accepted or refused
+as the state allows, with the reason, and the return-to-launch sequence."""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+from pymavlink.dialects.v20 import common as mavlink
+
+from awe_core.params import load_params
+from firmware_py.commander import Commander
+from firmware_py.flight_software import FlightSoftware
+from firmware_py.modes import FlightMode
+from firmware_py.vehicle_state import VehicleState
+from links.hil import HOME_ALT_M
+
+PARAMS = load_params()
+OK, DENIED = mavlink.MAV_RESULT_ACCEPTED, mavlink.MAV_RESULT_DENIED
+NAN = math.nan
+
+
+def state(position=(0.0, 0.0, 0.1), velocity=(0.0, 0.0, 0.0)) -> VehicleState:
+    return VehicleState(
+        t=0.0,
+        position=np.array(position),
+        velocity=np.array(velocity),
+        acceleration=np.zeros(3),
+        H=np.eye(3),
+        rates=np.zeros(3),
+        air_velocity=np.zeros(3),
+    )
+
+
+def on_pad() -> tuple[Commander, FlightSoftware]:
+    fsw = FlightSoftware(PARAMS)
+    return Commander(PARAMS, fsw), fsw
+
+
+def flying(height: float = 30.0) -> tuple[Commander, FlightSoftware, VehicleState]:
+    cmd, fsw = on_pad()
+    s = state((5.0, 3.0, height))
+    fsw.arm()
+    fsw.goto(s, s.position, 0.0)
+    fsw.landed = False
+    return cmd, fsw, s
+
+
+def params7(*p: float) -> tuple[float, ...]:
+    return tuple(p) + (NAN,) * (7 - len(p))
+
+
+def test_takeoff_asked_while_disarmed_starts_when_armed():
+    cmd, fsw = on_pad()
+    s = state()
+    result, _ = cmd.command(mavlink.MAV_CMD_NAV_TAKEOFF, params7(-1, 0, 0), s)
+    assert result == OK and fsw.mode == FlightMode.IDLE and not fsw.armed
+    result, text = cmd.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, params7(1), s)
+    assert result == OK and text == "Armed"
+    assert fsw.armed and fsw.mode == FlightMode.HOVER
+    assert fsw.setpoint.position[2] == PARAMS.supervisor.takeoff_altitude
+
+
+def test_takeoff_altitude_is_above_mean_sea_level_as_px4():
+    cmd, fsw = on_pad()
+    fsw.arm()
+    s = state()
+    result, _ = cmd.command(mavlink.MAV_CMD_NAV_TAKEOFF, params7(*(NAN,) * 6, HOME_ALT_M + 12), s)
+    assert result == OK and fsw.setpoint.position[2] == 12.0
+    # 5 m AMSL is far below home: refused, with the reason
+    cmd, fsw = on_pad()
+    result, text = cmd.command(mavlink.MAV_CMD_NAV_TAKEOFF, params7(*(NAN,) * 6, 5.0), s)
+    assert result == DENIED and "too low" in text
+
+
+def test_what_needs_the_ground_is_refused_in_the_air_and_the_other_way_round():
+    cmd, fsw, s = flying()
+    assert cmd.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, params7(0), s)[0] == DENIED
+    assert fsw.armed
+    assert cmd.command(mavlink.MAV_CMD_NAV_TAKEOFF, params7(), s)[0] == DENIED
+    # a forced disarm is obeyed
+    assert cmd.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, params7(0, 21196), s)[0] == OK
+    assert not fsw.armed
+    cmd, fsw = on_pad()
+    result, text = cmd.command(mavlink.MAV_CMD_NAV_LAND, params7(), state())
+    assert result == DENIED and "ground" in text
+    assert cmd.command(mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, params7(), state())[0] == DENIED
+
+
+def test_modes():
+    cmd, fsw, s = flying()
+    assert cmd.set_mode(4, 6, s)[0] == OK and fsw.mode == FlightMode.LAND
+    cmd, fsw, s = flying()
+    result, text = cmd.set_mode(4, 4, s)
+    assert result == DENIED and "supervisor" in text
+    assert cmd.set_mode(7, 0, s)[0] == DENIED  # STABILIZED: not offered
+    assert cmd.command(mavlink.MAV_CMD_DO_SET_MODE, params7(1, 4, 3), s)[0] == OK  # Hold
+    assert fsw.mode == FlightMode.HOVER and np.allclose(fsw.setpoint.position, s.position)
+    fsw.mode = FlightMode.FREE_FLIGHT
+    assert cmd.set_mode(4, 3, s)[0] == DENIED  # Hold from forward flight: transition first
+
+
+def test_return_to_launch_flies_above_the_pad_then_lands():
+    cmd, fsw, s = flying(height=20.0)
+    assert cmd.command(mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, params7(), s)[0] == OK
+    # not below the take-off altitude on the way back
+    assert fsw.setpoint.position.tolist() == [0.0, 0.0, PARAMS.supervisor.takeoff_altitude]
+    assert cmd.step(s) is None and fsw.mode == FlightMode.HOVER  # still 5.8 m away
+    above = state((0.3, -0.2, 30.0), (0.1, 0.0, 0.0))
+    assert cmd.step(above) is not None
+    assert fsw.mode == FlightMode.LAND
+    assert fsw.setpoint.position[:2].tolist() == [0.0, 0.0]
