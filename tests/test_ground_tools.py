@@ -170,3 +170,41 @@ def test_up_flies_what_a_ground_station_asks(tmp_path):
         stop(proc)
         gcs.close()
     assert proc.returncode == 0, proc.stderr.read().decode()[-2000:]
+
+
+def test_mavsdk_arms_takes_off_and_lands(tmp_path):
+    """MAVSDK-Python (4.x, sync API) on the API port: arm, take off, land, with its telemetry."""
+    from mavsdk import ComponentType, Configuration, Mavsdk
+    from mavsdk.plugins.action import Action
+    from mavsdk.plugins.telemetry import Telemetry
+
+    instance = find_free_instance()
+    argv = [*run_args(tmp_path, instance, 0.0)[:3], "up", "--speed", "3", "--instance",
+            str(instance), "--out", str(tmp_path), "--quiet"]  # fmt: skip
+    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+    try:
+        with Mavsdk(cfg) as sdk:
+            sdk.add_any_connection(f"udpin://127.0.0.1:{ports_for(instance).api}")
+            drone = sdk.first_autopilot(timeout_s=TIMEOUT)
+            assert drone is not None, "MAVSDK found no autopilot"
+            telemetry, action = Telemetry(drone), Action(drone)
+
+            def until(test, timeout: float, what: str) -> None:
+                deadline = time.monotonic() + timeout
+                while not test():
+                    assert time.monotonic() < deadline, what
+                    time.sleep(0.1)
+
+            until(lambda: telemetry.health_all_ok(), 30, "MAVSDK never saw the vehicle healthy")
+            action.arm()
+            until(lambda: telemetry.armed(), 10, "not armed")
+            action.takeoff()
+            until(lambda: telemetry.in_air(), 30, "never in the air")
+            until(lambda: telemetry.position().relative_altitude_m > 20, 60, "no climb")
+            action.land()
+            until(lambda: not telemetry.in_air(), 90, "did not land")
+            until(lambda: not telemetry.armed(), 20, "not disarmed after touchdown")
+    finally:
+        stop(proc)
+    assert proc.returncode == 0, proc.stderr.read().decode()[-2000:]
