@@ -419,6 +419,13 @@ class WinchControl:
     reentry_speed: float = spec(
         -3.0, "m/s", "taut-tether reentry: reel-speed reference (< 0 reels in)", lt=0
     )
+    climb_descend_reentry_speed: float = spec(
+        -3.0,
+        "m/s",
+        "climb-descend reentry: reel-speed reference (< 0 reels in); reentry_speed is the "
+        "rotation strategy's",
+        lt=0,
+    )
     reentry_speed_gain: float = spec(
         40.0, "N m s/m", "taut-tether reentry: torque per m/s of reel-speed error", gt=0
     )
@@ -474,6 +481,34 @@ class Supervisor:
     )
     landing_glide_altitude: float = spec(
         50.0, "m", "landing: glide down to about this altitude before the transition", gt=0
+    )
+    reentry_glide_azimuth: float = spec(
+        1.2,
+        "rad",
+        "free-flight reentry: azimuth of the glide's aim point (on the side the drone is on)",
+        gt=0,
+        lt=3.1,
+    )
+    reentry_glide_distance: float = spec(
+        150.0, "m", "free-flight reentry: horizontal distance of the aim point", ge=0
+    )
+    reentry_glide_altitude: float = spec(
+        150.0, "m", "free-flight reentry: altitude reference of the glide", gt=0
+    )
+    rotation_elevation: float = spec(
+        0.7, "rad", "rotation reentry: elevation of the target running round", gt=0, lt=1.5
+    )
+    rotation_lead: float = spec(
+        0.5, "rad", "rotation reentry: azimuth lead of the target ahead of the drone", gt=0, lt=3
+    )
+    climb_descend_elevation: float = spec(
+        1.13, "rad", "climb-descend reentry: elevation of the figure's targets", gt=0, lt=1.5
+    )
+    climb_descend_azimuth: float = spec(
+        1.2, "rad", "climb-descend reentry: azimuth of the figure's side targets (+-)", gt=0
+    )
+    climb_descend_switch_azimuth: float = spec(
+        0.8, "rad", "climb-descend reentry: the target switches side past this azimuth", gt=0
     )
     rate_hz: float = spec(
         25.0,

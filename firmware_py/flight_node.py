@@ -15,6 +15,7 @@ from awe_core.params import Params
 from awe_core.rotor_geometry import RPM_TO_RAD_S
 from firmware_py.flight_software import FlightSoftware, Telemetry
 from firmware_py.free_flight import FlightSetpoint, circle_waypoints
+from firmware_py.tethered_control import Pattern, TetheredPattern
 from firmware_py.vehicle_state import VehicleState
 from links.ground import Action, DroneCommand, DroneTelemetry
 from links.hil import ActuatorControls, HilEstimator, HilSample
@@ -122,6 +123,17 @@ class FlightNode:
             fsw.fly_tethered(s)
         elif a == Action.TRANSITION_TO_HOVER:
             fsw.transition_to_hover(s)
+        elif a == Action.FLY_FREE:
+            if p[3] <= 0:
+                return mavlink.MAV_RESULT_DENIED
+            waypoint = np.array([p[0], p[1]])
+            fsw.fly_free(
+                s, FlightSetpoint(waypoints=[waypoint], loop=False, altitude=p[2], airspeed=p[3])
+            )
+        elif a == Action.FLY_TETHERED_PATTERN:
+            if p[0] not in Pattern._value2member_map_ or not 0.0 < p[1] < math.pi / 2:
+                return mavlink.MAV_RESULT_DENIED
+            fsw.fly_tethered_pattern(s, TetheredPattern(Pattern(int(p[0])), p[1], p[2], p[3]))
         else:
             return mavlink.MAV_RESULT_UNSUPPORTED
         return mavlink.MAV_RESULT_ACCEPTED

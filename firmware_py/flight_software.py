@@ -21,7 +21,7 @@ from firmware_py.hover_control import HoverController, HoverSetpoint
 from firmware_py.mixer import ControlAllocator, dynamic_pressure
 from firmware_py.modes import FlightMode
 from firmware_py.rate_control import RateController
-from firmware_py.tethered_control import TetheredController
+from firmware_py.tethered_control import TetheredController, TetheredPattern
 from firmware_py.transition import TransitionController
 from firmware_py.vehicle_state import VehicleState
 from firmware_py.yaw_shaping import YawMomentShaper
@@ -137,6 +137,33 @@ class FlightSoftware:
         """Taut-tether flight towards the figure-of-eight target points."""
         self.tethered.reset(state)
         self.mode = FlightMode.TETHERED
+
+    def fly_tethered_pattern(self, state: VehicleState, pattern: TetheredPattern) -> None:
+        """Aim taut-tether flight at ``pattern``: in taut-tether flight at once (bumpless), in a
+        tethered transition when it ends; otherwise enter taut-tether flight now."""
+        if self.mode == FlightMode.TETHERED:
+            self.tethered.set_pattern(pattern, state)
+        elif (
+            self.mode == FlightMode.TRANSITION_FORWARD
+            and self._after_transition == FlightMode.TETHERED
+        ):
+            self.tethered.set_pattern(pattern)
+        else:
+            self.tethered.set_pattern(pattern)
+            self.fly_tethered(state)
+
+    def fly_free(self, state: VehicleState, setpoint: FlightSetpoint) -> None:
+        """Free flight (slack tether) on ``setpoint``: from taut-tether or free flight at once
+        (the LQR attitude loop rolls the wings level), from hover through the forward
+        transition, in a forward transition when it ends."""
+        self.flight_setpoint = setpoint
+        if self.mode in (FlightMode.TETHERED, FlightMode.FREE_FLIGHT):
+            self.flight.reset()
+            self.mode = FlightMode.FREE_FLIGHT
+        elif self.mode == FlightMode.TRANSITION_FORWARD:
+            self._after_transition = FlightMode.FREE_FLIGHT
+        elif self.mode == FlightMode.HOVER:
+            self.transition_to_flight(state, setpoint)
 
     def fly(self, setpoint: FlightSetpoint) -> None:
         """New free-flight set-point (waypoints, altitude, airspeed)."""

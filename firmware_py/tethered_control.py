@@ -25,6 +25,7 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from enum import IntEnum
 
 import numpy as np
 from numpy.typing import NDArray
@@ -46,10 +47,67 @@ def velocity_angle(velocity: Array, L: Array) -> float:
 def velocity_angle_reference(
     azimuth: float, elevation: float, target_azimuth: float, target_elevation: float
 ) -> float:
-    """nu_ref [rad] pointing from (azimuth, elevation) towards the target on the sphere."""
+    """nu_ref [rad] pointing from (azimuth, elevation) towards the target on the sphere (the
+    azimuth difference is wrapped to [-pi, pi): behind the ground station the short way round)."""
     return math.atan2(
-        -(target_azimuth - azimuth) * math.cos(elevation), target_elevation - elevation
+        -wrap_angle(target_azimuth - azimuth) * math.cos(elevation), target_elevation - elevation
     )
+
+
+class Pattern(IntEnum):
+    """Target-point pattern of taut-tether flight (FLY_TETHERED_PATTERN p2). Append-only."""
+
+    FIGURE_EIGHT = 0  # switching side targets (traction; climb-descend reentry higher up)
+    ROTATION = 1  # a target running ahead of the drone in azimuth: round the ground station
+
+
+@dataclass(frozen=True, slots=True)
+class TetheredPattern:
+    """What taut-tether flight aims at: ``pattern``, target ``elevation`` [rad], ``azimuth`` [rad]
+    (figure of eight: the side targets' |azimuth|; rotation: the target's lead ahead of the drone
+    in azimuth) and ``switch_azimuth`` [rad] (figure of eight only)."""
+
+    pattern: Pattern
+    elevation: float
+    azimuth: float
+    switch_azimuth: float = 0.0
+
+    @staticmethod
+    def traction(params: Params) -> TetheredPattern:
+        """The traction figure of eight of params.tethered."""
+        t = params.tethered
+        return TetheredPattern(
+            Pattern.FIGURE_EIGHT, t.target_elevation, t.target_azimuth, t.switch_azimuth
+        )
+
+
+class RotationPlanner:
+    """A target at ``elevation`` that runs ``lead`` [rad] ahead of the drone in azimuth, in the
+    direction the drone flies when the pattern starts: the drone circles the ground station
+    (rotation reentry: downwind, across, upwind behind the ground station and back)."""
+
+    def __init__(self, elevation: float, lead: float) -> None:
+        self.target_elevation = elevation
+        self.lead = abs(lead)
+        self.direction = 1.0  # +1: towards increasing azimuth
+        self.turning = 0.0  # never a forced loop
+        self.figures = 0
+        self.swept = 0.0  # azimuth swept since the start [rad] (signed along direction)
+        self._last_azimuth: float | None = None
+
+    def reset(self, azimuth: float, nu: float) -> None:
+        # nu = -pi/2 flies towards +azimuth (velocity along -L_W, L_W local west)
+        self.direction = 1.0 if math.sin(nu) < 0.0 else -1.0
+        self.swept = 0.0
+        self._last_azimuth = azimuth
+
+    def target(
+        self, azimuth: float, elevation: float = math.inf, height: float = math.inf
+    ) -> tuple[float, float]:
+        if self._last_azimuth is not None:
+            self.swept += self.direction * wrap_angle(azimuth - self._last_azimuth)
+        self._last_azimuth = azimuth
+        return wrap_angle(azimuth + self.direction * self.lead), self.target_elevation
 
 
 class FigureEightPlanner:
@@ -63,11 +121,12 @@ class FigureEightPlanner:
     turns upwards. Past the target azimuth the switch happens whatever the elevation.
     """
 
-    def __init__(self, params: Params) -> None:
+    def __init__(self, params: Params, pattern: TetheredPattern | None = None) -> None:
         t = params.tethered
-        self.target_azimuth = t.target_azimuth
-        self.target_elevation = t.target_elevation
-        self.switch_azimuth = t.switch_azimuth
+        pattern = TetheredPattern.traction(params) if pattern is None else pattern
+        self.target_azimuth = pattern.azimuth
+        self.target_elevation = pattern.elevation
+        self.switch_azimuth = pattern.switch_azimuth
         self.elevation_margin = t.switch_elevation_margin
         self.down_min_height = t.down_loop_min_height
         self.down = 1.0 if t.loops == "down" else -1.0
@@ -123,7 +182,8 @@ class TetheredController:
         self.max_sideslip = params.tethered.max_sideslip
         self.lead_gain = params.tethered.lead_gain
         self.pitch_offset = params.tethered.pitch_offset
-        self.planner = FigureEightPlanner(params)
+        self.pattern = TetheredPattern.traction(params)
+        self.planner: FigureEightPlanner | RotationPlanner = FigureEightPlanner(params)
         self.lead = 0.0  # last side-slip lead [rad] (telemetry)
         self.psi_ref = 0.0  # last heading reference psi_L [rad] (telemetry)
         self._psi_ref_prev: float | None = None
@@ -166,8 +226,23 @@ class TetheredController:
         lead = self.lead_gain * force / max(q_s * slope, 1e-6)
         return max(-self.max_sideslip, min(self.max_sideslip, lead))
 
+    def set_pattern(self, pattern: TetheredPattern, state: VehicleState | None = None) -> None:
+        """Aim at ``pattern`` from now on (with ``state``: the planner starts from it at once,
+        otherwise at the next :meth:`reset`). The attitude loops are not re-initialised, so a
+        change in flight is bumpless."""
+        self.pattern = pattern
+        if pattern.pattern == Pattern.ROTATION:
+            self.planner = RotationPlanner(pattern.elevation, pattern.azimuth)
+        else:
+            self.planner = FigureEightPlanner(self.params, pattern)
+        if state is not None:
+            self._reset_planner(state)
+
     def reset(self, state: VehicleState) -> None:
         self._psi_ref_prev = None
+        self._reset_planner(state)
+
+    def _reset_planner(self, state: VehicleState) -> None:
         p = state.position
         azimuth = math.atan2(p[1], p[0])
         elevation = math.atan2(p[2], math.hypot(p[0], p[1]))

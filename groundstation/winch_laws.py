@@ -271,6 +271,19 @@ class GenerationController(_ForceLimitedWinch):
         )
 
 
+def reentry_speed_reference(params: Params) -> float:
+    """Reel-speed reference [m/s] of the taut-tether reentry for the configured strategy:
+    winch_control.climb_descend_reentry_speed for climb-descend, winch_control.reentry_speed for
+    the rotation (paper: each strategy's reference "has to be suitably calibrated").
+
+    The strategy is configuration shared by every component, read once here; the winch set-point
+    record carries no speed reference (docs/winch.md)."""
+    wc = params.winch_control
+    if params.supervisor.strategy == "climb-descend":
+        return wc.climb_descend_reentry_speed
+    return wc.reentry_speed
+
+
 class ReentryController(_ForceLimitedWinch):
     """Taut-tether reentry: speed control on L'_ref < 0 inside the force limits; torque [N m].
 
@@ -278,7 +291,7 @@ class ReentryController(_ForceLimitedWinch):
     when the tether reels in slower than L'_ref. Alone it settles at L' = L'_ref + F r_w / k_reentry
     (0.8 m/s short of -3 m/s at 200 N); with ``force_feedforward`` (default) the low-passed measured
     force and the friction are fed forward (:meth:`speed_torque`) and it settles at L'_ref
-    (``speed_reference`` [m/s], default winch_control.reentry_speed). The upper force limit makes
+    (``speed_reference`` [m/s], default :func:`reentry_speed_reference`). The upper force limit makes
     the winch reel in slower, or pay out, rather than let the force exceed max_force; the lower force
     limit reels in faster to keep min_force, but never faster than ``max_reel_in_speed`` [m/s]
     (default 2 |L'_ref|). A tether that stays slack is the supervisor's business (low-force
@@ -294,9 +307,7 @@ class ReentryController(_ForceLimitedWinch):
         force_feedforward: bool = True,
         feedforward_time_constant: float = FEEDFORWARD_TIME_CONSTANT,
     ) -> None:
-        reference = (
-            params.winch_control.reentry_speed if speed_reference is None else speed_reference
-        )
+        reference = reentry_speed_reference(params) if speed_reference is None else speed_reference
         if max_reel_in_speed is None:
             max_reel_in_speed = 2.0 * abs(reference)
         super().__init__(params, max_reel_in_speed, feedforward_time_constant)

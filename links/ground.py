@@ -111,6 +111,12 @@ class Action(IntEnum):
     TRANSITION_TO_TETHERED = 6
     FLY_TETHERED = 7
     TRANSITION_TO_HOVER = 8
+    FLY_FREE = 9  # p2, p3: waypoint x, y in F [m] (held), p4: altitude [m], p5: airspeed [m/s]
+    #: p2: pattern (0 figure of eight, 1 rotation about the ground station), p3: target
+    #: elevation [rad], p4: figure of eight: side target azimuth [rad]; rotation: azimuth lead of
+    #: the target ahead of the drone [rad] (sign: direction), p5: figure of eight: switch azimuth
+    #: [rad]. Enters taut-tether flight unless already in it (or in a tethered transition).
+    FLY_TETHERED_PATTERN = 10
 
 
 @dataclass(frozen=True, slots=True)
@@ -141,6 +147,8 @@ ARGUMENT_COUNT = {
     Action.TRANSITION_TO_TETHERED: 0,
     Action.FLY_TETHERED: 0,
     Action.TRANSITION_TO_HOVER: 0,
+    Action.FLY_FREE: 4,
+    Action.FLY_TETHERED_PATTERN: 4,
 }
 
 

@@ -1,12 +1,19 @@
-"""Pumping mission (experimental): the supervisor drives the drone and the winch controller, in-process
-or across the processes of the stack (MAVLink and Zenoh).
+"""Pumping mission: the supervisor drives the drone and the winch controller, in-process or across
+the processes of the stack (MAVLink and Zenoh).
 
-What is wired: take-off, hover to the start point, tethered transition, taut-tether traction with
-the generation law, taut-tether reentry (rotation and climb-descend strategies are flown as
-taut-tether flight with the winch reeling in at the reentry speed), the next cycle, and the ending
-through transition to hover, return and landing. Not wired yet: the free-flight reentry and the
-landing glide (the mission stops with a failure naming the missing piece). The taut-tether flight
-itself does not yet hold a figure of eight (docs/control.md), so this mission is not the default.
+Take-off, hover to the start point, tethered transition, taut-tether traction (figure of eight,
+generation law), the reentry of the chosen strategy, the next cycles, and the landing (free-flight
+glide to about 50 m, transition to hover, return, vertical landing, winch in low force):
+
+* free-flight: FLY_FREE towards an aim point upwind on the drone's side of the ground station,
+  winch in low force; at the start length FLY_TETHERED_PATTERN (traction) with the generation law
+  (TRANSITION_TO_TRACTION) until the tether pulls again;
+* rotation: taut tether, a target running ahead of the drone in azimuth (a full turn round the
+  ground station), winch reeling in at winch_control.reentry_speed;
+* climb-descend: taut tether, the figure of eight above 60 deg elevation, winch reeling in at
+  winch_control.climb_descend_reentry_speed; the next traction's targets bring it down again.
+
+Decisions use the telemetry only; the ground truth feeds the metrics of the summary.
 """
 
 from __future__ import annotations
@@ -29,11 +36,28 @@ from links.ground import Action, DroneCommand
 from sim.plant import WINCH_ENERGY
 from tools.missions.mission import MissionInputs, MissionOutput, forward_drone_state
 
-#: Drone requests this mission cannot fly yet.
-NOT_WIRED = {
-    DroneRequest.REENTRY_FREE_FLIGHT: "free-flight reentry",
-    DroneRequest.LANDING_GLIDE: "landing glide",
-}
+#: Tethered patterns of FLY_TETHERED_PATTERN p2 (firmware_py.tethered_control.Pattern).
+FIGURE_EIGHT, ROTATION = 0.0, 1.0
+#: Phases whose energy, rotor energy and duration are booked per cycle.
+BOOKED = ("TRACTION", "REENTRY", "TRANSITION_TO_TRACTION")
+
+
+def loyd_bound(
+    air_density: float,
+    wing_surface: float,
+    lift_coeff: float,
+    glide_ratio: float,
+    wind_speed: float,
+    elevation: float,
+) -> float:
+    """Loyd's limit of the traction power [W] with the cosine loss (docs/supervisor.md):
+    P = 4/27 * 1/2 rho S C_L E^2 (1 + 1/E^2)^(3/2) (v_w cos(elevation))^3, the optimum of
+    F v_r = C_F (v_w cos(elevation) - v_r)^2 v_r at v_r = v_w cos(elevation) / 3."""
+    if not (glide_ratio > 0 and lift_coeff > 0):
+        return math.nan
+    c_f = 0.5 * air_density * wing_surface * lift_coeff * glide_ratio**2
+    c_f *= (1.0 + 1.0 / glide_ratio**2) ** 1.5
+    return 4.0 / 27.0 * c_f * (wind_speed * math.cos(elevation)) ** 3
 
 
 class PumpingMission:
@@ -49,13 +73,19 @@ class PumpingMission:
         self.done = False
         self.failure: str | None = None
         self.output: SupervisorOutput | None = None
-        self.energy: dict[str, list[float]] = {"TRACTION": [], "REENTRY": []}  # at the winch [J]
-        self.rotor_energy: dict[str, list[float]] = {"TRACTION": [], "REENTRY": []}  # shaft [J]
-        self.durations: dict[str, list[float]] = {"TRACTION": [], "REENTRY": []}  # [s]
+        self.energy: dict[str, list[float]] = {k: [] for k in BOOKED}  # at the winch [J]
+        self.rotor_energy: dict[str, list[float]] = {k: [] for k in BOOKED}  # shaft [J]
+        self.durations: dict[str, list[float]] = {k: [] for k in BOOKED}  # [s]
         self.max_tether_force = 0.0
         self._phase_start = (0.0, 0.0)  # time [s] and winch energy [J] at the phase's start
         self._phase_rotor_energy = 0.0
         self._armed = False
+        self._pattern: tuple[float, ...] = self._traction_pattern()  # what the drone aims at
+        # traction means for Loyd's bound (truth, metrics only): samples, elevation, cL, cD, wind
+        self._traction_sums = [0.0, 0.0, 0.0, 0.0, 0.0]
+        self.touchdown: dict[str, float] | None = None
+
+    # --- decisions (telemetry only) --------------------------------------------------------------
 
     def _supervisor_inputs(self, inputs: MissionInputs) -> SupervisorInputs:
         d, w = inputs.drone, inputs.winch
@@ -74,15 +104,45 @@ class PumpingMission:
             wind_speed=inputs.wind_speed,
         )
 
+    def _traction_pattern(self) -> tuple[float, ...]:
+        t = self.params.tethered
+        return (FIGURE_EIGHT, t.target_elevation, t.target_azimuth, t.switch_azimuth)
+
+    def _reentry_pattern(self, request: DroneRequest) -> tuple[float, ...]:
+        s = self.params.supervisor
+        if request == DroneRequest.REENTRY_ROTATION:
+            return (ROTATION, s.rotation_elevation, s.rotation_lead, 0.0)
+        return (
+            FIGURE_EIGHT,
+            s.climb_descend_elevation,
+            s.climb_descend_azimuth,
+            s.climb_descend_switch_azimuth,
+        )
+
+    def _tethered(self, pattern: tuple[float, ...], mode: FlightMode) -> list[DroneCommand]:
+        """Taut-tether flight towards ``pattern``: nothing if the drone already aims at it in
+        taut-tether flight or a tethered transition (which ends in it by itself)."""
+        flying = mode in (FlightMode.TETHERED, FlightMode.TRANSITION_FORWARD)
+        if flying and pattern == self._pattern:
+            return []
+        self._pattern = pattern
+        return [DroneCommand.make(Action.FLY_TETHERED_PATTERN, *pattern)]
+
+    def _glide_aim(self, inputs: MissionInputs) -> tuple[float, float]:
+        """Free-flight reentry aim point (x, y) [m]: upwind of the drone, on its side."""
+        s = self.params.supervisor
+        side = 1.0 if inputs.drone.position[1] >= 0.0 else -1.0
+        a = side * s.reentry_glide_azimuth
+        return (s.reentry_glide_distance * math.cos(a), s.reentry_glide_distance * math.sin(a))
+
     def _commands(self, out: SupervisorOutput, inputs: MissionInputs) -> list[DroneCommand]:
         if not out.first_entry:
             return []
         request = out.drone_request
-        if request in NOT_WIRED:
-            self.failure = f"{out.phase.name}: {NOT_WIRED[request]} is not wired yet"
-            return []
         target = None if out.target is None else list(out.target)
         mode = inputs.drone.mode
+        s = self.params.supervisor
+        airspeed = self.params.control.flight_speed
         if request == DroneRequest.TAKEOFF:
             return [DroneCommand.make(Action.TAKEOFF, target[2])]
         if request in (DroneRequest.HOVER_TO, DroneRequest.HOVER_TO_PAD):
@@ -91,21 +151,24 @@ class PumpingMission:
             return [DroneCommand.make(Action.HOVER_TO, *target, yaw)]
         if request == DroneRequest.TRANSITION_TO_TETHERED:
             return [DroneCommand.make(Action.TRANSITION_TO_TETHERED)]
-        if request in (
-            DroneRequest.TETHERED_TRACTION,
-            DroneRequest.REENTRY_ROTATION,
-            DroneRequest.REENTRY_CLIMB_DESCEND,
-            DroneRequest.FREE_FLIGHT_TO_TETHERED,
-        ):
-            # a tethered transition still under way ends in taut-tether flight by itself
-            if mode not in (FlightMode.TETHERED, FlightMode.TRANSITION_FORWARD):
-                return [DroneCommand.make(Action.FLY_TETHERED)]
-            return []
+        if request in (DroneRequest.TETHERED_TRACTION, DroneRequest.FREE_FLIGHT_TO_TETHERED):
+            return self._tethered(self._traction_pattern(), mode)
+        if request in (DroneRequest.REENTRY_ROTATION, DroneRequest.REENTRY_CLIMB_DESCEND):
+            return self._tethered(self._reentry_pattern(request), mode)
+        if request == DroneRequest.REENTRY_FREE_FLIGHT:
+            self._pattern = ()
+            x, y = self._glide_aim(inputs)
+            return [DroneCommand.make(Action.FLY_FREE, x, y, s.reentry_glide_altitude, airspeed)]
+        if request == DroneRequest.LANDING_GLIDE:
+            self._pattern = ()
+            return [DroneCommand.make(Action.FLY_FREE, target[0], target[1], target[2], airspeed)]
         if request == DroneRequest.TRANSITION_TO_HOVER:
             return [DroneCommand.make(Action.TRANSITION_TO_HOVER)]
         if request == DroneRequest.LAND:
             return [DroneCommand.make(Action.LAND, target[0], target[1])]
         return []
+
+    # --- the tick ------------------------------------------------------------------------------
 
     def update(self, inputs: MissionInputs) -> MissionOutput:
         self.t = inputs.t
@@ -134,9 +197,10 @@ class PumpingMission:
         self._phase_rotor_energy += truth.d["rotor_power"] * self.dt
         self.output = out
         commands += self._commands(out, inputs)
-        self.max_tether_force = max(self.max_tether_force, truth.d["tether_force"])
+        self._measure(out, inputs)
         z = float(truth.position[2])
-        if not math.isfinite(z) or (z < 1.0 and inputs.drone.mode == FlightMode.TETHERED):
+        flying = inputs.drone.mode in (FlightMode.TETHERED, FlightMode.FREE_FLIGHT)
+        if not math.isfinite(z) or (z < 1.0 and flying):
             self.failure = f"{out.phase.name}: the drone hit the ground"
         if out.phase == Phase.LANDED or self.failure is not None:
             self.done = True
@@ -146,29 +210,93 @@ class PumpingMission:
         winch = forward_drone_state(inputs.drone.time_usec, out.winch_mode, inputs.drone)
         return MissionOutput(commands, winch)
 
+    def _measure(self, out: SupervisorOutput, inputs: MissionInputs) -> None:
+        """Metrics from the ground truth (never used for decisions)."""
+        truth = inputs.truth
+        self.max_tether_force = max(self.max_tether_force, truth.d["tether_force"])
+        p = truth.position
+        if out.phase == Phase.TRACTION:
+            sums = self._traction_sums
+            sums[0] += 1.0
+            sums[1] += math.atan2(float(p[2]), math.hypot(float(p[0]), float(p[1])))
+            sums[2] += truth.d["cL"]
+            sums[3] += truth.d["cD"]
+            sums[4] += inputs.wind_speed
+        if out.phase == Phase.LANDING and self.touchdown is None and truth.d["ground_normal"] > 0:
+            v = truth.velocity
+            self.touchdown = {
+                "touchdown_speed_m_s": float(math.sqrt(float(v @ v))),
+                "touchdown_distance_m": float(math.hypot(float(p[0]), float(p[1]))),
+                "touchdown_time_s": inputs.t,
+            }
+
     def log_row(self) -> list[float]:
         out = self.output
         assert out is not None
         return [self.t, float(out.phase), float(out.gates), float(out.cycle), float(out.winch_mode)]
 
-    def summary(self) -> dict[str, Any]:
+    # --- the summary ---------------------------------------------------------------------------
+
+    def _cycles(self) -> list[dict[str, float]]:
+        """One record per pumping cycle whose reentry ended (traction, reentry and, after a
+        free-flight reentry, the transition back to traction that follows it)."""
+
+        def get(name: str, key: str, i: int) -> float:
+            values = getattr(self, key)[name]
+            return values[i] if i < len(values) else 0.0
+
         cycles = []
-        for i, (e_t, t_t) in enumerate(
-            zip(self.energy["TRACTION"], self.durations["TRACTION"], strict=False)
-        ):
-            e_r = self.energy["REENTRY"][i] if i < len(self.energy["REENTRY"]) else math.nan
-            t_r = self.durations["REENTRY"][i] if i < len(self.durations["REENTRY"]) else math.nan
+        for i in range(len(self.energy["REENTRY"])):
+            e_t, t_t = self.energy["TRACTION"][i], self.durations["TRACTION"][i]
+            e_r, t_r = self.energy["REENTRY"][i], self.durations["REENTRY"][i]
+            e_x, t_x = (
+                get("TRANSITION_TO_TRACTION", "energy", i),
+                get("TRANSITION_TO_TRACTION", "durations", i),
+            )
+            e_c, t_c = e_t + e_r + e_x, t_t + t_r + t_x
+            p_t = e_t / t_t if t_t > 0 else math.nan
+            p_c = e_c / t_c if t_c > 0 else math.nan
             cycles.append(
                 {
                     "traction_energy_j": e_t,
                     "traction_duration_s": t_t,
-                    "mean_traction_power_w": e_t / t_t if t_t > 0 else math.nan,
+                    "mean_traction_power_w": p_t,
                     "traction_rotor_energy_j": self.rotor_energy["TRACTION"][i],
                     "reentry_energy_j": e_r,
                     "reentry_duration_s": t_r,
+                    "mean_reentry_power_w": e_r / t_r if t_r > 0 else math.nan,
+                    "reentry_rotor_energy_j": self.rotor_energy["REENTRY"][i],
+                    "transition_energy_j": e_x,
+                    "transition_duration_s": t_x,
+                    "cycle_energy_j": e_c,
+                    "cycle_duration_s": t_c,
+                    "mean_cycle_power_w": p_c,
+                    "cycle_efficiency": p_c / p_t if p_t > 0 else math.nan,
                 }
             )
+        return cycles
+
+    def summary(self) -> dict[str, Any]:
+        cycles = self._cycles()
         out = self.output
+        e_traction = sum(c["traction_energy_j"] for c in cycles)
+        t_traction = sum(c["traction_duration_s"] for c in cycles)
+        e_cycle = sum(c["cycle_energy_j"] for c in cycles)
+        t_cycle = sum(c["cycle_duration_s"] for c in cycles)
+        p_traction = e_traction / t_traction if t_traction > 0 else math.nan
+        p_cycle = e_cycle / t_cycle if t_cycle > 0 else math.nan
+        n, el, cl, cd, wind = self._traction_sums
+        means = [v / n for v in (el, cl, cd, wind)] if n > 0 else [math.nan] * 4
+        env = self.params.environment
+        loyd = loyd_bound(
+            env.air_density,
+            self.params.drone.wing_surface,
+            means[1],
+            means[1] / means[2] if n > 0 and means[2] > 0 else math.nan,
+            means[3],
+            means[0],
+        )
+        touchdown = self.touchdown or {}
         return {
             "job": self.name,
             "strategy": self.params.supervisor.strategy,
@@ -179,6 +307,18 @@ class PumpingMission:
                 for r in self.supervisor.phase_log
             ],
             "cycles": cycles,
+            "completed_cycles": len(cycles),
+            "mean_traction_power_w": p_traction,
+            "mean_cycle_power_w": p_cycle,
+            "cycle_efficiency": p_cycle / p_traction if p_traction > 0 else math.nan,
+            "energy_efficiency": e_cycle / e_traction if e_traction > 0 else math.nan,
+            "traction_mean_elevation_rad": means[0],
+            "traction_mean_cl": means[1],
+            "traction_mean_cd": means[2],
+            "traction_mean_wind_m_s": means[3],
+            "loyd_bound_w": loyd,
+            "touchdown_speed_m_s": touchdown.get("touchdown_speed_m_s", math.nan),
+            "touchdown_distance_m": touchdown.get("touchdown_distance_m", math.nan),
             "last_gates": None if out is None else gate_names(out.gates),
             "missing_gates": None if out is None else gate_names(out.missing),
             "max_tether_force_n": self.max_tether_force,
