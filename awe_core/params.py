@@ -417,13 +417,22 @@ class WinchControl:
         ge=0,
     )
     reentry_speed: float = spec(
-        -3.0, "m/s", "taut-tether reentry: reel-speed reference (< 0 reels in)", lt=0
-    )
-    climb_descend_reentry_speed: float = spec(
         -3.0,
         "m/s",
-        "climb-descend reentry: reel-speed reference (< 0 reels in); reentry_speed is the "
-        "rotation strategy's",
+        "taut-tether reentry: reel-speed reference (< 0 reels in) outside the rotation and "
+        "climb-descend strategies",
+        lt=0,
+    )
+    rotation_reentry_speed: float = spec(
+        -0.7,
+        "m/s",
+        "rotation reentry: reel-speed reference (< 0 reels in), tuned for one full turn",
+        lt=0,
+    )
+    climb_descend_reentry_speed: float = spec(
+        -1.0,
+        "m/s",
+        "climb-descend reentry: reel-speed reference (< 0 reels in), tuned for cycle power",
         lt=0,
     )
     reentry_speed_gain: float = spec(
@@ -496,7 +505,7 @@ class Supervisor:
         150.0, "m", "free-flight reentry: altitude reference of the glide", gt=0
     )
     rotation_elevation: float = spec(
-        0.7, "rad", "rotation reentry: elevation of the target running round", gt=0, lt=1.5
+        0.45, "rad", "rotation reentry: elevation of the target running round", gt=0, lt=1.5
     )
     rotation_lead: float = spec(
         0.5, "rad", "rotation reentry: azimuth lead of the target ahead of the drone", gt=0, lt=3
@@ -509,6 +518,12 @@ class Supervisor:
     )
     climb_descend_switch_azimuth: float = spec(
         0.8, "rad", "climb-descend reentry: the target switches side past this azimuth", gt=0
+    )
+    climb_descend_loops: str = spec(
+        "down",
+        "-",
+        "climb-descend reentry: turn direction at the sides of the high figure of eight",
+        choices=("down", "up"),
     )
     rate_hz: float = spec(
         25.0,

@@ -133,7 +133,8 @@ class FlightNode:
         elif a == Action.FLY_TETHERED_PATTERN:
             if p[0] not in Pattern._value2member_map_ or not 0.0 < p[1] < math.pi / 2:
                 return mavlink.MAV_RESULT_DENIED
-            fsw.fly_tethered_pattern(s, TetheredPattern(Pattern(int(p[0])), p[1], p[2], p[3]))
+            pattern = TetheredPattern(Pattern(int(p[0])), p[1], p[2], p[3], p[4])
+            fsw.fly_tethered_pattern(s, pattern)
         else:
             return mavlink.MAV_RESULT_UNSUPPORTED
         return mavlink.MAV_RESULT_ACCEPTED

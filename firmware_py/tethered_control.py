@@ -65,12 +65,13 @@ class Pattern(IntEnum):
 class TetheredPattern:
     """What taut-tether flight aims at: ``pattern``, target ``elevation`` [rad], ``azimuth`` [rad]
     (figure of eight: the side targets' |azimuth|; rotation: the target's lead ahead of the drone
-    in azimuth) and ``switch_azimuth`` [rad] (figure of eight only)."""
+    in azimuth), ``switch_azimuth`` [rad] and ``loops`` (figure of eight only)."""
 
     pattern: Pattern
     elevation: float
     azimuth: float
     switch_azimuth: float = 0.0
+    loops: float = 0.0  # figure of eight: +1 down-loops, -1 up-loops, 0 tethered.loops
 
     @staticmethod
     def traction(params: Params) -> TetheredPattern:
@@ -130,6 +131,8 @@ class FigureEightPlanner:
         self.elevation_margin = t.switch_elevation_margin
         self.down_min_height = t.down_loop_min_height
         self.down = 1.0 if t.loops == "down" else -1.0
+        if pattern.loops != 0.0:
+            self.down = math.copysign(1.0, pattern.loops)
         self.side = 1.0  # +1: aiming at positive azimuth
         self.turning = 0.0  # forced turn direction of nu during a loop (0: none)
         self.figures = 0  # completed half figures (side switches)

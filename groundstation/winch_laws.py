@@ -273,14 +273,17 @@ class GenerationController(_ForceLimitedWinch):
 
 def reentry_speed_reference(params: Params) -> float:
     """Reel-speed reference [m/s] of the taut-tether reentry for the configured strategy:
-    winch_control.climb_descend_reentry_speed for climb-descend, winch_control.reentry_speed for
-    the rotation (paper: each strategy's reference "has to be suitably calibrated").
+    winch_control.rotation_reentry_speed, winch_control.climb_descend_reentry_speed, else
+    winch_control.reentry_speed (paper: each strategy's reference "has to be suitably
+    calibrated").
 
     The strategy is configuration shared by every component, read once here; the winch set-point
     record carries no speed reference (docs/winch.md)."""
     wc = params.winch_control
     if params.supervisor.strategy == "climb-descend":
         return wc.climb_descend_reentry_speed
+    if params.supervisor.strategy == "rotation":
+        return wc.rotation_reentry_speed
     return wc.reentry_speed
 
 

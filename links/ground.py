@@ -115,7 +115,8 @@ class Action(IntEnum):
     #: p2: pattern (0 figure of eight, 1 rotation about the ground station), p3: target
     #: elevation [rad], p4: figure of eight: side target azimuth [rad]; rotation: azimuth lead of
     #: the target ahead of the drone [rad] (sign: direction), p5: figure of eight: switch azimuth
-    #: [rad]. Enters taut-tether flight unless already in it (or in a tethered transition).
+    #: [rad], p6: figure of eight: loops (+1 down, -1 up, 0 tethered.loops). Enters taut-tether
+    #: flight unless already in it (or in a tethered transition).
     FLY_TETHERED_PATTERN = 10
 
 
@@ -148,7 +149,7 @@ ARGUMENT_COUNT = {
     Action.FLY_TETHERED: 0,
     Action.TRANSITION_TO_HOVER: 0,
     Action.FLY_FREE: 4,
-    Action.FLY_TETHERED_PATTERN: 4,
+    Action.FLY_TETHERED_PATTERN: 5,
 }
 
 

@@ -75,10 +75,12 @@ class PumpingMission:
         self.output: SupervisorOutput | None = None
         self.energy: dict[str, list[float]] = {k: [] for k in BOOKED}  # at the winch [J]
         self.rotor_energy: dict[str, list[float]] = {k: [] for k in BOOKED}  # shaft [J]
+        self.push_energy: dict[str, list[float]] = {k: [] for k in BOOKED}  # thrust x airspeed
         self.durations: dict[str, list[float]] = {k: [] for k in BOOKED}  # [s]
         self.max_tether_force = 0.0
         self._phase_start = (0.0, 0.0)  # time [s] and winch energy [J] at the phase's start
         self._phase_rotor_energy = 0.0
+        self._phase_push_energy = 0.0
         self._armed = False
         self._pattern: tuple[float, ...] = self._traction_pattern()  # what the drone aims at
         # traction means for Loyd's bound (truth, metrics only): samples, elevation, cL, cD, wind
@@ -106,17 +108,18 @@ class PumpingMission:
 
     def _traction_pattern(self) -> tuple[float, ...]:
         t = self.params.tethered
-        return (FIGURE_EIGHT, t.target_elevation, t.target_azimuth, t.switch_azimuth)
+        return (FIGURE_EIGHT, t.target_elevation, t.target_azimuth, t.switch_azimuth, 0.0)
 
     def _reentry_pattern(self, request: DroneRequest) -> tuple[float, ...]:
         s = self.params.supervisor
         if request == DroneRequest.REENTRY_ROTATION:
-            return (ROTATION, s.rotation_elevation, s.rotation_lead, 0.0)
+            return (ROTATION, s.rotation_elevation, s.rotation_lead, 0.0, 0.0)
         return (
             FIGURE_EIGHT,
             s.climb_descend_elevation,
             s.climb_descend_azimuth,
             s.climb_descend_switch_azimuth,
+            1.0 if s.climb_descend_loops == "down" else -1.0,
         )
 
     def _tethered(self, pattern: tuple[float, ...], mode: FlightMode) -> list[DroneCommand]:
@@ -185,6 +188,7 @@ class PumpingMission:
                 t0, e0 = self._phase_start
                 self.energy[name].append(energy - e0)
                 self.rotor_energy[name].append(self._phase_rotor_energy)
+                self.push_energy[name].append(self._phase_push_energy)
                 self.durations[name].append(inputs.t - t0)
             if self.progress:
                 print(
@@ -194,7 +198,9 @@ class PumpingMission:
         if out.first_entry:
             self._phase_start = (inputs.t, energy)
             self._phase_rotor_energy = 0.0
+            self._phase_push_energy = 0.0
         self._phase_rotor_energy += truth.d["rotor_power"] * self.dt
+        self._phase_push_energy += truth.d["thrust"] * truth.d["airspeed"] * self.dt
         self.output = out
         commands += self._commands(out, inputs)
         self._measure(out, inputs)
@@ -254,6 +260,8 @@ class PumpingMission:
                 get("TRANSITION_TO_TRACTION", "durations", i),
             )
             e_c, t_c = e_t + e_r + e_x, t_t + t_r + t_x
+            rotor = sum(get(k, "rotor_energy", i) for k in BOOKED)
+            push = sum(get(k, "push_energy", i) for k in BOOKED)
             p_t = e_t / t_t if t_t > 0 else math.nan
             p_c = e_c / t_c if t_c > 0 else math.nan
             cycles.append(
@@ -262,16 +270,20 @@ class PumpingMission:
                     "traction_duration_s": t_t,
                     "mean_traction_power_w": p_t,
                     "traction_rotor_energy_j": self.rotor_energy["TRACTION"][i],
+                    "traction_push_energy_j": self.push_energy["TRACTION"][i],
                     "reentry_energy_j": e_r,
                     "reentry_duration_s": t_r,
                     "mean_reentry_power_w": e_r / t_r if t_r > 0 else math.nan,
                     "reentry_rotor_energy_j": self.rotor_energy["REENTRY"][i],
+                    "reentry_push_energy_j": self.push_energy["REENTRY"][i],
                     "transition_energy_j": e_x,
                     "transition_duration_s": t_x,
                     "cycle_energy_j": e_c,
                     "cycle_duration_s": t_c,
                     "mean_cycle_power_w": p_c,
                     "cycle_efficiency": p_c / p_t if p_t > 0 else math.nan,
+                    "cycle_rotor_energy_j": rotor,
+                    "cycle_push_energy_j": push,
                 }
             )
         return cycles
@@ -285,6 +297,8 @@ class PumpingMission:
         t_cycle = sum(c["cycle_duration_s"] for c in cycles)
         p_traction = e_traction / t_traction if t_traction > 0 else math.nan
         p_cycle = e_cycle / t_cycle if t_cycle > 0 else math.nan
+        rotor = sum(c["cycle_rotor_energy_j"] for c in cycles)
+        push = sum(c["cycle_push_energy_j"] for c in cycles)
         n, el, cl, cd, wind = self._traction_sums
         means = [v / n for v in (el, cl, cd, wind)] if n > 0 else [math.nan] * 4
         env = self.params.environment
@@ -312,6 +326,10 @@ class PumpingMission:
             "mean_cycle_power_w": p_cycle,
             "cycle_efficiency": p_cycle / p_traction if p_traction > 0 else math.nan,
             "energy_efficiency": e_cycle / e_traction if e_traction > 0 else math.nan,
+            # what the rotors put in over the cycles (the winch figures above leave it out):
+            # shaft power of the plant's rotor model, and thrust x airspeed (docs/control.md)
+            "mean_cycle_rotor_power_w": rotor / t_cycle if t_cycle > 0 else math.nan,
+            "mean_cycle_push_power_w": push / t_cycle if t_cycle > 0 else math.nan,
             "traction_mean_elevation_rad": means[0],
             "traction_mean_cl": means[1],
             "traction_mean_cd": means[2],

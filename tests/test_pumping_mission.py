@@ -1,0 +1,96 @@
+"""The whole pumping mission, once per reentry strategy, in-process with the default parameters:
+take-off, two pumping cycles, landing glide, transition to hover, return and landing on the pad.
+
+Asserts the mission's real criteria (docs/supervisor.md, "Measured missions"): it ends landed,
+touching down slower than 0.5 m/s within 2 m of the pad, both cycles complete with positive
+cycle energy at the winch, and each reentry is flown as its strategy says (free flight with a
+slack tether; one full turn round the ground station; a climb above 60 deg elevation).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+from groundstation.supervisor import Phase, WinchMode
+from tests.conftest import make_params
+from tools.closed_loop import run_in_process
+from tools.missions.pumping import PumpingMission
+from tools.run_folder import read_log
+
+STRATEGIES = ("free-flight", "rotation", "climb-descend")
+
+
+@pytest.fixture(scope="module", params=STRATEGIES)
+def mission_run(request, tmp_path_factory):
+    strategy = request.param
+    out = tmp_path_factory.mktemp(strategy)
+    params = make_params(f"supervisor.strategy={strategy}")
+    summary = run_in_process(params, PumpingMission(params, progress=False), out)
+    log = {k: np.asarray(v) for k, v in read_log(Path(out) / "log.csv").items()}
+    return strategy, summary, log
+
+
+def _phases(summary) -> list[str]:
+    return [p["name"] for p in summary["phases"]]
+
+
+def test_mission_ends_landed_on_the_pad(mission_run):
+    _, summary, _ = mission_run
+    assert summary["completed"], summary["failure"]
+    assert summary["landed"]
+    assert summary["touchdown_speed_m_s"] < 0.5
+    assert summary["touchdown_distance_m"] < 2.0
+    assert _phases(summary)[-5:] == [
+        "LANDING_GLIDE",
+        "TRANSITION_TO_HOVER",
+        "HOVER_TO_PAD",
+        "LANDING",
+        "LANDED",
+    ]
+
+
+def test_two_cycles_with_positive_cycle_energy(mission_run):
+    _, summary, _ = mission_run
+    assert summary["completed_cycles"] == 2
+    for cycle in summary["cycles"]:
+        assert cycle["traction_energy_j"] > 0
+        assert cycle["reentry_energy_j"] < cycle["traction_energy_j"]
+        assert cycle["cycle_energy_j"] > 0
+        assert 0 < cycle["cycle_efficiency"] < 1
+    assert summary["mean_cycle_power_w"] > 0
+    assert 0 < summary["cycle_efficiency"] < 1
+    assert summary["loyd_bound_w"] > 0
+    # the cycle power is the cycles' energy over their time
+    e = sum(c["cycle_energy_j"] for c in summary["cycles"])
+    t = sum(c["cycle_duration_s"] for c in summary["cycles"])
+    assert summary["mean_cycle_power_w"] == pytest.approx(e / t)
+
+
+def test_reentry_is_flown_as_its_strategy_says(mission_run):
+    strategy, summary, log = mission_run
+    reentry = log["phase"] == Phase.REENTRY
+    names = _phases(summary)
+    if strategy == "free-flight":
+        assert names.count("TRANSITION_TO_TRACTION") == 1  # between the two cycles
+        assert np.all(log["winch_mode"][reentry] == WinchMode.LOW_FORCE)
+        # free flight (mode 4) with a slack tether, heading upwind: the drone closes in
+        assert np.mean(log["mode"][reentry] == 4) > 0.95
+        assert np.median(log["tether_force"][reentry]) < 20.0
+        assert log["distance"][reentry][-1] < log["distance"][reentry][0] - 60.0
+    else:
+        assert "TRANSITION_TO_TRACTION" not in names
+        assert np.all(log["winch_mode"][reentry] == WinchMode.REENTRY_SPEED)
+        assert np.all(log["mode"][reentry] == 6)  # taut-tether flight throughout
+        t = log["t"]
+        for p in summary["phases"]:
+            if p["name"] != "REENTRY":
+                continue
+            m = (t >= p["start_s"]) & (t < p["end_s"])
+            if strategy == "rotation":  # a complete turn round the ground station
+                swept = np.unwrap(log["azimuth"][m])
+                assert abs(swept[-1] - swept[0]) > np.radians(330)
+            else:  # the climb above 60 deg elevation
+                assert np.degrees(log["elevation"][m].max()) > 60.0
