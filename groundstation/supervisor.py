@@ -295,16 +295,22 @@ def forward_transition(
 
     ``last_cycle`` is true when the current cycle is the last one of the flight plan: the reentry
     then ends in the landing glide instead of the next traction. After a free-flight reentry the
-    next traction is entered through TRANSITION_TO_TRACTION (the tether must become taut again).
+    next traction is entered through TRANSITION_TO_TRACTION (the tether must become taut again);
+    after a taut-tether reentry the tether must pull (TETHER_TAUT) as well as be back to its start
+    length.
     """
     if phase is Phase.REENTRY:
+        required = Gate.TETHER_AT_START_LENGTH
         if last_cycle:
             target = Phase.LANDING_GLIDE
         elif strategy is ReentryStrategy.FREE_FLIGHT:
             target = Phase.TRANSITION_TO_TRACTION
         else:
+            # a taut-tether reentry hands over to traction only with the tether pulling: the
+            # reentry winch keeps reeling in until the slack the drone made is taken up
             target = Phase.TRACTION
-        return Transition(phase, target, Gate.TETHER_AT_START_LENGTH)
+            required |= Gate.TETHER_TAUT
+        return Transition(phase, target, required)
     if phase in _FORWARD:
         target, required = _FORWARD[phase]
         return Transition(phase, target, required)

@@ -220,6 +220,14 @@ REQUIRED: dict[Phase, Gate] = {
 }
 
 
+def required(strategy: str, phase: Phase, cycle: int, cycles: int = 2) -> Gate:
+    """REQUIRED, plus TETHER_TAUT for a taut-tether reentry that leads to the next traction."""
+    mask = REQUIRED[phase]
+    if phase is P.REENTRY and strategy != "free-flight" and cycle < cycles:
+        mask |= G.TETHER_TAUT
+    return mask
+
+
 def expected_next(phase: Phase, strategy: str, last_cycle: bool) -> Phase:
     if phase is P.REENTRY:
         if last_cycle:
@@ -338,7 +346,7 @@ BLOCKED_CASES = [
     pytest.param(case, gate, breaker, id=f"{case_id(case)}-{gate.name}-{label}")
     for case in CASES
     for gate, label, breaker in BREAKERS
-    if gate & REQUIRED[case[1]]
+    if gate & required(*case)
 ]
 
 
@@ -361,11 +369,12 @@ def test_advances_when_all_required_gates_are_set(case):
     strategy, phase, cycle = case
     params = make_params(strategy, cycles=2)
     sup, last, t = drive_to(phase, cycle, params)
-    assert last.required == REQUIRED[phase]
+    mask = required(strategy, phase, cycle)
+    assert last.required == mask
     target = expected_next(phase, strategy, last_cycle=cycle == 2)
     assert last.next_phase is target
     out = sup.update(make_inputs(t, **exit_fields(phase, params)))
-    assert out.gates & REQUIRED[phase] == REQUIRED[phase]
+    assert out.gates & mask == mask
     assert out.phase is target
     assert out.first_entry
     assert out.phase_time == 0.0
@@ -382,7 +391,7 @@ def test_does_not_advance_when_one_required_gate_is_missing(case, gate, breaker)
     out = sup.update(make_inputs(t, **fields))
     assert out.phase is phase
     assert not out.first_entry
-    assert out.required == REQUIRED[phase]
+    assert out.required == required(strategy, phase, cycle)
     assert out.missing == gate  # exactly this gate is missing: the log explains the stall
     assert not out.events or out.events == ("land requested",)
     assert out.cycle == cycle

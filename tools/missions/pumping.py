@@ -330,6 +330,7 @@ class PumpingMission:
             # shaft power of the plant's rotor model, and thrust x airspeed (docs/control.md)
             "mean_cycle_rotor_power_w": rotor / t_cycle if t_cycle > 0 else math.nan,
             "mean_cycle_push_power_w": push / t_cycle if t_cycle > 0 else math.nan,
+            "net_mean_cycle_power_w": (e_cycle - rotor) / t_cycle if t_cycle > 0 else math.nan,
             "traction_mean_elevation_rad": means[0],
             "traction_mean_cl": means[1],
             "traction_mean_cd": means[2],
