@@ -94,3 +94,10 @@ def test_reentry_is_flown_as_its_strategy_says(mission_run):
                 assert abs(swept[-1] - swept[0]) > np.radians(330)
             else:  # the climb above 60 deg elevation
                 assert np.degrees(log["elevation"][m].max()) > 60.0
+    for cycle in summary["cycles"]:  # the summary tells the same
+        if strategy == "rotation":
+            assert abs(cycle["reentry_azimuth_swept_rad"]) > np.radians(330)
+        elif strategy == "climb-descend":
+            assert cycle["reentry_max_elevation_rad"] > np.radians(60)
+        else:
+            assert abs(cycle["reentry_azimuth_swept_rad"]) < np.radians(90)

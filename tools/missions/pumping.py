@@ -86,6 +86,9 @@ class PumpingMission:
         # traction means for Loyd's bound (truth, metrics only): samples, elevation, cL, cD, wind
         self._traction_sums = [0.0, 0.0, 0.0, 0.0, 0.0]
         self.touchdown: dict[str, float] | None = None
+        # reentry geometry per cycle (truth, metrics only): azimuth swept [rad], top elevation [rad]
+        self.reentry_geometry: list[list[float]] = []
+        self._last_azimuth: float | None = None
 
     # --- decisions (telemetry only) --------------------------------------------------------------
 
@@ -228,6 +231,17 @@ class PumpingMission:
             sums[2] += truth.d["cL"]
             sums[3] += truth.d["cD"]
             sums[4] += inputs.wind_speed
+        if out.phase == Phase.REENTRY:
+            azimuth = math.atan2(float(p[1]), float(p[0]))
+            elevation = math.atan2(float(p[2]), math.hypot(float(p[0]), float(p[1])))
+            if out.first_entry or not self.reentry_geometry:
+                self.reentry_geometry.append([0.0, elevation])
+            else:
+                g = self.reentry_geometry[-1]
+                assert self._last_azimuth is not None
+                g[0] += math.remainder(azimuth - self._last_azimuth, 2 * math.pi)
+                g[1] = max(g[1], elevation)
+            self._last_azimuth = azimuth
         if out.phase == Phase.LANDING and self.touchdown is None and truth.d["ground_normal"] > 0:
             v = truth.velocity
             self.touchdown = {
@@ -260,6 +274,9 @@ class PumpingMission:
                 get("TRANSITION_TO_TRACTION", "durations", i),
             )
             e_c, t_c = e_t + e_r + e_x, t_t + t_r + t_x
+            geometry = (
+                self.reentry_geometry[i] if i < len(self.reentry_geometry) else [math.nan] * 2
+            )
             rotor = sum(get(k, "rotor_energy", i) for k in BOOKED)
             push = sum(get(k, "push_energy", i) for k in BOOKED)
             p_t = e_t / t_t if t_t > 0 else math.nan
@@ -276,6 +293,8 @@ class PumpingMission:
                     "mean_reentry_power_w": e_r / t_r if t_r > 0 else math.nan,
                     "reentry_rotor_energy_j": self.rotor_energy["REENTRY"][i],
                     "reentry_push_energy_j": self.push_energy["REENTRY"][i],
+                    "reentry_azimuth_swept_rad": geometry[0],
+                    "reentry_max_elevation_rad": geometry[1],
                     "transition_energy_j": e_x,
                     "transition_duration_s": t_x,
                     "cycle_energy_j": e_c,
