@@ -82,6 +82,13 @@ class TransitionController:
         H = state.H
         c = self.params.control
         self.altitude = float(state.position[2])
+        if not forward:
+            # bumpless altitude hold out of a glide: the reference where the altitude loop (pole
+            # hover_altitude) asks for the current climb rate, so the thrust does not jump to
+            # stop the descent at once (from a 3.5 m/s landing glide the altitude-hold thrust
+            # divided by the horizontal nose hit 2 m g, sped the drone up to 34 m/s and the
+            # pitch-up zoomed 29 m; now 17 m)
+            self.altitude += float(state.velocity[2]) / self.gains.hover_altitude
         self.tethered = tethered
         self.start_attitude = np.array(H, dtype=float)
         if forward:
