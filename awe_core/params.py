@@ -417,7 +417,23 @@ class WinchControl:
         ge=0,
     )
     reentry_speed: float = spec(
-        -3.0, "m/s", "taut-tether reentry: reel-speed reference (< 0 reels in)", lt=0
+        -3.0,
+        "m/s",
+        "taut-tether reentry: reel-speed reference (< 0 reels in) outside the rotation and "
+        "climb-descend strategies",
+        lt=0,
+    )
+    rotation_reentry_speed: float = spec(
+        -0.7,
+        "m/s",
+        "rotation reentry: reel-speed reference (< 0 reels in), tuned for one full turn",
+        lt=0,
+    )
+    climb_descend_reentry_speed: float = spec(
+        -1.0,
+        "m/s",
+        "climb-descend reentry: reel-speed reference (< 0 reels in), tuned for cycle power",
+        lt=0,
     )
     reentry_speed_gain: float = spec(
         40.0, "N m s/m", "taut-tether reentry: torque per m/s of reel-speed error", gt=0
@@ -474,6 +490,40 @@ class Supervisor:
     )
     landing_glide_altitude: float = spec(
         50.0, "m", "landing: glide down to about this altitude before the transition", gt=0
+    )
+    reentry_glide_azimuth: float = spec(
+        1.2,
+        "rad",
+        "free-flight reentry: azimuth of the glide's aim point (on the side the drone is on)",
+        gt=0,
+        lt=3.1,
+    )
+    reentry_glide_distance: float = spec(
+        150.0, "m", "free-flight reentry: horizontal distance of the aim point", ge=0
+    )
+    reentry_glide_altitude: float = spec(
+        150.0, "m", "free-flight reentry: altitude reference of the glide", gt=0
+    )
+    rotation_elevation: float = spec(
+        0.45, "rad", "rotation reentry: elevation of the target running round", gt=0, lt=1.5
+    )
+    rotation_lead: float = spec(
+        0.5, "rad", "rotation reentry: azimuth lead of the target ahead of the drone", gt=0, lt=3
+    )
+    climb_descend_elevation: float = spec(
+        1.13, "rad", "climb-descend reentry: elevation of the figure's targets", gt=0, lt=1.5
+    )
+    climb_descend_azimuth: float = spec(
+        1.2, "rad", "climb-descend reentry: azimuth of the figure's side targets (+-)", gt=0
+    )
+    climb_descend_switch_azimuth: float = spec(
+        0.8, "rad", "climb-descend reentry: the target switches side past this azimuth", gt=0
+    )
+    climb_descend_loops: str = spec(
+        "down",
+        "-",
+        "climb-descend reentry: turn direction at the sides of the high figure of eight",
+        choices=("down", "up"),
     )
     rate_hz: float = spec(
         25.0,
