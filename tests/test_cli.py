@@ -72,3 +72,19 @@ def test_summary_table_lists_every_key_aligned():
     assert len(lines) == 4
     assert len({line.index(line.split()[1]) for line in lines}) == 1  # values in one column
     assert "0.322" in table and "-" in lines[2] and "[2.1, 3.9]" in table
+
+
+def test_pumping_run_writes_summary_and_plots(tmp_path):
+    out = tmp_path / "pumping"
+    proc = awe_sitl(
+        "run", "--in-process", "--cycles", "1", "--strategy", "rotation", "--out", str(out),
+        "--json", cwd=tmp_path,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    summary = json.loads(proc.stdout)
+    assert summary["job"] == "pumping" and summary["strategy"] == "rotation"
+    assert len(summary["cycles"]) == 1
+    assert "pumping: t =" in proc.stderr and " W" in proc.stderr  # progress with power
+    for name in ("pumping.png", "pumping_path.png", "log.csv", "params.toml"):
+        assert (out / name).stat().st_size > 0
+    assert 'strategy = "rotation"' in (out / "params.toml").read_text()

@@ -58,6 +58,15 @@ def _stack_options(p: argparse.ArgumentParser, realtime_flag: bool = True) -> No
 
 def _mission_options(p: argparse.ArgumentParser) -> None:
     p.add_argument(
+        "--strategy",
+        choices=("free-flight", "rotation", "climb-descend"),
+        help="pumping: the reentry strategy (= --set supervisor.strategy=...)",
+    )
+    p.add_argument(
+        "--cycles", type=int, help="pumping: cycles before landing (= supervisor.cycles)"
+    )
+    p.add_argument("--wind", type=float, help="mean wind speed [m/s] (= --set wind.speed=...)")
+    p.add_argument(
         "--max-time",
         type=float,
         default=900.0,
@@ -75,7 +84,7 @@ def build_parser() -> argparse.ArgumentParser:
         "run",
         help="fly a job and write a run folder (the four processes in lockstep by default)",
     )
-    run.add_argument("--mission", choices=MISSIONS, default="hover-demo")
+    run.add_argument("--mission", choices=MISSIONS, default="pumping")
     run.add_argument("--quiet", action="store_true", help="no progress on stderr")
     run.add_argument(
         "--in-process",
@@ -139,7 +148,7 @@ def _check_stack_args(args: argparse.Namespace) -> None:
 def _cmd_run(args: argparse.Namespace, params: Params) -> int:
     from tools.closed_loop import run_in_process
     from tools.missions.plant_demo import run_plant_demo
-    from tools.plots import plot_flight
+    from tools.plots import plot_flight, plot_pumping
     from tools.run_folder import create_run_folder, write_json
     from tools.stack.stack_run import run_stack
 
@@ -162,8 +171,10 @@ def _cmd_run(args: argparse.Namespace, params: Params) -> int:
         if not result.ok:
             print(f"awe-sitl: error: {result.reason}", file=sys.stderr)
             status = 130 if result.interrupted else 1
-    if args.mission == "hover-demo" and (out / "log.csv").exists():
+    if args.mission != "plant-demo" and (out / "log.csv").exists():
         plot_flight(out / "log.csv", out)
+        if args.mission == "pumping":
+            plot_pumping(out / "log.csv", out)
     summary["run_folder"] = str(out)
     write_json(out / "summary.json", summary)
     if args.json:
@@ -256,8 +267,14 @@ def _cmd_aero_tables(args: argparse.Namespace, params: Params) -> int:
 
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
+    overrides = list(getattr(args, "overrides", []))
+    for option, key in (("strategy", "supervisor.strategy"), ("cycles", "supervisor.cycles"),
+                        ("wind", "wind.speed")):  # fmt: skip
+        value = getattr(args, option, None)
+        if value is not None:
+            overrides.append(f"{key}={value}")
     try:
-        params = load_params(args.config, args.overrides)
+        params = load_params(args.config, overrides)
         Schedule.from_params(params)
         if hasattr(args, "instance"):
             _check_stack_args(args)

@@ -134,3 +134,72 @@ def plot_flight(log_path: Path, out_dir: Path) -> list[Path]:
     fig.savefig(path, dpi=100)
     written.append(path)
     return written
+
+
+def _shade_phases(ax, t: np.ndarray, phase: np.ndarray) -> None:
+    """Background bands for the traction and reentry phases of a pumping mission."""
+    from groundstation.supervisor import Phase
+
+    for p, colour in ((Phase.TRACTION, "#e3f5e1"), (Phase.REENTRY, "#fde4e1")):
+        on = phase == p
+        edges = np.flatnonzero(np.diff(np.r_[0, on.astype(int), 0]))
+        for a, b in zip(edges[::2], edges[1::2], strict=True):
+            ax.axvspan(t[a], t[b - 1], color=colour, lw=0)
+
+
+def plot_pumping(log_path: Path, out_dir: Path) -> list[Path]:
+    """pumping.png (tether force, reel speed, winch and rotor power, tether length, elevation and
+    azimuth over time; bands: traction green, reentry red) and pumping_path.png (the flight path
+    and the elevation-azimuth track)."""
+    log = {k: np.asarray(v) for k, v in read_log(log_path).items()}
+    t, phase = log["t"], log["phase"]
+    fig, axes = _figure(5)
+    rows = (
+        (("tether_force", "tether force"),),
+        (("reel_speed", "reel speed (> 0 out)"),),
+        (("winch_power", "winch (> 0 generating)"), ("rotor_power", "rotor shaft")),
+        (("tether_length", "tether length"), ("z", "height")),
+        (("elevation", "elevation"), ("azimuth", "azimuth")),
+    )
+    units = ("[N]", "[m/s]", "[W]", "[m]", "[deg]")
+    for ax, row, unit in zip(axes, rows, units, strict=True):
+        _shade_phases(ax, t, phase)
+        for key, label in row:
+            values = np.degrees(log[key]) if unit == "[deg]" else log[key]
+            ax.plot(t, values, lw=0.8, label=label)
+        ax.set_ylabel(unit)
+        if unit == "[W]":  # the rotors' short acceleration spikes would hide the cycles
+            both = np.r_[log["winch_power"], log["rotor_power"]]
+            lo, hi = np.nanpercentile(both, [1, 99])
+            pad = 0.1 * (hi - lo) + 1.0
+            ax.set_ylim(lo - pad, hi + pad)
+    written = [
+        _save(fig, out_dir / "pumping.png", "Pumping cycles (green: traction, red: reentry)")
+    ]
+
+    fig = Figure(figsize=(11, 5))
+    FigureCanvasAgg(fig)
+    ax1 = fig.add_subplot(1, 2, 1, projection="3d")
+    ax1.plot(log["x"], log["y"], log["z"], lw=0.6)
+    ax1.set_xlabel("x_F (downwind) [m]")
+    ax1.set_ylabel("y_F [m]")
+    ax1.set_zlabel("z_F [m]")
+    ax2 = fig.add_subplot(1, 2, 2)
+    from groundstation.supervisor import Phase
+
+    for p, colour in ((Phase.TRACTION, "tab:green"), (Phase.REENTRY, "tab:red")):
+        on = phase == p
+        ax2.plot(
+            np.degrees(log["azimuth"][on]), np.degrees(log["elevation"][on]), ".", ms=1,
+            color=colour, label=p.name.lower(),
+        )  # fmt: skip
+    ax2.set_xlabel("azimuth [deg]")
+    ax2.set_ylabel("elevation [deg]")
+    ax2.grid(True, alpha=0.3)
+    ax2.legend(fontsize=8, markerscale=8)
+    fig.suptitle("Flight path and the figure of eight")
+    fig.tight_layout()
+    path = out_dir / "pumping_path.png"
+    fig.savefig(path, dpi=100)
+    written.append(path)
+    return written

@@ -60,6 +60,10 @@ def loyd_bound(
     return 4.0 / 27.0 * c_f * (wind_speed * math.cos(elevation)) ** 3
 
 
+#: A progress line on stderr at every phase change and at least this often [s, simulated].
+PROGRESS_PERIOD = 10.0
+
+
 class PumpingMission:
     name = "pumping"
 
@@ -67,6 +71,7 @@ class PumpingMission:
         self.params = params
         self.supervisor = Supervisor(params)
         self.progress = progress
+        self._next_progress = 0.0
         self.max_time = max_time
         self.dt = 1.0 / params.supervisor.rate_hz
         self.t = 0.0
@@ -193,11 +198,13 @@ class PumpingMission:
                 self.rotor_energy[name].append(self._phase_rotor_energy)
                 self.push_energy[name].append(self._phase_push_energy)
                 self.durations[name].append(inputs.t - t0)
-            if self.progress:
-                print(
-                    f"pumping: t = {inputs.t:7.1f} s  {out.phase.name} (cycle {out.cycle})",
-                    file=sys.stderr,
-                )
+        if self.progress and (out.first_entry or inputs.t >= self._next_progress):
+            self._next_progress = inputs.t + PROGRESS_PERIOD
+            print(
+                f"pumping: t = {inputs.t:7.1f} s  {out.phase.name} (cycle {out.cycle})  "
+                f"tether {inputs.winch.tether_force:5.0f} N  winch {truth.d['winch_power']:6.0f} W",
+                file=sys.stderr,
+            )
         if out.first_entry:
             self._phase_start = (inputs.t, energy)
             self._phase_rotor_energy = 0.0
