@@ -136,9 +136,11 @@ def test_a_dead_component_stops_the_stack_and_is_named(tmp_path, victim):
         assert set(pids) == set(COMPONENTS)
         os.kill(pids[victim], signal.SIGKILL)
         killed = time.monotonic()
-        _, err = proc.communicate(timeout=10)
+        while any(alive(p) for p in pids.values()) and time.monotonic() - killed < 10:
+            time.sleep(0.01)
         took = time.monotonic() - killed
-        assert took < 2.0, f"the launcher took {took:.2f} s"
+        assert took < 2.0, f"the launcher took {took:.2f} s to stop the others"
+        _, err = proc.communicate(timeout=30)  # then it merges the logs and plots what there is
         assert proc.returncode != 0
         assert f"{victim} died" in err
         assert not any(alive(p) for p in pids.values())
