@@ -179,9 +179,12 @@ class HoverDemo:
         step = self.steps[self.step_index]
         if step.done(inputs, self.step_time):
             out.commands = self._begin(self.step_index + 1, inputs)
+            if not self.done:
+                out.events.append(f"Step: {self.steps[self.step_index].name}")
         elif self.step_time > step.timeout:
             self.failed = f"{step.name}: not done after {step.timeout:.0f} s"
             self.done = True
+            out.events.append(f"Failed: {step.name} timed out")
         return out
 
     def _begin(self, index: int, inputs: MissionInputs) -> list[DroneCommand]:

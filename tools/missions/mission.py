@@ -50,6 +50,7 @@ class MissionInputs:
 class MissionOutput:
     commands: list[DroneCommand] = field(default_factory=list)
     winch: WinchSetpoint | None = None
+    events: list[str] = field(default_factory=list)  # for the operator (STATUSTEXT), <= 50 chars
 
 
 def forward_drone_state(time_usec: int, mode: WinchMode, drone: DroneTelemetry) -> WinchSetpoint:

@@ -224,7 +224,10 @@ class PumpingMission:
             self.failure = f"not landed after {self.max_time:.0f} s"
             self.done = True
         winch = forward_drone_state(inputs.drone.time_usec, out.winch_mode, inputs.drone)
-        return MissionOutput(commands, winch)
+        events = [f"Phase {out.phase.name} (cycle {out.cycle})"] if out.first_entry else []
+        if self.failure is not None:
+            events.append(f"Failed: {self.failure}"[:50])
+        return MissionOutput(commands, winch, events)
 
     def _measure(self, out: SupervisorOutput, inputs: MissionInputs) -> None:
         """Metrics from the ground truth (never used for decisions)."""

@@ -15,6 +15,7 @@ from __future__ import annotations
 
 import contextlib
 import time
+from collections.abc import Callable
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -27,6 +28,8 @@ from tools.stack.gcs_link import GroundToolLink
 from tools.stack.mavlink_udp import MavlinkUdp
 
 COMPONENT_ID = mavlink.MAV_COMP_ID_AUTOPILOT1
+#: The supervisor's operator messages, passed on to the ground tools as the vehicle's own.
+RELAYED = ("STATUSTEXT", "NAMED_VALUE_FLOAT")
 #: Real time: the last part of each period is spun instead of slept [s]. On this 2-vCPU VM a sleep
 #: wakes up to ~1 ms late under load; spinning the last 1 ms of the 4 ms period took the p99 of the
 #: period's deviation from 1.06 ms to 0.11 ms (bench/stack.py), for a quarter of a core.
@@ -84,6 +87,7 @@ class GroundLink:
             ctx.params.stack.system_id, COMPONENT_ID, bind=(ctx.host, ctx.ports.ground)
         )
         self.commands = 0
+        self.relay: Callable[[mavlink.MAVLink_message], None] | None = None
 
     def wait_for_supervisor(self, timeout: float) -> None:
         def connected(msgs: list) -> bool | None:
@@ -107,6 +111,8 @@ class GroundLink:
             kind = m.get_type()
             if kind == "COMMAND_LONG":
                 self._command(m)
+            elif kind in RELAYED and self.relay is not None:
+                self.relay(m)
             elif kind == "TIMESYNC" and m.tc1 != 0 and time_usec is not None:
                 answered = answered or m.ts1 == time_usec * 1000
         return answered
@@ -151,6 +157,7 @@ def run_firmware(ctx: ComponentContext) -> None:
         node, ctx.host, (ctx.ports.gcs, ctx.ports.api), st.system_id, COMPONENT_ID,
         ctx.out / "ground.tlog",
     )  # fmt: skip
+    ground.relay = tools.relay
     with TimeSeriesLog(ctx.out / "flight.csv", FLIGHT_COLUMNS) as log, contextlib.closing(tools):
         ground.wait_for_supervisor(st.startup_timeout)
         sample = receiver.next(st.startup_timeout, announce=True)
@@ -191,7 +198,8 @@ def _realtime_loop(ctx, node, receiver, ground, tools, log, sample) -> None:
             newest = receiver.newest()
             sample = newest or sample
             node.receive(sample)
-            ground.handle(ground.udp.recv(0.0))
+            while msgs := ground.udp.recv(0.0):
+                ground.handle(msgs)
             if tick % ticks_per_mission == 0:
                 ground.send_telemetry(sample.time_usec)
             receiver.hil.send(actuator_message(receiver.hil.mav, node.step(), lockstep=False))

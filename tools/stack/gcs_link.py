@@ -220,6 +220,15 @@ class GroundToolLink:
 
     # --- requests ---------------------------------------------------------------------------
 
+    def relay(self, m: mavlink.MAVLink_message) -> None:
+        """Pass a supervisor's STATUSTEXT or NAMED_VALUE_FLOAT on to every tool, as ours."""
+        kind = m.get_type()
+        for ep in self.endpoints:
+            if kind == "STATUSTEXT":
+                ep.send(ep.mav.statustext_encode(m.severity, m.text.encode()))
+            elif kind == "NAMED_VALUE_FLOAT":
+                ep.send(ep.mav.named_value_float_encode(m.time_boot_ms, m.name.encode(), m.value))
+
     def status(self, text: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> None:
         """STATUSTEXT to every tool (at most 50 characters, as the message holds)."""
         for ep in self.endpoints:

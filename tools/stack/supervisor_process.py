@@ -48,6 +48,21 @@ def _next_telemetry(
     return ground.wait_for(bundle, timeout, "telemetry from the flight software", hello)
 
 
+def _operator_messages(mav, tm: DroneTelemetry, winch: WinchReport, events: list[str]) -> list:
+    """Tether and winch telemetry (NAMED_VALUE_FLOAT) and the mission's events (STATUSTEXT)."""
+    ms = tm.time_usec // 1000
+    values = (
+        (b"TETHER_F", winch.tether_force),  # N
+        (b"TETHER_L", winch.tether_length),  # m
+        (b"REEL_V", winch.reel_speed),  # m/s, > 0 reels out
+        (b"REEL_P", winch.tether_force * winch.reel_speed),  # W at the drum, > 0 generating
+        (b"WINCH_MODE", float(winch.mode)),
+    )
+    msgs = [mav.named_value_float_encode(ms, name, value) for name, value in values]
+    msgs += [mav.statustext_encode(mavlink.MAV_SEVERITY_NOTICE, e[:50].encode()) for e in events]
+    return msgs
+
+
 def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:
     st = ctx.params.stack
     ground = MavlinkUdp(SYSTEM_ID, COMPONENT_ID, peer=(ctx.host, ctx.ports.ground))
@@ -92,6 +107,8 @@ def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:
                             st.system_id, 1, AWE_FLIGHT_COMMAND, 0, *cmd.params()
                         )
                     )
+                # for the operator: the vehicle relays these to the ground tools
+                ground.send(*_operator_messages(ground.mav, tm, inputs.winch, out.events))
                 log.write(mission.log_row())
                 if mission.done:
                     break
