@@ -7,7 +7,10 @@ from hypothesis import settings
 
 from awe_core.params import Params, load_params
 
-pytest_plugins = ["process_guard"]  # fail the session if a test leaves processes running
+pytest_plugins = [
+    "process_guard",  # fail the session if a test leaves processes running
+    "tools.stack.testing",  # the awe_stack fixture for scripted mission tests
+]
 
 # The first call of a compiled kernel includes its compilation: no per-example deadline.
 settings.register_profile("awe", deadline=None)

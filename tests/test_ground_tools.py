@@ -14,32 +14,19 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
 from links.hil import HOME_LAT_DEG
-from tests.test_stack import find_free_instance, run_args, stop
+from tests.test_stack import run_args
 from tools.stack.ports import ports_for
+from tools.stack.testing import STARTUP_TIMEOUT, free_instance, receive, stop_launcher
+from tools.stack.testing import mavlink_client as client
 
-TIMEOUT = 120.0  # s: the stack's start-up includes loading the compiled plant
-
-
-def client(port: int):
-    return mavutil.mavlink_connection(
-        f"udpin:127.0.0.1:{port}", source_system=255, source_component=190, dialect="common"
-    )
-
-
-def receive(conn, kind: str, timeout: float = 10.0, where=lambda m: True):
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        m = conn.recv_match(type=kind, blocking=True, timeout=0.5)
-        if m is not None and where(m):
-            return m
-    raise AssertionError(f"no {kind} within {timeout} s")
+TIMEOUT = STARTUP_TIMEOUT
 
 
 @pytest.fixture(scope="module")
 def stack(tmp_path_factory):
     """A running stack (pumping mission, lockstep) and clients on its GCS and API ports."""
     out = tmp_path_factory.mktemp("ground-tools")
-    instance = find_free_instance()
+    instance = free_instance()
     ports = ports_for(instance)
     gcs, api = client(ports.gcs), client(ports.api)
     proc = subprocess.Popen(
@@ -48,7 +35,7 @@ def stack(tmp_path_factory):
     try:
         yield gcs, api, out
     finally:
-        stop(proc)
+        stop_launcher(proc)
         gcs.close()
         api.close()
 

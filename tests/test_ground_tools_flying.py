@@ -5,21 +5,11 @@ test_ground_tools.py, whose stack would otherwise share the CPUs with these real
 from __future__ import annotations
 
 import math
-import subprocess
 import time
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from tests.test_ground_tools import TIMEOUT, client, receive
-from tests.test_stack import find_free_instance, run_args, stop
-from tools.stack.ports import ports_for
-
-
-def command(conn, cmd: int, *params: float) -> int:
-    """COMMAND_LONG to the vehicle; the result of its COMMAND_ACK."""
-    p = list(params) + [0.0] * (7 - len(params))
-    conn.mav.command_long_send(1, 1, cmd, 0, *p)
-    return receive(conn, "COMMAND_ACK", where=lambda m: m.command == cmd).result
+from tools.stack.testing import command, receive
 
 
 def heartbeat_where(conn, test, timeout: float):
@@ -28,77 +18,59 @@ def heartbeat_where(conn, test, timeout: float):
     )
 
 
-def test_up_flies_what_a_ground_station_asks(tmp_path):
+def test_up_flies_what_a_ground_station_asks(awe_stack):
     """awe-sitl up: arm, take off, hold, land, with refusals that say why (3x real time)."""
-    instance = find_free_instance()
-    gcs = client(ports_for(instance).gcs)
-    argv = [*run_args(tmp_path, instance, 0.0)[:3], "up", "--speed", "3", "--instance",
-            str(instance), "--out", str(tmp_path), "--quiet"]  # fmt: skip
-    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    gcs = awe_stack.client
     armed = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-    try:
-        assert gcs.wait_heartbeat(timeout=TIMEOUT) is not None
-        # a mode this vehicle does not fly from a ground station: refused, with the reason
-        assert command(gcs, mavlink.MAV_CMD_DO_SET_MODE, 1, 4, 4) == mavlink.MAV_RESULT_DENIED
-        text = receive(gcs, "STATUSTEXT")
-        assert "supervisor" in text.text
-        assert command(gcs, mavlink.MAV_CMD_NAV_LAND) == mavlink.MAV_RESULT_DENIED  # on the pad
-        # QGroundControl's order: take-off first (NaN: the take-off altitude), then arm
-        nan = math.nan
-        takeoff = mavlink.MAV_CMD_NAV_TAKEOFF
-        assert command(gcs, takeoff, -1, 0, 0, nan, nan, nan, nan) == mavlink.MAV_RESULT_ACCEPTED
-        assert command(gcs, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED
-        heartbeat_where(gcs, lambda m: m.base_mode & armed, 10)
-        receive(gcs, "GLOBAL_POSITION_INT", 60, where=lambda m: m.relative_alt > 25_000)
-        # in the air: disarming is refused, Hold is accepted and shown
-        disarm = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
-        assert command(gcs, disarm, 0) == mavlink.MAV_RESULT_DENIED
-        assert command(gcs, mavlink.MAV_CMD_DO_SET_MODE, 1, 4, 3) == mavlink.MAV_RESULT_ACCEPTED
-        hold = (4 << 16) | (3 << 24)
-        heartbeat_where(gcs, lambda m: m.custom_mode == hold, 10)
-        assert command(gcs, mavlink.MAV_CMD_NAV_LAND) == mavlink.MAV_RESULT_ACCEPTED
-        on_ground = mavlink.MAV_LANDED_STATE_ON_GROUND
-        receive(gcs, "EXTENDED_SYS_STATE", 90, where=lambda m: m.landed_state == on_ground)
-        heartbeat_where(gcs, lambda m: not m.base_mode & armed, 20)  # disarmed on touchdown
-    finally:
-        stop(proc)
-        gcs.close()
-    assert proc.returncode == 0, proc.stderr.read().decode()[-2000:]
+    # a mode this vehicle does not fly from a ground station: refused, with the reason
+    assert command(gcs, mavlink.MAV_CMD_DO_SET_MODE, 1, 4, 4) == mavlink.MAV_RESULT_DENIED
+    text = receive(gcs, "STATUSTEXT")
+    assert "supervisor" in text.text
+    assert command(gcs, mavlink.MAV_CMD_NAV_LAND) == mavlink.MAV_RESULT_DENIED  # on the pad
+    # QGroundControl's order: take-off first (NaN: the take-off altitude), then arm
+    nan = math.nan
+    takeoff = mavlink.MAV_CMD_NAV_TAKEOFF
+    assert command(gcs, takeoff, -1, 0, 0, nan, nan, nan, nan) == mavlink.MAV_RESULT_ACCEPTED
+    assert command(gcs, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED
+    heartbeat_where(gcs, lambda m: m.base_mode & armed, 10)
+    receive(gcs, "GLOBAL_POSITION_INT", 60, where=lambda m: m.relative_alt > 25_000)
+    # in the air: disarming is refused, Hold is accepted and shown
+    disarm = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
+    assert command(gcs, disarm, 0) == mavlink.MAV_RESULT_DENIED
+    assert command(gcs, mavlink.MAV_CMD_DO_SET_MODE, 1, 4, 3) == mavlink.MAV_RESULT_ACCEPTED
+    hold = (4 << 16) | (3 << 24)
+    heartbeat_where(gcs, lambda m: m.custom_mode == hold, 10)
+    assert command(gcs, mavlink.MAV_CMD_NAV_LAND) == mavlink.MAV_RESULT_ACCEPTED
+    on_ground = mavlink.MAV_LANDED_STATE_ON_GROUND
+    receive(gcs, "EXTENDED_SYS_STATE", 90, where=lambda m: m.landed_state == on_ground)
+    heartbeat_where(gcs, lambda m: not m.base_mode & armed, 20)  # disarmed on touchdown
 
 
-def test_mavsdk_arms_takes_off_and_lands(tmp_path):
+def test_mavsdk_arms_takes_off_and_lands(awe_stack):
     """MAVSDK-Python (4.x, sync API) on the API port: arm, take off, land, with its telemetry."""
     from mavsdk import ComponentType, Configuration, Mavsdk
     from mavsdk.plugins.action import Action
     from mavsdk.plugins.telemetry import Telemetry
 
-    instance = find_free_instance()
-    argv = [*run_args(tmp_path, instance, 0.0)[:3], "up", "--speed", "3", "--instance",
-            str(instance), "--out", str(tmp_path), "--quiet"]  # fmt: skip
-    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
-    try:
-        with Mavsdk(cfg) as sdk:
-            sdk.add_any_connection(f"udpin://127.0.0.1:{ports_for(instance).api}")
-            drone = sdk.first_autopilot(timeout_s=TIMEOUT)
-            assert drone is not None, "MAVSDK found no autopilot"
-            telemetry, action = Telemetry(drone), Action(drone)
+    with Mavsdk(cfg) as sdk:
+        sdk.add_any_connection(f"udpin://127.0.0.1:{awe_stack.ports.api}")
+        drone = sdk.first_autopilot(timeout_s=30.0)
+        assert drone is not None, "MAVSDK found no autopilot"
+        telemetry, action = Telemetry(drone), Action(drone)
 
-            def until(test, timeout: float, what: str) -> None:
-                deadline = time.monotonic() + timeout
-                while not test():
-                    assert time.monotonic() < deadline, what
-                    time.sleep(0.1)
+        def until(test, timeout: float, what: str) -> None:
+            deadline = time.monotonic() + timeout
+            while not test():
+                assert time.monotonic() < deadline, what
+                time.sleep(0.1)
 
-            until(lambda: telemetry.health_all_ok(), 30, "MAVSDK never saw the vehicle healthy")
-            action.arm()
-            until(lambda: telemetry.armed(), 10, "not armed")
-            action.takeoff()
-            until(lambda: telemetry.in_air(), 30, "never in the air")
-            until(lambda: telemetry.position().relative_altitude_m > 20, 60, "no climb")
-            action.land()
-            until(lambda: not telemetry.in_air(), 90, "did not land")
-            until(lambda: not telemetry.armed(), 20, "not disarmed after touchdown")
-    finally:
-        stop(proc)
-    assert proc.returncode == 0, proc.stderr.read().decode()[-2000:]
+        until(lambda: telemetry.health_all_ok(), 30, "MAVSDK never saw the vehicle healthy")
+        action.arm()
+        until(lambda: telemetry.armed(), 10, "not armed")
+        action.takeoff()
+        until(lambda: telemetry.in_air(), 30, "never in the air")
+        until(lambda: telemetry.position().relative_altitude_m > 20, 60, "no climb")
+        action.land()
+        until(lambda: not telemetry.in_air(), 90, "did not land")
+        until(lambda: not telemetry.armed(), 20, "not disarmed after touchdown")

@@ -7,7 +7,6 @@ from __future__ import annotations
 
 import json
 import os
-import random
 import signal
 import subprocess
 import sys
@@ -20,8 +19,9 @@ from tests.conftest import make_params
 from tools.closed_loop import run_in_process
 from tools.missions.pumping import PumpingMission
 from tools.run_folder import create_run_folder
-from tools.stack.ports import find_free_instance as _find_free_instance
 from tools.stack.stack_run import COMPONENTS
+from tools.stack.testing import free_instance as find_free_instance
+from tools.stack.testing import stop_launcher as stop
 
 #: A mission that reaches traction within the simulated time (as in test_pumping_wiring).
 OVERRIDES = (
@@ -31,11 +31,6 @@ OVERRIDES = (
     "tethered.loops=up",
 )
 MAX_TIME = 45.0
-
-
-def find_free_instance(start: int | None = None) -> int:
-    """A free instance, searched from a random start (other test sessions on this machine)."""
-    return _find_free_instance(random.randrange(10, 80) if start is None else start)
 
 
 def cli(*args: str) -> list[str]:
@@ -82,16 +77,6 @@ def alive(pid: int) -> bool:
         return (Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[0]) != "Z"
     except OSError:
         return False
-
-
-def stop(proc: subprocess.Popen) -> None:
-    if proc.poll() is None:
-        proc.send_signal(signal.SIGINT)  # the launcher stops its components
-        try:
-            proc.wait(5)
-        except subprocess.TimeoutExpired:
-            proc.kill()
-            proc.wait()
 
 
 def test_lockstep_flies_the_in_process_flight(tmp_path):

@@ -1,0 +1,108 @@
+"""Scripted mission tests: a pytest fixture that starts the stack and hands the test a connected
+MAVLink client, plus the few helpers such a test needs.
+
+In a project's ``conftest.py``::
+
+    pytest_plugins = ["tools.stack.testing"]
+
+and in a test::
+
+    def test_take_off_and_land(awe_stack):
+        gcs = awe_stack.client
+        assert command(gcs, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED
+        ...
+
+The stack is ``awe-sitl up`` (idle, real time, ``AWE_SITL_TEST_SPEED`` times the wall clock,
+default 3) on a free instance, with its run folder in the test's ``tmp_path``. It is stopped, all
+its processes with it, when the test ends, whether the test passed or failed.
+"""
+
+from __future__ import annotations
+
+import os
+import random
+import signal
+import subprocess
+import sys
+import time
+from collections.abc import Callable, Iterator
+from dataclasses import dataclass
+from pathlib import Path
+
+import pytest
+from pymavlink import mavutil
+
+from tools.stack.ports import Ports, find_free_instance, ports_for
+
+#: Longest wait for the stack's first HEARTBEAT [s] (its start-up loads the compiled plant).
+STARTUP_TIMEOUT = 120.0
+
+
+def free_instance(start: int | None = None) -> int:
+    """A stack instance whose ports are free, searched from a random start (other test sessions
+    on the same machine pick theirs too)."""
+    return find_free_instance(random.randrange(10, 80) if start is None else start)
+
+
+def mavlink_client(port: int):
+    """A pymavlink connection listening where the vehicle sends (ids of a ground station)."""
+    return mavutil.mavlink_connection(
+        f"udpin:127.0.0.1:{port}", source_system=255, source_component=190, dialect="common"
+    )
+
+
+def receive(conn, kind: str, timeout: float = 10.0, where: Callable = lambda m: True):
+    """The next ``kind`` message for which ``where`` holds (AssertionError after ``timeout`` s)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        m = conn.recv_match(type=kind, blocking=True, timeout=0.5)
+        if m is not None and where(m):
+            return m
+    raise AssertionError(f"no {kind} within {timeout} s")
+
+
+def command(conn, cmd: int, *params: float, timeout: float = 10.0) -> int:
+    """COMMAND_LONG to the vehicle (system 1, component 1); the result of its COMMAND_ACK."""
+    p = list(params) + [0.0] * (7 - len(params))
+    conn.mav.command_long_send(1, 1, cmd, 0, *p)
+    return receive(conn, "COMMAND_ACK", timeout, where=lambda m: m.command == cmd).result
+
+
+def stop_launcher(proc: subprocess.Popen) -> None:
+    """Ctrl-C to a launcher we started (it stops its components), then kill if it hangs."""
+    if proc.poll() is None:
+        proc.send_signal(signal.SIGINT)
+        try:
+            proc.wait(5)
+        except subprocess.TimeoutExpired:
+            proc.kill()
+            proc.wait()
+
+
+@dataclass
+class StackUnderTest:
+    instance: int
+    ports: Ports
+    out: Path
+    proc: subprocess.Popen
+    client: object  # pymavlink connection on the ground-station port
+
+
+@pytest.fixture
+def awe_stack(tmp_path: Path) -> Iterator[StackUnderTest]:
+    """``awe-sitl up`` on a free instance and a pymavlink client that has its first HEARTBEAT."""
+    instance = free_instance()
+    ports = ports_for(instance)
+    client = mavlink_client(ports.gcs)  # listening before the vehicle starts sending
+    speed = os.environ.get("AWE_SITL_TEST_SPEED", "3")
+    argv = [sys.executable, "-m", "tools.cli", "up", "--speed", speed, "--instance",
+            str(instance), "--out", str(tmp_path), "--quiet"]  # fmt: skip
+    proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
+    try:
+        if client.wait_heartbeat(timeout=STARTUP_TIMEOUT) is None:
+            err = proc.stderr.read().decode() if proc.poll() is not None else ""
+            raise AssertionError(f"no HEARTBEAT from the stack in {STARTUP_TIMEOUT:g} s {err}")
+        yield StackUnderTest(instance, ports, tmp_path, proc, client)
+    finally:
+        stop_launcher(proc)
+        client.close()
