@@ -28,12 +28,14 @@ def _shade_modes(ax, t: np.ndarray, mode: np.ndarray) -> None:
         FlightMode.LAND: "#e6ffe6",
     }
     for m, colour in colours.items():
-        on = mode == m
-        if not on.any():
-            continue
-        edges = np.flatnonzero(np.diff(np.r_[0, on.astype(int), 0]))
-        for a, b in zip(edges[::2], edges[1::2], strict=True):
-            ax.axvspan(t[a], t[b - 1], color=colour, lw=0)
+        _bands(ax, t, mode == m, colour)
+
+
+def _bands(ax, t: np.ndarray, on: np.ndarray, colour: str) -> None:
+    """Shade the time spans where ``on`` holds."""
+    edges = np.flatnonzero(np.diff(np.r_[0, on.astype(int), 0]))
+    for a, b in zip(edges[::2], edges[1::2], strict=True):
+        ax.axvspan(t[a], t[b - 1], color=colour, lw=0)
 
 
 def _save(fig: Figure, path: Path, title: str) -> Path:
@@ -123,17 +125,23 @@ def plot_flight(log_path: Path, out_dir: Path) -> list[Path]:
     ax1.set_ylabel("y_F [m]")
     ax1.legend(fontsize=8)
     ax1.grid(True, alpha=0.3)
-    ax2 = fig.add_subplot(1, 2, 2, projection="3d")
-    ax2.plot(log["x"], log["y"], log["z"], lw=0.8)
-    ax2.set_xlabel("x_F [m]")
-    ax2.set_ylabel("y_F [m]")
-    ax2.set_zlabel("z_F [m]")
-    fig.suptitle("Flight path")
-    fig.tight_layout()
-    path = out_dir / "path.png"
-    fig.savefig(path, dpi=100)
-    written.append(path)
+    _path_3d(fig.add_subplot(1, 2, 2, projection="3d"), log)
+    written.append(_save_wide(fig, out_dir / "path.png", "Flight path"))
     return written
+
+
+def _path_3d(ax, log: dict[str, np.ndarray]) -> None:
+    ax.plot(log["x"], log["y"], log["z"], lw=0.7)
+    ax.set_xlabel("x_F (downwind) [m]")
+    ax.set_ylabel("y_F [m]")
+    ax.set_zlabel("z_F [m]")
+
+
+def _save_wide(fig: Figure, path: Path, title: str) -> Path:
+    fig.suptitle(title)
+    fig.tight_layout()
+    fig.savefig(path, dpi=100)
+    return path
 
 
 def _shade_phases(ax, t: np.ndarray, phase: np.ndarray) -> None:
@@ -141,10 +149,7 @@ def _shade_phases(ax, t: np.ndarray, phase: np.ndarray) -> None:
     from groundstation.supervisor import Phase
 
     for p, colour in ((Phase.TRACTION, "#e3f5e1"), (Phase.REENTRY, "#fde4e1")):
-        on = phase == p
-        edges = np.flatnonzero(np.diff(np.r_[0, on.astype(int), 0]))
-        for a, b in zip(edges[::2], edges[1::2], strict=True):
-            ax.axvspan(t[a], t[b - 1], color=colour, lw=0)
+        _bands(ax, t, phase == p, colour)
 
 
 def plot_pumping(log_path: Path, out_dir: Path) -> list[Path]:
@@ -179,11 +184,7 @@ def plot_pumping(log_path: Path, out_dir: Path) -> list[Path]:
 
     fig = Figure(figsize=(11, 5))
     FigureCanvasAgg(fig)
-    ax1 = fig.add_subplot(1, 2, 1, projection="3d")
-    ax1.plot(log["x"], log["y"], log["z"], lw=0.6)
-    ax1.set_xlabel("x_F (downwind) [m]")
-    ax1.set_ylabel("y_F [m]")
-    ax1.set_zlabel("z_F [m]")
+    _path_3d(fig.add_subplot(1, 2, 1, projection="3d"), log)
     ax2 = fig.add_subplot(1, 2, 2)
     from groundstation.supervisor import Phase
 
@@ -197,9 +198,6 @@ def plot_pumping(log_path: Path, out_dir: Path) -> list[Path]:
     ax2.set_ylabel("elevation [deg]")
     ax2.grid(True, alpha=0.3)
     ax2.legend(fontsize=8, markerscale=8)
-    fig.suptitle("Flight path and the figure of eight")
-    fig.tight_layout()
-    path = out_dir / "pumping_path.png"
-    fig.savefig(path, dpi=100)
-    written.append(path)
+    title = "Flight path and the figure of eight"
+    written.append(_save_wide(fig, out_dir / "pumping_path.png", title))
     return written
