@@ -29,7 +29,7 @@ from firmware_py.yaw_shaping import YawMomentShaper
 Array = NDArray[np.float64]
 
 #: Landing: descent speed near the pad [m/s] and the height below which it applies [m].
-LANDING_SPEED = 0.4
+LANDING_SPEED = 0.3
 LANDING_SLOW_HEIGHT = 4.0
 #: Touchdown: within this height of resting on the gear [m], slower than this [m/s], this long [s].
 TOUCHDOWN_HEIGHT = 0.08
