@@ -6,11 +6,13 @@ dies, then merge the logs. The summary is the supervisor's, marked incomplete if
 from __future__ import annotations
 
 import json
+import secrets
 import sys
 import time
 from pathlib import Path
 from typing import Any
 
+from awe_core.params import load_params
 from tools.run_folder import merge_run_logs, write_json
 from tools.stack.launcher import Component, Launcher, LaunchResult
 
@@ -24,9 +26,11 @@ def component_argv(
     realtime: bool,
     speed: float,
     mission_args: list[str],
+    key_prefix: str,
 ) -> list[str]:
     argv = [sys.executable, "-m", "tools.cli", name, "--config", str(out / "params.toml")]
     argv += ["--instance", str(instance), "--out", str(out)]
+    argv += ["--set", f"stack.key_prefix={key_prefix}"]
     if realtime:
         argv += ["--realtime", "--speed", repr(speed)]
     if name == "supervisor":
@@ -82,10 +86,12 @@ def run_stack(
 ) -> tuple[dict[str, Any], LaunchResult]:
     """Fly the mission across the four processes; returns (summary, how the launch ended)."""
     logs = out / "logs"
+    # this run's own Zenoh keys: a stack started on a taken instance cannot read another's records
+    prefix = f"{load_params(out / 'params.toml').stack.key_prefix}/run-{secrets.token_hex(4)}"
     components = [
         Component(
             name,
-            component_argv(name, out, instance, realtime, speed, mission_args),
+            component_argv(name, out, instance, realtime, speed, mission_args, prefix),
             role="main" if name == "supervisor" else "service",
         )
         for name in COMPONENTS
