@@ -169,28 +169,34 @@ def command_from_params(params: list[float]) -> DroneCommand:
 # --- MAVLink (pymavlink packs and parses; these only map fields) ---------------------------------
 
 
-def telemetry_messages(mav, tm: DroneTelemetry, system_status: int) -> list:
+def vehicle_heartbeat(mav, mode: FlightMode, armed: bool) -> mavlink.MAVLink_message:
+    """The vehicle's HEARTBEAT, PX4 style (HIL: its sensors and actuators are simulated)."""
+    base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_HIL_ENABLED
+    if armed:
+        base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
+    status = mavlink.MAV_STATE_ACTIVE if armed else mavlink.MAV_STATE_STANDBY
+    return mav.heartbeat_encode(
+        mavlink.MAV_TYPE_VTOL_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, base, custom_mode(mode), status
+    )
+
+
+def extended_sys_state(mav, mode: FlightMode, landed: bool) -> mavlink.MAVLink_message:
+    landed_state = mavlink.MAV_LANDED_STATE_ON_GROUND if landed else mavlink.MAV_LANDED_STATE_IN_AIR
+    return mav.extended_sys_state_encode(VTOL_STATES[mode], landed_state)
+
+
+def telemetry_messages(mav, tm: DroneTelemetry) -> list:
     """HEARTBEAT, LOCAL_POSITION_NED, VFR_HUD, EXTENDED_SYS_STATE and MISSION_CURRENT."""
     x, y, z = tm.position
     vx, vy, vz = tm.velocity
-    base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED
-    if tm.armed:
-        base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-    landed = mavlink.MAV_LANDED_STATE_ON_GROUND if tm.landed else mavlink.MAV_LANDED_STATE_IN_AIR
     speed = math.hypot(vx, vy)
     heading = round(math.degrees(math.atan2(-vy, vx))) % 360
     ms = tm.time_usec // 1000
     return [
-        mav.heartbeat_encode(
-            mavlink.MAV_TYPE_VTOL_QUADROTOR,
-            mavlink.MAV_AUTOPILOT_PX4,
-            base,
-            custom_mode(tm.mode),
-            system_status,
-        ),
+        vehicle_heartbeat(mav, tm.mode, tm.armed),
         mav.local_position_ned_encode(ms, x, -y, -z, vx, -vy, -vz),
         mav.vfr_hud_encode(tm.airspeed, speed, heading, 0, z, vz),
-        mav.extended_sys_state_encode(VTOL_STATES[tm.mode], landed),
+        extended_sys_state(mav, tm.mode, tm.landed),
         mav.mission_current_encode(tm.waypoint_index),
     ]
 

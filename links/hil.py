@@ -50,18 +50,14 @@ _HOME_LON_E7 = round(HOME_LON_DEG * 1e7)
 _HOME_ALT_MM = round(HOME_ALT_M * 1000.0)
 
 
-_F32 = {n: struct.Struct(f"<{n}f") for n in (1, 3, 4, 16)}
-_F32_SAMPLE = struct.Struct("<17f")
+_F32 = struct.Struct("<f")
+_F32_SAMPLE = struct.Struct("<17f")  # the float fields of one HilSample
+_F32_CONTROLS = struct.Struct(f"<{N_CONTROLS}f")
 
 
 def f32(x: float) -> float:
     """``x`` rounded to the nearest float32, as a MAVLink float field carries it."""
-    return _F32[1].unpack(_F32[1].pack(x))[0]
-
-
-def _f32s(values) -> tuple[float, ...]:
-    st = _F32[len(values)]
-    return st.unpack(st.pack(*values))
+    return _F32.unpack(_F32.pack(x))[0]
 
 
 def _int16(x: float) -> int:
@@ -249,7 +245,7 @@ class ActuatorControls:
         w_max = params.propellers.max_speed * RPM_TO_RAD_S
         values = [w / w_max for w in np.asarray(rotor_speeds).tolist()]
         values += np.asarray(surfaces).tolist() + [0.0] * (N_CONTROLS - 7)
-        return ActuatorControls(time_usec, _f32s(values), armed)
+        return ActuatorControls(time_usec, _F32_CONTROLS.unpack(_F32_CONTROLS.pack(*values)), armed)
 
     def rotor_speeds(self, params: Params) -> Array:
         """Rotor speed commands [rad/s]."""

@@ -19,8 +19,6 @@ from tools.stack.ports import ports_for
 from tools.stack.testing import STARTUP_TIMEOUT, free_instance, receive, stop_launcher
 from tools.stack.testing import mavlink_client as client
 
-TIMEOUT = STARTUP_TIMEOUT
-
 
 @pytest.fixture(scope="module")
 def stack(tmp_path_factory):
@@ -42,7 +40,7 @@ def stack(tmp_path_factory):
 
 def test_the_vehicle_looks_like_a_px4_vtol(stack):
     gcs, api, _ = stack
-    hb = gcs.wait_heartbeat(timeout=TIMEOUT)
+    hb = gcs.wait_heartbeat(timeout=STARTUP_TIMEOUT)
     assert hb is not None, "no HEARTBEAT"
     assert (hb.get_srcSystem(), hb.get_srcComponent()) == (1, 1)
     assert hb.type == mavlink.MAV_TYPE_VTOL_QUADROTOR
@@ -59,7 +57,7 @@ def test_the_vehicle_looks_like_a_px4_vtol(stack):
 
 def test_ping_and_requests_are_answered(stack):
     gcs, _, _ = stack
-    gcs.wait_heartbeat(timeout=TIMEOUT)
+    gcs.wait_heartbeat(timeout=STARTUP_TIMEOUT)
     gcs.mav.ping_send(123456, 7, 0, 0)
     pong = receive(gcs, "PING", where=lambda m: m.seq == 7)
     assert (pong.target_system, pong.target_component, pong.time_usec) == (255, 190, 123456)
@@ -79,7 +77,7 @@ def test_ping_and_requests_are_answered(stack):
 
 def test_set_message_interval_stops_and_restores_a_stream(stack):
     gcs, _, _ = stack
-    gcs.wait_heartbeat(timeout=TIMEOUT)
+    gcs.wait_heartbeat(timeout=STARTUP_TIMEOUT)
     attitude = mavlink.MAVLINK_MSG_ID_ATTITUDE
     cmd = mavlink.MAV_CMD_SET_MESSAGE_INTERVAL
     gcs.mav.command_long_send(1, 1, cmd, 0, attitude, -1, 0, 0, 0, 0, 0)
@@ -97,7 +95,7 @@ def test_set_message_interval_stops_and_restores_a_stream(stack):
 
 def test_the_run_folder_holds_a_tlog(stack):
     gcs, _, out = stack
-    gcs.wait_heartbeat(timeout=TIMEOUT)
+    gcs.wait_heartbeat(timeout=STARTUP_TIMEOUT)
     gcs.mav.ping_send(99, 99, 0, 0)
     receive(gcs, "PING", where=lambda m: m.seq == 99)
     log = mavutil.mavlink_connection(str(out / "ground.tlog"), dialect="common")
@@ -110,7 +108,7 @@ def test_the_run_folder_holds_a_tlog(stack):
 
 def test_phases_and_tether_telemetry_reach_the_tools(stack):
     gcs, _, _ = stack
-    gcs.wait_heartbeat(timeout=TIMEOUT)
+    gcs.wait_heartbeat(timeout=STARTUP_TIMEOUT)
     length = receive(gcs, "NAMED_VALUE_FLOAT", 20, where=lambda m: m.name == "TETHER_L")
     assert length.value > 0 and length.get_srcSystem() == 1
     phase = receive(gcs, "STATUSTEXT", 60, where=lambda m: m.text.startswith("Phase "))

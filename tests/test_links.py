@@ -142,7 +142,7 @@ def test_ground_telemetry_survives_pymavlink_exactly():
         40_000, (1.5, -2.25, 30.1), (0.3, 0.2, -0.1), 17.3, True, False, FlightMode.TETHERED, 3
     )
     msgs = through_the_wire(
-        *telemetry_messages(mav(), tm, mavlink.MAV_STATE_ACTIVE),
+        *telemetry_messages(mav(), tm),
         mav().timesync_encode(0, tm.time_usec * 1000),
     )
     assembler = TelemetryAssembler()

@@ -152,7 +152,6 @@ def _cmd_run(args: argparse.Namespace, params: Params) -> int:
     from tools.run_folder import create_run_folder, write_json
     from tools.stack.stack_run import run_stack
 
-    _check_stack_args(args)
     out = create_run_folder(args.out, args.mission, params)
     progress = not args.quiet
     if progress:
@@ -189,7 +188,6 @@ def _cmd_up(args: argparse.Namespace, params: Params) -> int:
     from tools.stack.ports import ports_for
     from tools.stack.stack_run import run_stack
 
-    _check_stack_args(args)
     out = create_run_folder(args.out, "up", params)
     ports = ports_for(args.instance)
     print(
@@ -216,7 +214,6 @@ def _cmd_component(args: argparse.Namespace, params: Params) -> int:
     from tools.stack.supervisor_process import run_supervisor
     from tools.stack.winch_process import run_winch
 
-    _check_stack_args(args)
     out = args.out if args.out is not None else Path(".")
     ctx = ComponentContext.make(args.command, params, args.instance, out, args.realtime, args.speed)
     if args.command == "supervisor":

@@ -97,12 +97,9 @@ class GroundLink:
         self.udp.wait_for(connected, timeout, "supervisor on the ground port")
 
     def send_telemetry(self, time_usec: int) -> None:
-        tm = self.node.ground_telemetry()
-        status = mavlink.MAV_STATE_ACTIVE if tm.armed else mavlink.MAV_STATE_STANDBY
         mav = self.udp.mav
-        self.udp.send(
-            *telemetry_messages(mav, tm, status), mav.timesync_encode(0, time_usec * 1000)
-        )
+        tm = self.node.ground_telemetry()
+        self.udp.send(*telemetry_messages(mav, tm), mav.timesync_encode(0, time_usec * 1000))
 
     def handle(self, msgs: list, time_usec: int | None = None) -> bool:
         """Handle ground messages; True when one is the supervisor's answer for ``time_usec``."""
@@ -172,12 +169,12 @@ def run_firmware(ctx: ComponentContext) -> None:
             if asked is not None:  # the last mission instant's commands apply now
                 ground.wait_answer(asked, timeout)
                 asked = None
-            if s.step_of(sample.time_usec) % s.mission == 0:
+            k = s.step_of(sample.time_usec)
+            if k % s.mission == 0:
                 ground.send_telemetry(sample.time_usec)
                 asked = sample.time_usec
             hil.send(actuator_message(hil.mav, node.step(), lockstep=True))
             tools.update(sample.time_usec)  # while the simulator integrates
-            k = s.step_of(sample.time_usec)
             if k % s.log == 0:
                 log.write(node.log_row())
             timeout = st.lockstep_timeout

@@ -25,7 +25,7 @@ from awe_core.rotor_geometry import RPM_TO_RAD_S
 from firmware_py.commander import Commander
 from firmware_py.flight_node import FlightNode
 from firmware_py.flight_software import FlightSoftware
-from links.ground import VTOL_STATES, custom_mode
+from links.ground import extended_sys_state, vehicle_heartbeat
 from links.hil import HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG
 from tools.stack.mavlink_udp import MavlinkUdp
 
@@ -156,26 +156,13 @@ class GroundToolLink:
         vx, vy, vz = node.state.velocity.tolist()
         heading = math.degrees(math.atan2(-vy, vx)) % 360.0
         if name == "HEARTBEAT":
-            base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_HIL_ENABLED
-            if armed:
-                base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-            status = mavlink.MAV_STATE_ACTIVE if armed else mavlink.MAV_STATE_STANDBY
-            return mav.heartbeat_encode(
-                mavlink.MAV_TYPE_VTOL_QUADROTOR,
-                mavlink.MAV_AUTOPILOT_PX4,
-                base,
-                custom_mode(tm.mode),
-                status,
-            )
+            return vehicle_heartbeat(mav, tm.mode, armed)
         if name == "SYS_STATUS":
             return mav.sys_status_encode(
                 SENSORS, SENSORS, SENSORS, 0, 65535, -1, -1, 0, 0, 0, 0, 0, 0
             )
         if name == "EXTENDED_SYS_STATE":
-            landed_state = (
-                mavlink.MAV_LANDED_STATE_ON_GROUND if landed else mavlink.MAV_LANDED_STATE_IN_AIR
-            )
-            return mav.extended_sys_state_encode(VTOL_STATES[tm.mode], landed_state)
+            return extended_sys_state(mav, tm.mode, landed)
         if name == "ATTITUDE":
             return mav.attitude_encode(
                 ms, *_euler_frd(s.attitude_quaternion), s.rollspeed, s.pitchspeed, s.yawspeed
