@@ -3,8 +3,11 @@ software, with the checks that decide whether a request fits the state, and the 
 sequence. Pure: it gets the MAVLink numbers and the state, and answers MAV_RESULT and a message for
 STATUSTEXT; the process sends both.
 
-Operator commands act at once, also while the supervisor flies a mission: an operator's Land or
-Return overrides the mission (the supervisor sees the vehicle's mode change in its telemetry).
+Power generation (AWE_START_GENERATION / AWE_STOP_GENERATION, firmware_py/generation.py) is the
+supervisor's: the commander checks and passes the request on. While a generation runs, Land and
+Return stop it (the supervisor flies the paper's landing: glide, transition to hover, back above the
+pad, vertical descent), and Hold and Takeoff are refused, because they would leave the supervisor
+waiting for a phase the drone no longer flies.
 """
 
 from __future__ import annotations
@@ -16,8 +19,15 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from awe_core.params import Params
 from firmware_py.flight_software import FlightSoftware
+from firmware_py.generation import GenerationControl
 from firmware_py.modes import FlightMode
 from firmware_py.vehicle_state import VehicleState
+from links.ground import (
+    AWE_START_GENERATION,
+    AWE_STOP_GENERATION,
+    PHASE_SUB_MODE_BASE,
+    OperatorRequest,
+)
 from links.hil import HOME_ALT_M
 
 #: MAV_CMD_COMPONENT_ARM_DISARM param2 that forces a disarm in the air (PX4, MAVSDK kill).
@@ -43,14 +53,20 @@ def _denied(text: str) -> Answer:
 
 
 class Commander:
-    def __init__(self, params: Params, fsw: FlightSoftware) -> None:
+    def __init__(
+        self, params: Params, fsw: FlightSoftware, generation: GenerationControl | None = None
+    ) -> None:
         self.fsw = fsw
+        self.generation = generation
         self.takeoff_height = params.supervisor.takeoff_altitude
         self.pending_takeoff: float | None = None  # asked while disarmed: climbs when armed
         self.returning = False
 
     def _hovering(self) -> bool:
         return self.fsw.mode in (FlightMode.HOVER, FlightMode.LAND)
+
+    def _generating(self) -> bool:
+        return self.generation is not None and self.generation.running
 
     # --- commands -----------------------------------------------------------------------------
 
@@ -66,6 +82,8 @@ class Commander:
             return self.land(state)
         if command == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             return self.return_to_launch(state)
+        if command in (AWE_START_GENERATION, AWE_STOP_GENERATION):
+            return self.generation_command(command, p)
         if command == mavlink.MAV_CMD_DO_SET_MODE:
             if not (math.isfinite(p[1]) and math.isfinite(p[2])):
                 return _denied("set mode: main and sub mode must be numbers")
@@ -75,6 +93,8 @@ class Commander:
     def set_mode(self, main: int, sub: int, state: VehicleState) -> Answer:
         """A PX4 mode request (DO_SET_MODE or SET_MODE)."""
         mode = (main, sub)
+        if self._generating() and mode in (PX4_HOLD, PX4_TAKEOFF):
+            return _denied("Power generation runs: Land or Return stops it")
         if mode == PX4_HOLD:
             if self.fsw.landed:
                 return ACCEPTED  # holding on the pad: nothing to do
@@ -91,7 +111,21 @@ class Commander:
             return self.takeoff(state, self.takeoff_height)
         if mode == PX4_MISSION:
             return _denied("Mission: power generation runs from the supervisor")
+        if main == 4 and sub >= PHASE_SUB_MODE_BASE:
+            return _denied("AWE phases: start power generation instead")
         return _denied(f"mode {main}.{sub} is not offered by this vehicle")
+
+    def generation_command(self, command: int, p: tuple[float, ...]) -> Answer:
+        """AWE_START_GENERATION (p1 cycles, p2 strategy) or AWE_STOP_GENERATION."""
+        if self.generation is None:
+            return mavlink.MAV_RESULT_UNSUPPORTED, "Power generation needs the supervisor"
+        if command == AWE_STOP_GENERATION:
+            return self.generation.stop()
+        try:
+            request = OperatorRequest.from_params(command, p)
+        except ValueError as exc:
+            return _denied(f"Generation: {exc}")
+        return self.generation.start(request.cycles, request.strategy)
 
     def arm(self, state: VehicleState) -> Answer:
         fsw = self.fsw
@@ -114,6 +148,8 @@ class Commander:
         return mavlink.MAV_RESULT_ACCEPTED, "Disarmed"
 
     def takeoff(self, state: VehicleState, height: float) -> Answer:
+        if self._generating():
+            return _denied("Takeoff refused: power generation runs")
         if height < MIN_TAKEOFF_HEIGHT:
             return _denied(f"Takeoff refused: {height:.1f} m above home is too low")
         if not self.fsw.landed:
@@ -125,6 +161,8 @@ class Commander:
         return mavlink.MAV_RESULT_ACCEPTED, f"Taking off to {height:.0f} m"
 
     def land(self, state: VehicleState) -> Answer:
+        if self._generating():
+            return self.generation.stop()  # type: ignore[union-attr]
         if self.fsw.landed:
             return _denied("Land refused: on the ground")
         if not self._hovering():
@@ -134,6 +172,8 @@ class Commander:
         return mavlink.MAV_RESULT_ACCEPTED, "Landing"
 
     def return_to_launch(self, state: VehicleState) -> Answer:
+        if self._generating():
+            return self.generation.stop()  # type: ignore[union-attr]
         if self.fsw.landed:
             return _denied("Return refused: on the ground")
         if not self._hovering():

@@ -10,13 +10,18 @@ param2 strategy (:data:`STRATEGY_CODES` index; NaN or -1: ``supervisor.strategy`
 
 from __future__ import annotations
 
+from collections.abc import Callable
 from typing import Protocol
 
-#: Operator commands (MAVLink's user range; 31010 is the supervisor's AWE_FLIGHT_COMMAND).
-AWE_START_GENERATION = 31011  # MAV_CMD_USER_2
-AWE_STOP_GENERATION = 31012  # MAV_CMD_USER_3
-#: param2 of AWE_START_GENERATION -> supervisor.strategy. Append-only.
-STRATEGY_CODES: tuple[str, ...] = ("free-flight", "rotation", "climb-descend")
+from pymavlink.dialects.v20 import common as mavlink
+
+from firmware_py.modes import FlightMode
+from links.ground import (  # noqa: F401  (re-exported: the command numbers users look up here)
+    AWE_START_GENERATION,
+    AWE_STOP_GENERATION,
+    STRATEGY_CODES,
+    OperatorRequest,
+)
 
 Answer = tuple[int, str | None]  # MAV_RESULT, text for STATUSTEXT (None: nothing to say)
 
@@ -38,3 +43,73 @@ class GenerationControl(Protocol):
     def stop(self) -> Answer:
         """Stop generating and land at the pad (refused when not running)."""
         ...
+
+
+class SupervisorGeneration:
+    """The vehicle's :class:`GenerationControl`: checks a request against the drone's state, queues
+    it for the supervisor (sent with the next telemetry bundle) and follows the phase the supervisor
+    reports. Pure: the flight-software process moves the requests and reports.
+
+    ``running`` is true while a start waits for the supervisor's answer and while the supervisor
+    reports a phase (any, IDLE included: it may wait on the pad for wind in the window).
+    """
+
+    def __init__(self, fsw: FlightSoftwareView, connected: Callable[[], bool]) -> None:
+        self.fsw = fsw
+        self.connected = connected
+        self.outbox: list[OperatorRequest] = []
+        self.phase: int | None = None  # the supervisor's phase (None: no generation)
+        self.cycle = 0
+        self._pending = False  # a start sent, not answered yet
+
+    @property
+    def running(self) -> bool:
+        return self._pending or self.phase is not None
+
+    def start(self, cycles: int | None, strategy: str | None) -> Answer:
+        fsw = self.fsw
+        if not self.connected():
+            return mavlink.MAV_RESULT_DENIED, "Generation: no supervisor connected"
+        if self.running:
+            return mavlink.MAV_RESULT_DENIED, "Generation already running"
+        if not fsw.armed:
+            return mavlink.MAV_RESULT_DENIED, "Generation: arm first"
+        if not (fsw.landed or fsw.mode == FlightMode.HOVER):
+            return mavlink.MAV_RESULT_DENIED, "Generation: only from the pad or hovering"
+        self.outbox.append(OperatorRequest(AWE_START_GENERATION, cycles, strategy))
+        self._pending = True
+        what = f"{cycles} cycles" if cycles is not None else "default cycles"
+        return mavlink.MAV_RESULT_ACCEPTED, f"Generation: {what}, {strategy or 'default'} reentry"
+
+    def stop(self) -> Answer:
+        if not self.running:
+            return mavlink.MAV_RESULT_DENIED, "Stop generation: not generating"
+        self.outbox.append(OperatorRequest(AWE_STOP_GENERATION))
+        return mavlink.MAV_RESULT_ACCEPTED, "Generation stops: landing at the pad"
+
+    def take_outbox(self) -> tuple[OperatorRequest, ...]:
+        """The requests to send with this telemetry bundle (the outbox is emptied)."""
+        out, self.outbox = tuple(self.outbox), []
+        return out
+
+    # --- the supervisor's side ------------------------------------------------------------------
+
+    def on_ack(self, command: int, result: int) -> None:
+        """The supervisor's COMMAND_ACK for an operator request."""
+        if command == AWE_START_GENERATION:
+            self._pending = False
+
+    def on_report(self, name: str, value: float) -> None:
+        """A NAMED_VALUE_FLOAT of the supervisor: AWE_PHASE (< 0: none) and AWE_CYCLE."""
+        if name == "AWE_PHASE":
+            self.phase = int(value) if value >= 0 else None
+        elif name == "AWE_CYCLE":
+            self.cycle = int(value)
+
+
+class FlightSoftwareView(Protocol):
+    """What :class:`SupervisorGeneration` reads of the flight software."""
+
+    armed: bool
+    landed: bool
+    mode: FlightMode

@@ -481,10 +481,14 @@ class Supervisor:
     request and the phase log (:attr:`phase_log`) for the mission summary.
     """
 
-    def __init__(self, params: Params) -> None:
+    def __init__(self, params: Params, start_phase: Phase = Phase.IDLE) -> None:
+        """``start_phase``: IDLE (on the pad) or TAKEOFF (the drone already hovers: it climbs or
+        moves to the take-off point above the pad, then the mission goes on)."""
+        if start_phase not in (Phase.IDLE, Phase.TAKEOFF):
+            raise ValueError(f"supervisor: cannot start in {start_phase.name}")
         self.params = params
         self.strategy = ReentryStrategy(params.supervisor.strategy)
-        self._phase = Phase.IDLE
+        self._phase = start_phase
         self._cycle = 0
         self._completed_cycles = 0
         self._land_latched = False

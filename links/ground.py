@@ -22,6 +22,11 @@ from links.hil import f32
 Vec3 = tuple[float, float, float]
 
 AWE_FLIGHT_COMMAND = 31010  # MAV_CMD_USER_1
+#: The operator's commands (ground tools -> vehicle -> supervisor; firmware_py/generation.py).
+AWE_START_GENERATION = 31011  # MAV_CMD_USER_2
+AWE_STOP_GENERATION = 31012  # MAV_CMD_USER_3
+#: param2 of AWE_START_GENERATION -> supervisor.strategy. Append-only.
+STRATEGY_CODES: tuple[str, ...] = ("free-flight", "rotation", "climb-descend")
 
 #: FlightMode -> (PX4 main mode, sub mode); AWE modes use AUTO's external sub modes 11-14.
 PX4_MODES: dict[FlightMode, tuple[int, int]] = {
@@ -46,9 +51,58 @@ VTOL_STATES = {
 }
 
 
-def custom_mode(mode: FlightMode) -> int:
-    main, sub = PX4_MODES[mode]
+#: While the supervisor runs a power generation, the ground tools see its phase as the mode:
+#: PX4 main mode AUTO, sub mode PHASE_SUB_MODE_BASE + phase (groundstation.supervisor.Phase), named
+#: in AVAILABLE_MODES. The supervisor link keeps the flight modes (the supervisor reads them).
+PHASE_SUB_MODE_BASE = 20
+
+
+def px4_custom_mode(main: int, sub: int) -> int:
+    """HEARTBEAT.custom_mode of a PX4 (main, sub) mode."""
     return (main << 16) | (sub << 24)
+
+
+def custom_mode(mode: FlightMode) -> int:
+    return px4_custom_mode(*PX4_MODES[mode])
+
+
+def phase_custom_mode(phase: int) -> int:
+    """The ground tools' custom mode while the supervisor is in ``phase``."""
+    return px4_custom_mode(4, PHASE_SUB_MODE_BASE + int(phase))
+
+
+@dataclass(frozen=True, slots=True)
+class ModeName:
+    """One entry of the vehicle's AVAILABLE_MODES (MAVLink standard-modes protocol)."""
+
+    custom_mode: int
+    name: str  # at most 35 characters (AVAILABLE_MODES.mode_name)
+    standard_mode: int = 0  # MAV_STANDARD_MODE_NON_STANDARD
+    selectable: bool = False  # a user may ask for it (else MAV_MODE_PROPERTY_NOT_USER_SELECTABLE)
+
+
+def available_modes(phases: dict[int, str]) -> tuple[ModeName, ...]:
+    """Every mode the vehicle can show, named for the ground tools: the PX4 modes a user may ask
+    for, the flight modes the supervisor commands, and one per AWE phase (``phases``: number ->
+    name, groundstation.supervisor.Phase)."""
+    # standard-mode numbers (MAV_STANDARD_MODE): POSITION_HOLD 1, SAFE_RECOVERY 5, MISSION 6,
+    # LAND 7, TAKEOFF 8 (the development dialect has the enum; common does not)
+    modes = [
+        ModeName(px4_custom_mode(4, 2), "Takeoff", 8, True),
+        ModeName(px4_custom_mode(4, 3), "Hold", 1, True),
+        ModeName(px4_custom_mode(4, 4), "Mission", 6, True),
+        ModeName(px4_custom_mode(4, 5), "Return", 5, True),
+        ModeName(px4_custom_mode(4, 6), "Land", 7, True),
+        ModeName(custom_mode(FlightMode.IDLE), "Ready"),
+        ModeName(custom_mode(FlightMode.TRANSITION_FORWARD), "Transition to flight"),
+        ModeName(custom_mode(FlightMode.FREE_FLIGHT), "Free flight"),
+        ModeName(custom_mode(FlightMode.TRANSITION_BACK), "Transition to hover"),
+        ModeName(custom_mode(FlightMode.TETHERED), "Tethered flight"),
+    ]
+    for number, name in sorted(phases.items()):
+        words = name.replace("_", " ").capitalize()
+        modes.append(ModeName(phase_custom_mode(number), f"AWE {words}"[:35]))
+    return tuple(modes)
 
 
 def flight_mode(custom: int) -> FlightMode:
@@ -70,6 +124,8 @@ class DroneTelemetry:
     landed: bool
     mode: FlightMode
     waypoint_index: int
+    #: the operator's requests the vehicle passes on with this bundle (ground tools -> supervisor)
+    operator: tuple[OperatorRequest, ...] = ()
 
     @property
     def t(self) -> float:
@@ -97,6 +153,50 @@ class DroneTelemetry:
             mode,
             waypoint_index,
         )
+
+
+@dataclass(frozen=True, slots=True)
+class OperatorRequest:
+    """An operator's power-generation request, passed on by the vehicle to the supervisor
+    (COMMAND_LONG AWE_START_GENERATION / AWE_STOP_GENERATION, firmware_py/generation.py).
+
+    ``cycles`` and ``strategy`` (a STRATEGY_CODES name) are None for "the parameter's value" and
+    for a stop.
+    """
+
+    command: int
+    cycles: int | None = None
+    strategy: str | None = None
+
+    def params(self) -> list[float]:
+        """COMMAND_LONG param1..param7."""
+        code = math.nan if self.strategy is None else float(STRATEGY_CODES.index(self.strategy))
+        cycles = math.nan if self.cycles is None else float(self.cycles)
+        return [cycles, code] + [math.nan] * 5
+
+    @staticmethod
+    def from_params(command: int, p: tuple[float, ...] | list[float]) -> OperatorRequest:
+        """Decode COMMAND_LONG params; ValueError with the reason if they are not valid."""
+        if command == AWE_STOP_GENERATION:
+            return OperatorRequest(command)
+        if command != AWE_START_GENERATION:
+            raise ValueError(f"command {command} is not an operator request")
+        cycles = None
+        if math.isfinite(p[0]) and p[0] != 0:
+            if p[0] != int(p[0]) or not 1 <= p[0] <= MAX_CYCLES:
+                raise ValueError(f"cycles must be a whole number in 1..{MAX_CYCLES}, got {p[0]:g}")
+            cycles = int(p[0])
+        strategy = None
+        if math.isfinite(p[1]) and p[1] != -1:
+            if p[1] != int(p[1]) or not 0 <= p[1] < len(STRATEGY_CODES):
+                names = ", ".join(f"{i} {n}" for i, n in enumerate(STRATEGY_CODES))
+                raise ValueError(f"strategy {p[1]:g} unknown ({names})")
+            strategy = STRATEGY_CODES[int(p[1])]
+        return OperatorRequest(command, cycles, strategy)
+
+
+#: Most pumping cycles one request may ask for (a sanity bound on param1).
+MAX_CYCLES = 1000
 
 
 class Action(IntEnum):
@@ -169,14 +269,21 @@ def command_from_params(params: list[float]) -> DroneCommand:
 # --- MAVLink (pymavlink packs and parses; these only map fields) ---------------------------------
 
 
-def vehicle_heartbeat(mav, mode: FlightMode, armed: bool) -> mavlink.MAVLink_message:
-    """The vehicle's HEARTBEAT, PX4 style (HIL: its sensors and actuators are simulated)."""
+def vehicle_heartbeat(
+    mav, mode: FlightMode, armed: bool, custom: int | None = None
+) -> mavlink.MAVLink_message:
+    """The vehicle's HEARTBEAT, PX4 style (HIL: its sensors and actuators are simulated);
+    ``custom``: the custom mode to show instead of the flight mode's (ground tools: the phase)."""
     base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_HIL_ENABLED
     if armed:
         base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
     status = mavlink.MAV_STATE_ACTIVE if armed else mavlink.MAV_STATE_STANDBY
     return mav.heartbeat_encode(
-        mavlink.MAV_TYPE_VTOL_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, base, custom_mode(mode), status
+        mavlink.MAV_TYPE_VTOL_QUADROTOR,
+        mavlink.MAV_AUTOPILOT_PX4,
+        base,
+        custom_mode(mode) if custom is None else custom,
+        status,
     )
 
 
@@ -186,7 +293,8 @@ def extended_sys_state(mav, mode: FlightMode, landed: bool) -> mavlink.MAVLink_m
 
 
 def telemetry_messages(mav, tm: DroneTelemetry) -> list:
-    """HEARTBEAT, LOCAL_POSITION_NED, VFR_HUD, EXTENDED_SYS_STATE and MISSION_CURRENT."""
+    """HEARTBEAT, LOCAL_POSITION_NED, VFR_HUD, EXTENDED_SYS_STATE, MISSION_CURRENT and the
+    operator's requests (COMMAND_LONG to the supervisor, ids 0: whoever reads the link)."""
     x, y, z = tm.position
     vx, vy, vz = tm.velocity
     speed = math.hypot(vx, vy)
@@ -198,7 +306,7 @@ def telemetry_messages(mav, tm: DroneTelemetry) -> list:
         mav.vfr_hud_encode(tm.airspeed, speed, heading, 0, z, vz),
         extended_sys_state(mav, tm.mode, tm.landed),
         mav.mission_current_encode(tm.waypoint_index),
-    ]
+    ] + [mav.command_long_encode(0, 0, r.command, 0, *r.params()) for r in tm.operator]
 
 
 class TelemetryAssembler:
@@ -207,10 +315,19 @@ class TelemetryAssembler:
 
     def __init__(self) -> None:
         self._parts: dict[str, object] = {}
+        self._operator: list[OperatorRequest] = []
+        self.refused: list[tuple[int, str]] = []  # operator requests that did not decode
 
     def add(self, msg) -> DroneTelemetry | None:
         """Feed one message; returns the telemetry when ``msg`` ends a complete bundle."""
         kind = msg.get_type()
+        if kind == "COMMAND_LONG":
+            try:
+                params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6)
+                self._operator.append(OperatorRequest.from_params(msg.command, params))
+            except ValueError as exc:
+                self.refused.append((msg.command, str(exc)))
+            return None
         if kind != "TIMESYNC":
             self._parts[kind] = msg
             return None
@@ -220,6 +337,7 @@ class TelemetryAssembler:
             return None
         hb, pos, hud, ext = (p[k] for k in needed)
         wp = p.get("MISSION_CURRENT")
+        operator, self._operator = tuple(self._operator), []
         return DroneTelemetry(
             time_usec=msg.ts1 // 1000,
             position=(pos.x, -pos.y, -pos.z),
@@ -229,4 +347,5 @@ class TelemetryAssembler:
             landed=ext.landed_state == mavlink.MAV_LANDED_STATE_ON_GROUND,
             mode=flight_mode(hb.custom_mode),
             waypoint_index=0 if wp is None else wp.seq,
+            operator=operator,
         )

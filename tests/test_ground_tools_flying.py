@@ -74,3 +74,43 @@ def test_mavsdk_arms_takes_off_and_lands(awe_stack):
         action.land()
         until(lambda: not telemetry.in_air(), 90, "did not land")
         until(lambda: not telemetry.armed(), 20, "not disarmed after touchdown")
+
+
+def test_a_ground_station_starts_power_generation_and_returns_it_from_traction(awe_stack):
+    """awe-sitl up: the AWE phases are named modes; start power generation from the pad (refused
+    while disarmed and when already running), see the phases and the tether telemetry, Hold refused
+    while it runs, Return from taut-tether flight: the supervisor lands the drone on the pad."""
+    from groundstation.supervisor import Phase
+    from links.ground import AWE_START_GENERATION, phase_custom_mode
+
+    gcs = awe_stack.client
+    request = mavlink.MAV_CMD_REQUEST_MESSAGE
+    assert command(gcs, request, 435, 0) == mavlink.MAV_RESULT_ACCEPTED  # AVAILABLE_MODES
+    first = receive(gcs, "AVAILABLE_MODES")
+    modes = {first.mode_index: first}
+    while len(modes) < first.number_modes:
+        m = receive(gcs, "AVAILABLE_MODES")
+        modes[m.mode_index] = m
+    names = {m.custom_mode: m.mode_name for m in modes.values()}
+    traction = phase_custom_mode(Phase.TRACTION)
+    assert names[traction] == "AWE Traction" and names[(4 << 16) | (3 << 24)] == "Hold"
+
+    assert command(gcs, AWE_START_GENERATION, 1, 0) == mavlink.MAV_RESULT_DENIED  # disarmed
+    assert "arm first" in receive(gcs, "STATUSTEXT").text
+    assert command(gcs, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED
+    assert command(gcs, AWE_START_GENERATION, 1, 0) == mavlink.MAV_RESULT_ACCEPTED
+    assert command(gcs, AWE_START_GENERATION, 1, 0) == mavlink.MAV_RESULT_DENIED  # running
+    heartbeat_where(gcs, lambda m: m.custom_mode == traction, 120)
+    assert receive(gcs, "CURRENT_MODE", 5).custom_mode == traction
+    pull = receive(gcs, "NAMED_VALUE_FLOAT", 10, where=lambda m: m.name == "TETHER_F")
+    assert pull.value > 50.0  # N: the tether pulls in traction
+    assert command(gcs, mavlink.MAV_CMD_DO_SET_MODE, 1, 4, 3) == mavlink.MAV_RESULT_DENIED  # Hold
+    rtl = mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH
+    assert command(gcs, rtl) == mavlink.MAV_RESULT_ACCEPTED  # from taut-tether flight
+    heartbeat_where(gcs, lambda m: m.custom_mode == phase_custom_mode(Phase.LANDED), 150)
+    on_ground = mavlink.MAV_LANDED_STATE_ON_GROUND
+    receive(gcs, "EXTENDED_SYS_STATE", 10, where=lambda m: m.landed_state == on_ground)
+    position = receive(gcs, "LOCAL_POSITION_NED", 5)
+    assert math.hypot(position.x, position.y) < 2.0  # on the pad
+    ready = (4 << 16) | (1 << 24)
+    heartbeat_where(gcs, lambda m: m.custom_mode == ready, 10)  # generation over: flight mode

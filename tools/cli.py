@@ -13,7 +13,7 @@ from awe_core.schedule import Schedule
 
 MISSIONS = ("hover-demo", "plant-demo", "pumping")
 #: Missions the supervisor process can run (plant-demo has no flight software: in-process only).
-STACK_MISSIONS = ("hover-demo", "pumping", "idle")
+STACK_MISSIONS = ("hover-demo", "pumping", "idle", "operator")
 COMPONENT_HELP = {
     "sim": "the plant process (HIL endpoint, winch drive, ground truth)",
     "firmware": "the flight-software process (fixed-rate loop)",
@@ -125,12 +125,15 @@ def build_parser() -> argparse.ArgumentParser:
 def make_mission(name: str, params: Params, progress: bool, max_time: float):
     from tools.missions.hover_demo import HoverDemo
     from tools.missions.mission import HoldMission
+    from tools.missions.operator import OperatorMission
     from tools.missions.pumping import PumpingMission
 
     if name == "hover-demo":
         return HoverDemo(params, progress=progress)
     if name == "idle":
         return HoldMission()
+    if name == "operator":
+        return OperatorMission(params, progress=progress)
     return PumpingMission(params, progress=progress, max_time=max_time)
 
 
@@ -198,7 +201,7 @@ def _cmd_up(args: argparse.Namespace, params: Params) -> int:
         file=sys.stderr,
     )
     _, result = run_stack(
-        out, ["--mission", "idle"], args.instance, True, args.speed, not args.quiet
+        out, ["--mission", "operator"], args.instance, True, args.speed, not args.quiet
     )
     if result.interrupted:
         print("awe-sitl up: stopped", file=sys.stderr)

@@ -16,6 +16,7 @@ At every physics step where a controller runs (awe_core.schedule), in this order
 
 from __future__ import annotations
 
+import dataclasses
 from pathlib import Path
 from typing import Any
 
@@ -26,7 +27,7 @@ from firmware_py.flight_node import FLIGHT_COLUMNS, FlightNode, SteppedFlightSof
 from firmware_py.flight_software import Telemetry
 from firmware_py.vehicle_state import VehicleState
 from groundstation.winch_node import WinchNode
-from links.ground import DroneCommand, command_from_params
+from links.ground import DroneCommand, OperatorRequest, command_from_params
 from links.winch import WinchSetpoint
 from sim.simulator import PLANT_COLUMNS, Simulator
 from tools.missions.mission import MISSION_COLUMNS, HoldMission, Mission, MissionInputs, TruthView
@@ -65,6 +66,9 @@ class ClosedLoop:
         # a mission instant's answer takes effect at the next flight-software / winch instant
         self._commands: list[DroneCommand] = []
         self._setpoint: WinchSetpoint | None = None
+        #: operator requests for the next mission instant (what the vehicle passes on from the
+        #: ground tools across processes; tests put them here)
+        self.operator: list[OperatorRequest] = []
 
     # --- views for tests and benches ----------------------------------------------------------
 
@@ -111,6 +115,9 @@ class ClosedLoop:
         if k % s.mission == 0:
             assert drive is not None
             drone = self.flight.ground_telemetry()
+            if self.operator:
+                drone = dataclasses.replace(drone, operator=tuple(self.operator))
+                self.operator.clear()
             inputs = MissionInputs(
                 t=drone.t,  # from the time stamp in us, as across processes
                 drone=drone,

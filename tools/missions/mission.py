@@ -51,6 +51,11 @@ class MissionOutput:
     commands: list[DroneCommand] = field(default_factory=list)
     winch: WinchSetpoint | None = None
     events: list[str] = field(default_factory=list)  # for the operator (STATUSTEXT), <= 50 chars
+    #: the MAV_RESULT for each of the bundle's operator requests (drone.operator), in order; the
+    #: supervisor process answers UNSUPPORTED for the ones a mission leaves out
+    answers: list[int] = field(default_factory=list)
+    phase: int | None = None  # the power generation's phase (None: no generation running)
+    cycle: int = 0  # its pumping cycle
 
 
 def forward_drone_state(time_usec: int, mode: WinchMode, drone: DroneTelemetry) -> WinchSetpoint:

@@ -22,6 +22,8 @@ import math
 import sys
 from typing import Any
 
+from pymavlink.dialects.v20 import common as mavlink
+
 from awe_core.params import Params
 from firmware_py.modes import FlightMode
 from groundstation.supervisor import (
@@ -32,7 +34,7 @@ from groundstation.supervisor import (
     SupervisorOutput,
     gate_names,
 )
-from links.ground import Action, DroneCommand
+from links.ground import AWE_STOP_GENERATION, Action, DroneCommand
 from sim.plant import WINCH_ENERGY
 from tools.missions.mission import MissionInputs, MissionOutput, forward_drone_state
 
@@ -67,9 +69,15 @@ PROGRESS_PERIOD = 10.0
 class PumpingMission:
     name = "pumping"
 
-    def __init__(self, params: Params, progress: bool = True, max_time: float = 900.0) -> None:
+    def __init__(
+        self, params: Params, progress: bool = True, max_time: float = 900.0, airborne: bool = False
+    ) -> None:
+        """``max_time``: simulated time [s] after which the mission gives up; ``airborne``: the
+        drone already hovers (an operator's start from Hold): no arming, the supervisor starts at
+        TAKEOFF and the drone moves to the take-off point."""
         self.params = params
-        self.supervisor = Supervisor(params)
+        self.airborne = airborne
+        self.supervisor = Supervisor(params, Phase.TAKEOFF if airborne else Phase.IDLE)
         self.progress = progress
         self._next_progress = 0.0
         self.max_time = max_time
@@ -86,7 +94,7 @@ class PumpingMission:
         self._phase_start = (0.0, 0.0)  # time [s] and winch energy [J] at the phase's start
         self._phase_rotor_energy = 0.0
         self._phase_push_energy = 0.0
-        self._armed = False
+        self._armed = airborne
         self._pattern: tuple[float, ...] = self._traction_pattern()  # what the drone aims at
         # traction means for Loyd's bound (truth, metrics only): samples, elevation, cL, cD, wind
         self._traction_sums = [0.0, 0.0, 0.0, 0.0, 0.0]
@@ -155,6 +163,8 @@ class PumpingMission:
         s = self.params.supervisor
         airspeed = self.params.control.flight_speed
         if request == DroneRequest.TAKEOFF:
+            if not inputs.drone.landed:  # started from hover: go to the take-off point
+                return [DroneCommand.make(Action.HOVER_TO, *target, 0.0)]
             return [DroneCommand.make(Action.TAKEOFF, target[2])]
         if request in (DroneRequest.HOVER_TO, DroneRequest.HOVER_TO_PAD):
             # the upper wing faces the opposite way of the crosswind dash (+ azimuth)
@@ -181,9 +191,31 @@ class PumpingMission:
 
     # --- the tick ------------------------------------------------------------------------------
 
+    def stop(self) -> str:
+        """The operator's stop: land (the supervisor's abort path); before take-off, end here."""
+        if self.supervisor.phase == Phase.IDLE:
+            self.failure = "stopped by the operator before take-off"
+            self.done = True
+            return "Generation stopped on the pad"
+        self.supervisor.request_land()
+        return "Generation stops: landing"
+
+    def _operator(self, inputs: MissionInputs) -> tuple[list[int], list[str]]:
+        """Answers and events for the operator's requests of this bundle."""
+        answers, events = [], []
+        for request in inputs.drone.operator:
+            if request.command == AWE_STOP_GENERATION:
+                events.append(self.stop())
+                answers.append(mavlink.MAV_RESULT_ACCEPTED)
+            else:
+                events.append("Generation already running")
+                answers.append(mavlink.MAV_RESULT_DENIED)
+        return answers, events
+
     def update(self, inputs: MissionInputs) -> MissionOutput:
         self.t = inputs.t
         truth = inputs.truth
+        answers, operator_events = self._operator(inputs)
         commands: list[DroneCommand] = []
         if not self._armed:  # the operator arms the drone on the pad
             commands.append(DroneCommand.make(Action.ARM))
@@ -224,10 +256,12 @@ class PumpingMission:
             self.failure = f"not landed after {self.max_time:.0f} s"
             self.done = True
         winch = forward_drone_state(inputs.drone.time_usec, out.winch_mode, inputs.drone)
-        events = [f"Phase {out.phase.name} (cycle {out.cycle})"] if out.first_entry else []
+        events = operator_events
+        if out.first_entry:
+            events.append(f"Phase {out.phase.name} (cycle {out.cycle})")
         if self.failure is not None:
             events.append(f"Failed: {self.failure}"[:50])
-        return MissionOutput(commands, winch, events)
+        return MissionOutput(commands, winch, events, answers, int(out.phase), out.cycle)
 
     def _measure(self, out: SupervisorOutput, inputs: MissionInputs) -> None:
         """Metrics from the ground truth (never used for decisions)."""

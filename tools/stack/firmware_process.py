@@ -14,12 +14,15 @@ measured and written to flight_timing.csv.
 from __future__ import annotations
 
 import contextlib
+import dataclasses
 import time
 from collections.abc import Callable
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from firmware_py.flight_node import FLIGHT_COLUMNS, FlightNode
+from firmware_py.flight_software import FlightSoftware
+from firmware_py.generation import SupervisorGeneration
 from links.ground import AWE_FLIGHT_COMMAND, command_from_params, telemetry_messages
 from links.hil import HilSample, actuator_message, hil_sample_from_messages
 from tools.run_folder import TimeSeriesLog
@@ -88,6 +91,10 @@ class GroundLink:
         )
         self.commands = 0
         self.relay: Callable[[mavlink.MAVLink_message], None] | None = None
+        # the operator's power-generation requests go to the supervisor with the telemetry
+        self.generation: SupervisorGeneration | None = None
+        if isinstance(node.fsw, FlightSoftware):
+            self.generation = SupervisorGeneration(node.fsw, lambda: self.udp.peer is not None)
 
     def wait_for_supervisor(self, timeout: float) -> None:
         def connected(msgs: list) -> bool | None:
@@ -99,6 +106,8 @@ class GroundLink:
     def send_telemetry(self, time_usec: int) -> None:
         mav = self.udp.mav
         tm = self.node.ground_telemetry()
+        if self.generation is not None:
+            tm = dataclasses.replace(tm, operator=self.generation.take_outbox())
         self.udp.send(*telemetry_messages(mav, tm), mav.timesync_encode(0, time_usec * 1000))
 
     def handle(self, msgs: list, time_usec: int | None = None) -> bool:
@@ -108,8 +117,13 @@ class GroundLink:
             kind = m.get_type()
             if kind == "COMMAND_LONG":
                 self._command(m)
-            elif kind in RELAYED and self.relay is not None:
-                self.relay(m)
+            elif kind == "COMMAND_ACK" and self.generation is not None:
+                self.generation.on_ack(m.command, m.result)
+            elif kind in RELAYED:
+                if kind == "NAMED_VALUE_FLOAT" and self.generation is not None:
+                    self.generation.on_report(m.name, m.value)
+                if self.relay is not None:
+                    self.relay(m)
             elif kind == "TIMESYNC" and m.tc1 != 0 and time_usec is not None:
                 answered = answered or m.ts1 == time_usec * 1000
         return answered
@@ -152,7 +166,7 @@ def run_firmware(ctx: ComponentContext) -> None:
     ground = GroundLink(ctx, node)
     tools = GroundToolLink(
         node, ctx.host, (ctx.ports.gcs, ctx.ports.api), st.system_id, COMPONENT_ID,
-        ctx.out / "ground.tlog",
+        ctx.out / "ground.tlog", ground.generation,
     )  # fmt: skip
     ground.relay = tools.relay
     with TimeSeriesLog(ctx.out / "flight.csv", FLIGHT_COLUMNS) as log, contextlib.closing(tools):

@@ -20,12 +20,21 @@ from pathlib import Path
 from typing import BinaryIO
 
 from pymavlink.dialects.v20 import common as mavlink
+from pymavlink.dialects.v20 import development
 
 from awe_core.rotor_geometry import RPM_TO_RAD_S
 from firmware_py.commander import Commander
 from firmware_py.flight_node import FlightNode
 from firmware_py.flight_software import FlightSoftware
-from links.ground import extended_sys_state, vehicle_heartbeat
+from firmware_py.generation import GenerationControl
+from groundstation.supervisor import Phase
+from links.ground import (
+    available_modes,
+    custom_mode,
+    extended_sys_state,
+    phase_custom_mode,
+    vehicle_heartbeat,
+)
 from links.hil import HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG
 from tools.stack.mavlink_udp import MavlinkUdp
 
@@ -42,8 +51,10 @@ DEFAULT_RATES = {
     "VFR_HUD": 4.0,
     "HOME_POSITION": 0.5,
     "BATTERY_STATUS": 0.5,
+    "CURRENT_MODE": 1.0,
+    "AVAILABLE_MODES_MONITOR": 0.2,
 }
-MSG_ID = {name: getattr(mavlink, f"MAVLINK_MSG_ID_{name}") for name in DEFAULT_RATES}
+MSG_ID = {name: getattr(development, f"MAVLINK_MSG_ID_{name}") for name in DEFAULT_RATES}
 NAME_OF_ID = {i: name for name, i in MSG_ID.items()}
 #: Sensors present, enabled and healthy (SYS_STATUS): IMU, magnetometer, pressures, GPS, motors,
 #: attitude and position estimates, and the pre-arm check bit MAVSDK reads for "armable".
@@ -65,6 +76,8 @@ CAPABILITIES = (
     | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
 )
 FLIGHT_SW_VERSION = (0 << 24) | (1 << 16) | (0 << 8) | 0  # 0.1.0, development
+#: The modes the tools can name (MAVLink standard-modes protocol: AVAILABLE_MODES, CURRENT_MODE).
+MODES = available_modes({int(p): p.name for p in Phase})
 
 
 class TlogWriter:
@@ -98,7 +111,8 @@ def _euler_frd(q: tuple[float, float, float, float]) -> tuple[float, float, floa
 
 class GroundToolLink:
     def __init__(self, node: FlightNode, host: str, ports: tuple[int, int], system_id: int,
-                 component_id: int, tlog: Path) -> None:  # fmt: skip
+                 component_id: int, tlog: Path,
+                 generation: GenerationControl | None = None) -> None:  # fmt: skip
         self.node = node
         self.endpoints = [MavlinkUdp(system_id, component_id, peer=(host, port)) for port in ports]
         self.system_id = system_id
@@ -113,9 +127,13 @@ class GroundToolLink:
         self._due = dict.fromkeys(DEFAULT_RATES, 0)
         self.received = 0
         fsw = node.fsw
-        self.commander = Commander(node.params, fsw) if isinstance(fsw, FlightSoftware) else None
-        self._shown: tuple[bool, int] | None = None  # (armed, mode) of the last HEARTBEAT
+        self.generation = generation
+        self.commander = None
+        if isinstance(fsw, FlightSoftware):
+            self.commander = Commander(node.params, fsw, generation)
+        self._shown: tuple[bool, int] | None = None  # (armed, custom mode) of the last HEARTBEAT
         self._said: list[tuple[str, int]] = []  # STATUSTEXT to send after the COMMAND_ACK
+        self._after_ack: list[mavlink.MAVLink_message] = []  # replies that follow the ACK
 
     # --- streams ----------------------------------------------------------------------------
 
@@ -126,9 +144,10 @@ class GroundToolLink:
             text = self.commander.step(self.node.state)
             if text:
                 self.status(text)
-        shown = (bool(getattr(self.node.fsw, "armed", False)), int(self.node.telemetry.mode))
+        shown = (bool(getattr(self.node.fsw, "armed", False)), self.custom_mode())
         if shown != self._shown:
             self._due["HEARTBEAT"] = 0
+            self._due["CURRENT_MODE"] = 0
             self._shown = shown
         msgs = []
         for name, interval in self.intervals.items():
@@ -143,6 +162,14 @@ class GroundToolLink:
                 for m in batch:
                     self._handle(ep, m)
 
+    def custom_mode(self) -> int:
+        """The mode the tools see: the supervisor's phase while a power generation runs, else the
+        flight mode."""
+        phase = getattr(self.generation, "phase", None)
+        if phase is not None:
+            return phase_custom_mode(phase)
+        return custom_mode(self.node.telemetry.mode)
+
     def message(self, name: str) -> mavlink.MAVLink_message:
         """The message ``name`` now (any of DEFAULT_RATES and AUTOPILOT_VERSION)."""
         node = self.node
@@ -156,7 +183,13 @@ class GroundToolLink:
         vx, vy, vz = node.state.velocity.tolist()
         heading = math.degrees(math.atan2(-vy, vx)) % 360.0
         if name == "HEARTBEAT":
-            return vehicle_heartbeat(mav, tm.mode, armed)
+            return vehicle_heartbeat(mav, tm.mode, armed, self.custom_mode())
+        if name == "CURRENT_MODE":
+            mode = self.custom_mode()
+            standard = next((m.standard_mode for m in MODES if m.custom_mode == mode), 0)
+            return development.MAVLink_current_mode_message(standard, mode, mode)
+        if name == "AVAILABLE_MODES_MONITOR":
+            return development.MAVLink_available_modes_monitor_message(1)  # the list never changes
         if name == "SYS_STATUS":
             return mav.sys_status_encode(
                 SENSORS, SENSORS, SENSORS, 0, 65535, -1, -1, 0, 0, 0, 0, 0, 0
@@ -241,6 +274,9 @@ class GroundToolLink:
             )
             if reply is not None:
                 ep.send(self.message(reply))
+            if self._after_ack:
+                ep.send(*self._after_ack)
+                self._after_ack.clear()
             self._flush_said()
 
     def _for_us(self, m: mavlink.MAVLink_message) -> bool:
@@ -273,6 +309,12 @@ class GroundToolLink:
             msg_id = int(p[0]) if math.isfinite(p[0]) else -1
             if msg_id == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
                 return mavlink.MAV_RESULT_ACCEPTED, "AUTOPILOT_VERSION"
+            if msg_id == development.MAVLINK_MSG_ID_AVAILABLE_MODES:
+                index = int(p[1]) if math.isfinite(p[1]) else -1
+                if not 0 <= index <= len(MODES):
+                    return mavlink.MAV_RESULT_DENIED, None
+                self._after_ack += self._modes(index)
+                return mavlink.MAV_RESULT_ACCEPTED, None
             if msg_id in NAME_OF_ID:
                 return mavlink.MAV_RESULT_ACCEPTED, NAME_OF_ID[msg_id]
             return mavlink.MAV_RESULT_UNSUPPORTED, None
@@ -293,6 +335,20 @@ class GroundToolLink:
             self._due[name] = 0
             return mavlink.MAV_RESULT_ACCEPTED, None
         return mavlink.MAV_RESULT_UNSUPPORTED, None
+
+    def _modes(self, index: int) -> list[mavlink.MAVLink_message]:
+        """AVAILABLE_MODES: every mode (``index`` 0) or the one of 1-based ``index``."""
+        chosen = range(len(MODES)) if index == 0 else [index - 1]
+        msgs = []
+        for i in chosen:
+            m = MODES[i]
+            props = 0 if m.selectable else development.MAV_MODE_PROPERTY_NOT_USER_SELECTABLE
+            msgs.append(
+                development.MAVLink_available_modes_message(
+                    len(MODES), i + 1, m.standard_mode, m.custom_mode, props, m.name.encode()
+                )
+            )
+        return msgs
 
     def close(self) -> None:
         self.tlog.close()

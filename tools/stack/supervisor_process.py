@@ -18,7 +18,13 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from links.ground import AWE_FLIGHT_COMMAND, DroneTelemetry, TelemetryAssembler
 from links.winch import Anemometer, Truth, WinchReport, WinchSetpoint
-from tools.missions.mission import MISSION_COLUMNS, Mission, MissionInputs, TruthView
+from tools.missions.mission import (
+    MISSION_COLUMNS,
+    Mission,
+    MissionInputs,
+    MissionOutput,
+    TruthView,
+)
 from tools.run_folder import TimeSeriesLog, write_json
 from tools.stack.component import ComponentContext
 from tools.stack.mavlink_udp import MavlinkUdp
@@ -48,10 +54,13 @@ def _next_telemetry(
     return ground.wait_for(bundle, timeout, "telemetry from the flight software", hello)
 
 
-def _operator_messages(mav, tm: DroneTelemetry, winch: WinchReport, events: list[str]) -> list:
-    """Tether and winch telemetry (NAMED_VALUE_FLOAT) and the mission's events (STATUSTEXT)."""
+def _operator_messages(mav, tm: DroneTelemetry, winch: WinchReport, out: MissionOutput) -> list:
+    """Tether and winch telemetry and the generation's phase and cycle (NAMED_VALUE_FLOAT), the
+    mission's events (STATUSTEXT) and its answers to the operator's requests (COMMAND_ACK)."""
     ms = tm.time_usec // 1000
     values = (
+        (b"AWE_PHASE", -1.0 if out.phase is None else float(out.phase)),  # < 0: no generation
+        (b"AWE_CYCLE", float(out.cycle)),
         (b"TETHER_F", winch.tether_force),  # N
         (b"TETHER_L", winch.tether_length),  # m
         (b"REEL_V", winch.reel_speed),  # m/s, > 0 reels out
@@ -59,7 +68,13 @@ def _operator_messages(mav, tm: DroneTelemetry, winch: WinchReport, events: list
         (b"WINCH_MODE", float(winch.mode)),
     )
     msgs = [mav.named_value_float_encode(ms, name, value) for name, value in values]
-    msgs += [mav.statustext_encode(mavlink.MAV_SEVERITY_NOTICE, e[:50].encode()) for e in events]
+    msgs += [
+        mav.statustext_encode(mavlink.MAV_SEVERITY_NOTICE, e[:50].encode()) for e in out.events
+    ]
+    # a job that does not take operator requests answers UNSUPPORTED
+    answers = out.answers + [mavlink.MAV_RESULT_UNSUPPORTED] * (len(tm.operator) - len(out.answers))
+    for request, result in zip(tm.operator, answers, strict=True):
+        msgs.append(mav.command_ack_encode(request.command, result, 0, 0, 0, 0))
     return msgs
 
 
@@ -101,6 +116,14 @@ def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:
                     truth=TruthView(latest["t"]),  # type: ignore[arg-type]
                 )
                 out = mission.update(inputs)
+                for command, reason in assembler.refused:  # operator requests that did not decode
+                    out.events.append(f"Refused: {reason}"[:50])
+                    ground.send(
+                        ground.mav.command_ack_encode(
+                            command, mavlink.MAV_RESULT_DENIED, 0, 0, 0, 0
+                        )
+                    )
+                assembler.refused.clear()
                 for cmd in out.commands:
                     ground.send(
                         ground.mav.command_long_encode(
@@ -108,7 +131,7 @@ def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:
                         )
                     )
                 # for the operator: the vehicle relays these to the ground tools
-                ground.send(*_operator_messages(ground.mav, tm, inputs.winch, out.events))
+                ground.send(*_operator_messages(ground.mav, tm, inputs.winch, out))
                 log.write(mission.log_row())
                 if mission.done:
                     break

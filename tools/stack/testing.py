@@ -47,7 +47,7 @@ def free_instance(start: int | None = None) -> int:
 def mavlink_client(port: int):
     """A pymavlink connection listening where the vehicle sends (ids of a ground station)."""
     return mavutil.mavlink_connection(
-        f"udpin:127.0.0.1:{port}", source_system=255, source_component=190, dialect="common"
+        f"udpin:127.0.0.1:{port}", source_system=255, source_component=190, dialect="development"
     )
 
 

@@ -1,0 +1,84 @@
+"""The ``up`` job: the supervisor waits for the operator. Idle, it keeps the winch in low force on
+the drone's telemetry (as :class:`HoldMission`); an operator's AWE_START_GENERATION (passed on by
+the vehicle, links.ground.OperatorRequest) starts a :class:`PumpingMission` with the requested
+cycles and strategy, from the pad or from hover; AWE_STOP_GENERATION (or Land / Return in a ground
+tool) lands it. When a generation has landed the job is idle again, ready for the next one.
+"""
+
+from __future__ import annotations
+
+import dataclasses
+from typing import Any
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from awe_core.params import Params
+from links.ground import AWE_START_GENERATION
+from tools.missions.mission import HoldMission, MissionInputs, MissionOutput
+from tools.missions.pumping import PumpingMission
+
+#: Simulated time one generation may take before it gives up [s] (as ``run --max-time``).
+GENERATION_TIME_LIMIT = 1800.0
+
+
+class OperatorMission:
+    name = "operator"
+    done = False  # runs until the stack is stopped
+
+    def __init__(self, params: Params, progress: bool = True) -> None:
+        self.params = params
+        self.progress = progress
+        self.idle = HoldMission()
+        self.active: PumpingMission | None = None
+        self.generations: list[dict[str, Any]] = []  # the summary of each finished generation
+        self.t = 0.0
+
+    def _start(self, inputs: MissionInputs, cycles: int | None, strategy: str | None) -> str:
+        s = self.params.supervisor
+        supervisor = dataclasses.replace(
+            s,
+            cycles=s.cycles if cycles is None else cycles,
+            strategy=s.strategy if strategy is None else strategy,
+        )
+        params = dataclasses.replace(self.params, supervisor=supervisor)
+        self.active = PumpingMission(
+            params,
+            progress=self.progress,
+            max_time=inputs.t + GENERATION_TIME_LIMIT,
+            airborne=not inputs.drone.landed,
+        )
+        return f"Generation: {supervisor.cycles} cycles, {supervisor.strategy}"
+
+    def update(self, inputs: MissionInputs) -> MissionOutput:
+        self.t = inputs.t
+        if self.active is None:
+            out = self.idle.update(inputs)
+            for request in inputs.drone.operator:
+                if request.command == AWE_START_GENERATION and self.active is None:
+                    out.events.append(self._start(inputs, request.cycles, request.strategy))
+                    out.answers.append(mavlink.MAV_RESULT_ACCEPTED)
+                else:
+                    out.events.append(
+                        "Not generating" if self.active is None else "Already started"
+                    )
+                    out.answers.append(mavlink.MAV_RESULT_DENIED)
+            return out
+        out = self.active.update(inputs)
+        if self.active.done:
+            summary = self.active.summary()
+            self.generations.append(summary)
+            out.events.append(
+                f"Generation ended: {summary['completed_cycles']} cycles"
+                + ("" if summary["completed"] else " (incomplete)")
+            )
+            self.active = None
+        return out
+
+    def log_row(self) -> list[float]:
+        if self.active is not None and self.active.output is not None:
+            return self.active.log_row()
+        return self.idle.log_row()
+
+    def summary(self) -> dict[str, Any]:
+        running = [] if self.active is None else [self.active.summary()]
+        return {"job": self.name, "duration_s": self.t, "generations": self.generations + running}
