@@ -5,10 +5,11 @@ back. Every message in and out is written to ``ground.tlog`` in the run folder.
 
 Served: the streams below (rates in simulated time, SET_MESSAGE_INTERVAL changes them),
 REQUEST_MESSAGE (AUTOPILOT_VERSION, HOME_POSITION and any streamed message), GET_HOME_POSITION,
-PING, and through :class:`firmware_py.commander.Commander` arm/disarm, take-off, land, return and
-the PX4 modes Takeoff, Hold, Land, Return (DO_SET_MODE and SET_MODE), each refusal with a
-STATUSTEXT saying why. Every other command is acknowledged UNSUPPORTED, so a tool does not wait for
-its timeout. Parameters and missions for ground tools are not served yet (docs/links.md).
+PING, AVAILABLE_MODES (the mode names, AWE phases included: MAVLink's standard-modes protocol),
+and through :class:`firmware_py.commander.Commander` arm/disarm, take-off, land, return, the PX4
+modes Takeoff, Hold, Land, Return (DO_SET_MODE and SET_MODE) and the operator's power-generation
+commands, each refusal with a STATUSTEXT saying why. Every other command is acknowledged
+UNSUPPORTED, so a tool does not wait for its timeout.
 """
 
 from __future__ import annotations
