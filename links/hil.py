@@ -357,4 +357,10 @@ def actuator_message(mav, a: ActuatorControls, lockstep: bool):
 
 
 def actuators_from_message(msg) -> ActuatorControls:
-    return ActuatorControls(msg.time_usec, tuple(msg.controls), bool(msg.mode & MODE_ARMED))
+    """The actuator commands of a HIL_ACTUATOR_CONTROLS; ValueError if one is not a number or out
+    of its range (rotor speeds in [0, 1] of the maximum, surfaces in [-1, 1])."""
+    controls = tuple(msg.controls)
+    rotors, surfaces = controls[0:4], controls[4:7]
+    if not all(0.0 <= c <= 1.0 for c in rotors) or not all(-1.0 <= c <= 1.0 for c in surfaces):
+        raise ValueError(f"HIL_ACTUATOR_CONTROLS out of range or not a number: {controls[:7]}")
+    return ActuatorControls(msg.time_usec, controls, bool(msg.mode & MODE_ARMED))

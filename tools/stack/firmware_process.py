@@ -28,7 +28,7 @@ from links.hil import HilSample, actuator_message, hil_sample_from_messages
 from tools.run_folder import TimeSeriesLog
 from tools.stack.component import ComponentContext
 from tools.stack.gcs_link import GroundToolLink
-from tools.stack.mavlink_udp import MavlinkUdp
+from tools.stack.mavlink_udp import MavlinkUdp, link_counters
 
 COMPONENT_ID = mavlink.MAV_COMP_ID_AUTOPILOT1
 #: The supervisor's operator messages, passed on to the ground tools as the vehicle's own.
@@ -74,10 +74,7 @@ class HilReceiver:
         return self.hil.wait_for(self.feed, timeout, "HIL sample from the simulator", hello)
 
     def newest(self) -> HilSample | None:
-        newest = None
-        while msgs := self.hil.recv(0.0):
-            newest = self.feed(msgs) or newest
-        return newest
+        return self.feed(self.hil.pending())
 
 
 class GroundLink:
@@ -87,7 +84,10 @@ class GroundLink:
         self.ctx = ctx
         self.node = node
         self.udp = MavlinkUdp(
-            ctx.params.stack.system_id, COMPONENT_ID, bind=(ctx.host, ctx.ports.ground)
+            ctx.params.stack.system_id,
+            COMPONENT_ID,
+            bind=(ctx.host, ctx.ports.ground),
+            only_peer=True,
         )
         self.commands = 0
         self.relay: Callable[[mavlink.MAVLink_message], None] | None = None
@@ -161,7 +161,7 @@ def run_firmware(ctx: ComponentContext) -> None:
     params, s = ctx.params, ctx.schedule
     st = params.stack
     node = FlightNode(params)
-    hil = MavlinkUdp(st.system_id, COMPONENT_ID, peer=(ctx.host, ctx.ports.hil))
+    hil = MavlinkUdp(st.system_id, COMPONENT_ID, peer=(ctx.host, ctx.ports.hil), only_peer=True)
     receiver = HilReceiver(hil)
     ground = GroundLink(ctx, node)
     tools = GroundToolLink(
@@ -169,7 +169,17 @@ def run_firmware(ctx: ComponentContext) -> None:
         ctx.out / "ground.tlog", ground.generation,
     )  # fmt: skip
     ground.relay = tools.relay
-    with TimeSeriesLog(ctx.out / "flight.csv", FLIGHT_COLUMNS) as log, contextlib.closing(tools):
+    links = {
+        "hil": hil,
+        "supervisor": ground.udp,
+        "gcs": tools.endpoints[0],
+        "api": tools.endpoints[1],
+    }
+    with (
+        TimeSeriesLog(ctx.out / "flight.csv", FLIGHT_COLUMNS) as log,
+        contextlib.closing(tools),
+        link_counters(ctx, links),
+    ):
         ground.wait_for_supervisor(st.startup_timeout)
         sample = receiver.next(st.startup_timeout, announce=True)
         ctx.log("simulator and supervisor connected")
@@ -209,7 +219,7 @@ def _realtime_loop(ctx, node, receiver, ground, tools, log, sample) -> None:
             newest = receiver.newest()
             sample = newest or sample
             node.receive(sample)
-            while msgs := ground.udp.recv(0.0):
+            if msgs := ground.udp.pending():
                 ground.handle(msgs)
             if tick % ticks_per_mission == 0:
                 ground.send_telemetry(sample.time_usec)

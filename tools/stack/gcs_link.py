@@ -77,6 +77,10 @@ CAPABILITIES = (
     | mavlink.MAV_PROTOCOL_CAPABILITY_PARAM_ENCODE_BYTEWISE
 )
 FLIGHT_SW_VERSION = (0 << 24) | (1 << 16) | (0 << 8) | 0  # 0.1.0, development
+#: SET_MESSAGE_INTERVAL bounds [us]: at most 50 Hz (of simulated time), at least once in 1000 s.
+MIN_INTERVAL_US, MAX_INTERVAL_US = 20_000, 1e9
+#: The supervisor's NAMED_VALUE_FLOAT values reach the tools at 5 Hz (it sends them at 25 Hz).
+NAMED_VALUE_PERIOD_MS = 200
 #: The modes the tools can name (MAVLink standard-modes protocol: AVAILABLE_MODES, CURRENT_MODE).
 MODES = available_modes({int(p): p.name for p in Phase})
 
@@ -135,6 +139,7 @@ class GroundToolLink:
         self._shown: tuple[bool, int] | None = None  # (armed, custom mode) of the last HEARTBEAT
         self._said: list[tuple[str, int]] = []  # STATUSTEXT to send after the COMMAND_ACK
         self._after_ack: list[mavlink.MAVLink_message] = []  # replies that follow the ACK
+        self._named_due: dict[str, int] = {}  # NAMED_VALUE_FLOAT name -> next time [ms] to relay
 
     # --- streams ----------------------------------------------------------------------------
 
@@ -159,9 +164,8 @@ class GroundToolLink:
             for ep in self.endpoints:
                 ep.send(*msgs)
         for ep in self.endpoints:
-            while batch := ep.recv(0.0):
-                for m in batch:
-                    self._handle(ep, m)
+            for m in ep.pending():
+                self._handle(ep, m)
 
     def custom_mode(self) -> int:
         """The mode the tools see: the supervisor's phase while a power generation runs, else the
@@ -192,8 +196,10 @@ class GroundToolLink:
         if name == "AVAILABLE_MODES_MONITOR":
             return development.MAVLink_available_modes_monitor_message(1)  # the list never changes
         if name == "SYS_STATUS":
+            # errors_comm: frames from the tools that did not parse (bad CRC, garbage)
+            errors = min(65535, sum(ep.rejected for ep in self.endpoints))
             return mav.sys_status_encode(
-                SENSORS, SENSORS, SENSORS, 0, 65535, -1, -1, 0, 0, 0, 0, 0, 0
+                SENSORS, SENSORS, SENSORS, 0, 65535, -1, -1, 0, errors, 0, 0, 0, 0
             )
         if name == "EXTENDED_SYS_STATE":
             return extended_sys_state(mav, tm.mode, landed)
@@ -242,8 +248,14 @@ class GroundToolLink:
     # --- requests ---------------------------------------------------------------------------
 
     def relay(self, m: mavlink.MAVLink_message) -> None:
-        """Pass a supervisor's STATUSTEXT or NAMED_VALUE_FLOAT on to every tool, as ours."""
+        """Pass a supervisor's STATUSTEXT or NAMED_VALUE_FLOAT on to every tool, as ours (each
+        named value at most every NAMED_VALUE_PERIOD_MS of simulated time)."""
         kind = m.get_type()
+        if kind == "NAMED_VALUE_FLOAT":
+            due = self._named_due.get(m.name, 0)
+            if m.time_boot_ms < due:
+                return
+            self._named_due[m.name] = m.time_boot_ms + NAMED_VALUE_PERIOD_MS
         for ep in self.endpoints:
             if kind == "STATUSTEXT":
                 ep.send(ep.mav.statustext_encode(m.severity, m.text.encode()))
@@ -329,10 +341,15 @@ class GroundToolLink:
             interval = p[1]
             if interval == 0:
                 self.intervals[name] = round(1e6 / DEFAULT_RATES[name])
-            elif interval < 0:
+            elif interval == -1:
                 self.intervals[name] = 0  # disabled
-            else:
+            elif MIN_INTERVAL_US <= interval <= MAX_INTERVAL_US:
                 self.intervals[name] = round(interval)
+            else:
+                self._say(
+                    mavlink.MAV_RESULT_DENIED, f"interval: {MIN_INTERVAL_US}..1e9 us, -1 or 0"
+                )
+                return mavlink.MAV_RESULT_DENIED, None
             self._due[name] = 0
             return mavlink.MAV_RESULT_ACCEPTED, None
         return mavlink.MAV_RESULT_UNSUPPORTED, None

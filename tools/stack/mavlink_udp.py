@@ -3,9 +3,10 @@ only moves the bytes and remembers the peer (a server endpoint answers whoever w
 
 from __future__ import annotations
 
+import contextlib
 import socket
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 from typing import TypeVar
 
 from pymavlink.dialects.v20 import common as mavlink
@@ -23,15 +24,19 @@ class MavlinkUdp:
         component_id: int,
         bind: tuple[str, int] = ("127.0.0.1", 0),
         peer: tuple[str, int] | None = None,
+        only_peer: bool = False,
     ) -> None:
         """``bind``: local address (port 0: any); ``peer``: where to send (None: learn it from the
-        first datagram received)."""
+        first datagram received); ``only_peer``: drop datagrams from any other address (a link
+        between two components: nobody else may write into it)."""
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         self.sock.bind(bind)
         self.peer = peer
         self.mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
         self.mav.robust_parsing = True
+        self.only_peer = only_peer
         self.rejected = 0  # datagrams or frames that did not parse (bad CRC, garbage)
+        self.foreign = 0  # datagrams dropped because they came from another address (only_peer)
         # see every frame sent / received (a .tlog writer)
         self.tap_sent: Callable[[bytes], None] | None = None
         self.tap_received: Callable[[bytes], None] | None = None
@@ -59,8 +64,16 @@ class MavlinkUdp:
             data, addr = self.sock.recvfrom(65535)
         except (TimeoutError, BlockingIOError):
             return []
+        return self._parse(data, addr)
+
+    def _parse(self, data: bytes, addr: tuple[str, int]) -> list[mavlink.MAVLink_message]:
+        """The good messages of one datagram (the rest counted as rejected)."""
         if self.peer is None:
             self.peer = addr
+        elif self.only_peer and addr != self.peer:
+            self.foreign += 1
+            return []
+        self._new_datagram()
         try:
             msgs = self.mav.parse_buffer(data) or []
         except mavlink.MAVError:
@@ -72,6 +85,32 @@ class MavlinkUdp:
             for m in good:
                 self.tap_received(m.get_msgbuf())
         return good
+
+    def pending(self, max_datagrams: int = 256) -> list[mavlink.MAVLink_message]:
+        """The messages of every datagram already queued (at most ``max_datagrams``, so that a
+        flood cannot hold a fixed-rate loop); never waits. Unlike looping on ``recv(0.0)``, a
+        datagram of garbage does not end the draining early."""
+        self.sock.setblocking(False)
+        msgs: list[mavlink.MAVLink_message] = []
+        for _ in range(max_datagrams):
+            try:
+                data, addr = self.sock.recvfrom(65535)
+            except BlockingIOError:
+                break
+            msgs += self._parse(data, addr)
+        return msgs
+
+    def _new_datagram(self) -> None:
+        """Forget the bytes of an unfinished frame: a UDP datagram holds whole frames, so the rest
+        of a truncated one must not swallow the next datagram's first frame (pymavlink's parser
+        keeps its buffer across calls, as for a serial stream)."""
+        mav = self.mav
+        if len(mav.buf) > mav.buf_index:
+            self.rejected += 1
+        mav.buf = bytearray()
+        mav.buf_index = 0
+        mav.expected_length = mavlink.HEADER_LEN_V1 + 2
+        mav.have_prefix_error = False
 
     def wait_for(
         self,
@@ -97,3 +136,16 @@ class MavlinkUdp:
 
     def close(self) -> None:
         self.sock.close()
+
+
+@contextlib.contextmanager
+def link_counters(ctx, links: dict[str, MavlinkUdp]) -> Iterator[None]:
+    """On the way out (also when stopped), log what each link refused: frames that did not parse
+    or did not check, and datagrams from strangers."""
+    try:
+        yield
+    finally:
+        counts = ", ".join(
+            f"{n} {u.rejected} rejected {u.foreign} foreign" for n, u in links.items()
+        )
+        ctx.log(f"links: {counts}")

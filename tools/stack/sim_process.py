@@ -20,7 +20,7 @@ from links.winch import Anemometer, DriveCommand, DriveState, Truth
 from sim.simulator import PLANT_COLUMNS, Simulator
 from tools.run_folder import TimeSeriesLog
 from tools.stack.component import ComponentContext
-from tools.stack.mavlink_udp import MavlinkUdp
+from tools.stack.mavlink_udp import MavlinkUdp, link_counters
 from tools.stack.zenoh_link import Inbox, Outbox, session_config
 
 COMPONENT_ID = mavlink.MAV_COMP_ID_USER1  # the simulator's MAVLink component id
@@ -34,7 +34,7 @@ def _actuators_at(hil: MavlinkUdp, time_usec: int, timeout: float) -> ActuatorCo
     def controls(msgs: list) -> ActuatorControls | None:
         for m in msgs:
             if m.get_type() == "HIL_ACTUATOR_CONTROLS" and m.time_usec == time_usec:
-                return actuators_from_message(m)
+                return _checked(hil, m)
         return None
 
     return hil.wait_for(controls, timeout, f"HIL_ACTUATOR_CONTROLS for t = {time_usec} us")
@@ -42,20 +42,32 @@ def _actuators_at(hil: MavlinkUdp, time_usec: int, timeout: float) -> ActuatorCo
 
 def _newest_actuators(hil: MavlinkUdp):
     newest = None
-    while msgs := hil.recv(0.0):
-        for m in msgs:
-            if m.get_type() == "HIL_ACTUATOR_CONTROLS":
-                newest = actuators_from_message(m)
+    for m in hil.pending():
+        if m.get_type() == "HIL_ACTUATOR_CONTROLS":
+            newest = _checked(hil, m) or newest
     return newest
+
+
+def _checked(hil: MavlinkUdp, m) -> ActuatorControls | None:
+    """The message's actuator commands, or None (counted as rejected) if they are not valid."""
+    try:
+        return actuators_from_message(m)
+    except ValueError:
+        hil.rejected += 1
+        return None
 
 
 def run_sim(ctx: ComponentContext) -> None:
     params, s = ctx.params, ctx.schedule
     st = params.stack
     sim = Simulator(params)
-    hil = MavlinkUdp(st.system_id, COMPONENT_ID, bind=(ctx.host, ctx.ports.hil))
+    hil = MavlinkUdp(st.system_id, COMPONENT_ID, bind=(ctx.host, ctx.ports.hil), only_peer=True)
     cfg = session_config(ctx.host, ctx.ports.zenoh, is_hub=False)
-    with zenoh.open(cfg) as session, TimeSeriesLog(ctx.out / "plant.csv", PLANT_COLUMNS) as log:
+    with (
+        zenoh.open(cfg) as session,
+        TimeSeriesLog(ctx.out / "plant.csv", PLANT_COLUMNS) as log,
+        link_counters(ctx, {"hil": hil}),
+    ):
         _token = session.liveliness().declare_token(f"{st.key_prefix}/sim/alive")
         drive_out = Outbox(session, st.key_prefix, DriveState)
         truth_out = Outbox(session, st.key_prefix, Truth)

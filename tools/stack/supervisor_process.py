@@ -80,7 +80,7 @@ def _operator_messages(mav, tm: DroneTelemetry, winch: WinchReport, out: Mission
 
 def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:
     st = ctx.params.stack
-    ground = MavlinkUdp(SYSTEM_ID, COMPONENT_ID, peer=(ctx.host, ctx.ports.ground))
+    ground = MavlinkUdp(SYSTEM_ID, COMPONENT_ID, peer=(ctx.host, ctx.ports.ground), only_peer=True)
     assembler = TelemetryAssembler()
     cfg = session_config(ctx.host, ctx.ports.zenoh, is_hub=True)
     transport = "realtime" if ctx.realtime else "lockstep"
