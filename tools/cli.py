@@ -116,6 +116,9 @@ def build_parser() -> argparse.ArgumentParser:
     params.add_argument(
         "--markdown", action="store_true", help="print the parameter reference table instead"
     )
+    params.add_argument(
+        "--mavlink", action="store_true", help="print the MAVLink names of the tunables instead"
+    )
     _common(params, with_out=False)
     tables = sub.add_parser("aero-tables", help="plot the aerodynamic coefficient tables")
     _common(tables)
@@ -279,7 +282,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         print(f"awe-sitl: error: {exc}", file=sys.stderr)
         return 2
     if args.command == "params":
-        sys.stdout.write(params_markdown() if args.markdown else params_to_toml(params))
+        if args.mavlink:
+            from links.param_names import param_names_markdown
+
+            sys.stdout.write(param_names_markdown())
+        else:
+            sys.stdout.write(params_markdown() if args.markdown else params_to_toml(params))
         return 0
     handlers = {
         "run": _cmd_run,
