@@ -96,6 +96,43 @@ class FlightSoftware:
         self.delivered_thrust = 0.0
         self._touchdown_timer = 0.0
         self.telemetry = Telemetry()
+        self.pending_params: Params | None = None  # a retune waiting for the next mode entry
+
+    # --- tuning (ground tools' PARAM_SET) -------------------------------------------------------
+
+    def retune(self, params: Params) -> None:
+        """Take the controller groups of ``params`` now: new gains, new controllers.
+
+        Only at a point where no controller carries state that matters: on the ground, or at a
+        mode entry (the entered mode's controller is re-initialised there anyway). The
+        disturbance observer keeps its estimate (only its time constant changes); the rate loop
+        and the hover cascade hold no state; a taut-tether pattern the supervisor asked for is
+        kept. The plant groups and ``control.rate_hz`` (the schedule) must not change."""
+        if params.control.rate_hz != self.params.control.rate_hz:
+            raise ValueError("control.rate_hz cannot change in a run (it sets the schedule)")
+        old_traction = TetheredPattern.traction(self.params)
+        pattern = self.tethered.pattern
+        self.params = params
+        self.gains = gains = Gains.from_poles(params.control)
+        c = params.control
+        self.rate_loop = RateController(params.drone.inertia, gains.rates, c.max_body_rate)
+        self.observer.time_constant = c.disturbance_time_constant
+        self.hover = HoverController(params, gains)
+        self.flight = FreeFlightController(params, gains)
+        self.transition = TransitionController(params, gains)
+        self.tethered = TetheredController(params, gains)
+        if pattern != old_traction:
+            self.tethered.set_pattern(pattern)
+        self.pending_params = None
+
+    def retune_at_next_mode(self, params: Params) -> None:
+        """Keep ``params`` for :meth:`retune` at the next mode entry (in flight: bumpless)."""
+        self.pending_params = params
+
+    def _mode_entry(self) -> None:
+        """A mode is entered: a waiting retune takes effect now."""
+        if self.pending_params is not None:
+            self.retune(self.pending_params)
 
     # --- commands (the commander's inputs; later also reached over MAVLink) ---------------------
 
@@ -103,6 +140,7 @@ class FlightSoftware:
         self.armed = True
 
     def disarm(self) -> None:
+        self._mode_entry()
         self.armed = False
         self.mode = FlightMode.IDLE
 
@@ -112,12 +150,14 @@ class FlightSoftware:
 
     def goto(self, state: VehicleState, position: Array, yaw: float) -> None:
         """Hover to ``position`` [m] in F with heading ``yaw`` [rad] of the upper wing x_B."""
+        self._mode_entry()
         self.mode = FlightMode.HOVER
         self.setpoint = HoverSetpoint(position=np.array(position, dtype=float), yaw=yaw)
 
     def land(self, state: VehicleState, position: Array | None = None) -> None:
         """Descend onto ``position`` (x, y; default straight down) and disarm on touchdown."""
         target = state.position if position is None else np.asarray(position, dtype=float)
+        self._mode_entry()
         self.mode = FlightMode.LAND
         self.setpoint = HoverSetpoint(
             position=np.array([target[0], target[1], state.position[2]]), yaw=self.setpoint.yaw
@@ -129,12 +169,14 @@ class FlightSoftware:
         """Pitch over from hover towards the side the upper wing faces away from, then fly free
         (``setpoint``) or, with ``tethered``, on the taut tether."""
         self.flight_setpoint = setpoint
+        self._mode_entry()
         self.transition.start(state, forward=True, tethered=tethered)
         self._after_transition = FlightMode.TETHERED if tethered else FlightMode.FREE_FLIGHT
         self.mode = FlightMode.TRANSITION_FORWARD
 
     def fly_tethered(self, state: VehicleState) -> None:
         """Taut-tether flight towards the figure-of-eight target points."""
+        self._mode_entry()
         self.tethered.reset(state)
         self.mode = FlightMode.TETHERED
 
@@ -158,6 +200,7 @@ class FlightSoftware:
         transition, in a forward transition when it ends."""
         self.flight_setpoint = setpoint
         if self.mode in (FlightMode.TETHERED, FlightMode.FREE_FLIGHT):
+            self._mode_entry()
             self.flight.reset()
             self.mode = FlightMode.FREE_FLIGHT
         elif self.mode == FlightMode.TRANSITION_FORWARD:
@@ -173,6 +216,7 @@ class FlightSoftware:
 
     def transition_to_hover(self, state: VehicleState) -> None:
         """Pitch up from free flight, slow down and hover where the speed has decayed."""
+        self._mode_entry()
         self.transition.start(state, forward=False)
         self.mode = FlightMode.TRANSITION_BACK
 
@@ -242,10 +286,12 @@ class FlightSoftware:
                 if self._after_transition == FlightMode.TETHERED:
                     self.fly_tethered(state)
                 else:
+                    self._mode_entry()
                     self.flight.reset()
                     self.mode = FlightMode.FREE_FLIGHT
         elif state.airspeed < self.params.control.hover_engage_airspeed:
             # at the hover attitude and slow: the hover cascade brakes what speed is left
+            self._mode_entry()
             self.mode = FlightMode.HOVER
             self.setpoint = HoverSetpoint(position=state.position.copy(), yaw=_yaw(state))
 

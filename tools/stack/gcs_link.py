@@ -8,7 +8,8 @@ REQUEST_MESSAGE (AUTOPILOT_VERSION, HOME_POSITION and any streamed message), GET
 PING, and through :class:`firmware_py.commander.Commander` arm/disarm, take-off, land, return and
 the PX4 modes Takeoff, Hold, Land, Return (DO_SET_MODE and SET_MODE), each refusal with a
 STATUSTEXT saying why. Every other command is acknowledged UNSUPPORTED, so a tool does not wait for
-its timeout. Parameters and missions for ground tools are not served yet (docs/links.md).
+its timeout. Parameters: :mod:`links.param_server` (owners: :mod:`firmware_py.param_policy`).
+Missions for ground tools are not served yet (docs/links.md).
 """
 
 from __future__ import annotations
@@ -25,8 +26,10 @@ from awe_core.rotor_geometry import RPM_TO_RAD_S
 from firmware_py.commander import Commander
 from firmware_py.flight_node import FlightNode
 from firmware_py.flight_software import FlightSoftware
+from firmware_py.param_policy import vehicle_param_server
 from links.ground import extended_sys_state, vehicle_heartbeat
 from links.hil import HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG
+from links.param_server import PARAM_MESSAGES
 from tools.stack.mavlink_udp import MavlinkUdp
 
 #: Default stream rates [Hz of simulated time] (PX4's GCS-link defaults, attitude a little faster).
@@ -114,6 +117,10 @@ class GroundToolLink:
         self.received = 0
         fsw = node.fsw
         self.commander = Commander(node.params, fsw) if isinstance(fsw, FlightSoftware) else None
+        self.param_server = (
+            None if self.commander is None
+            else vehicle_param_server(node.params, fsw, system_id, component_id)
+        )  # fmt: skip
         self._shown: tuple[bool, int] | None = None  # (armed, mode) of the last HEARTBEAT
         self._said: list[tuple[str, int]] = []  # STATUSTEXT to send after the COMMAND_ACK
 
@@ -229,6 +236,10 @@ class GroundToolLink:
                 cm = m.custom_mode
                 self._say(*self.commander.set_mode((cm >> 16) & 0xFF, cm >> 24, self.node.state))
                 self._flush_said()
+        elif kind in PARAM_MESSAGES and self.param_server is not None:
+            if replies := self.param_server.handle(m):
+                for e in self.endpoints:  # broadcast: every tool sees the new value
+                    e.send(*replies)
         elif kind == "PING" and m.target_system == 0:
             ep.send(ep.mav.ping_encode(m.time_usec, m.seq, m.get_srcSystem(), m.get_srcComponent()))
         elif kind == "COMMAND_LONG" and self._for_us(m):

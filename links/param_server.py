@@ -1,0 +1,146 @@
+"""The vehicle's side of the MAVLink parameter protocol, as one pure object: MAVLink messages in,
+the messages to broadcast back out (no sockets, no clock).
+
+- PARAM_REQUEST_LIST: every PARAM_VALUE, each with param_count and its param_index.
+- PARAM_REQUEST_READ: one PARAM_VALUE, by param_index, or by param_id when the index is -1. An
+  unknown id or an index out of range gets no answer (the protocol's "does not exist": the tool
+  times out; common.xml has no PARAM_ERROR yet).
+- PARAM_SET: the value is checked by the tree's own validation (type, the field's bounds and
+  choices, finite, the group's cross-checks) and by the owner of the parameter (read-only fields,
+  flight state). Accepted: PARAM_VALUE with the new value. Refused, or a wrong param_type: the old
+  value stays, PARAM_VALUE with it, and a STATUSTEXT saying why. The PARAM_VALUE is the
+  acknowledgement either way. An unknown id gets a STATUSTEXT only.
+
+Names, types and the bytewise encoding of INT32 values: :mod:`links.param_names`.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Callable
+from dataclasses import dataclass
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from awe_core.params import ConfigError, Params, params_from_dict, params_to_dict
+from links.param_names import BY_ID, PARAM_TABLE, ParamEntry, decode_value, encode_value
+
+#: The messages this server answers.
+PARAM_MESSAGES = ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET")
+#: STATUSTEXT.text holds this many characters; longer texts go in chunks (MAVLink 2 ``id``).
+STATUSTEXT_LENGTH = 50
+
+
+@dataclass(frozen=True)
+class WriteAnswer:
+    """The owner's answer to a valid new value: ``refused`` with the reason, or accepted with an
+    optional ``note`` for the operator (e.g. when it takes effect)."""
+
+    refused: str | None = None
+    note: str | None = None
+
+
+#: The owner of the parameters: (entry, tree with the new value) -> its answer. An accepting
+#: owner has applied the tree (or scheduled it) by the time it returns.
+ParamWriter = Callable[[ParamEntry, Params], WriteAnswer]
+
+
+def with_value(params: Params, entry: ParamEntry, value: object) -> Params:
+    """``params`` with ``entry`` set to ``value``, validated as a TOML file would be
+    (ConfigError naming the key and what is allowed)."""
+    data = params_to_dict(params)
+    data[entry.group][entry.field] = value
+    return params_from_dict(data)
+
+
+def statustext(text: str, severity: int, chunk_id: int = 0) -> list[mavlink.MAVLink_message]:
+    """STATUSTEXT of ``text``: one message, or chunks sharing ``chunk_id`` (> 0) if too long."""
+    raw = text.encode()
+    if len(raw) <= STATUSTEXT_LENGTH:
+        return [mavlink.MAVLink_statustext_message(severity, raw, 0, 0)]
+    pieces = [raw[i : i + STATUSTEXT_LENGTH] for i in range(0, len(raw), STATUSTEXT_LENGTH)]
+    return [
+        mavlink.MAVLink_statustext_message(severity, piece, chunk_id, seq)
+        for seq, piece in enumerate(pieces)
+    ]
+
+
+class ParamServer:
+    def __init__(
+        self, params: Params, writer: ParamWriter, system_id: int = 1, component_id: int = 1
+    ) -> None:
+        """``params``: the tree in force; ``writer``: the owner that applies accepted values."""
+        self.params = params
+        self.writer = writer
+        self.system_id = system_id
+        self.component_id = component_id
+        self._chunk_id = 0
+
+    @property
+    def count(self) -> int:
+        return len(PARAM_TABLE)
+
+    def value(self, entry: ParamEntry) -> object:
+        """The tree's current value of ``entry``."""
+        return getattr(getattr(self.params, entry.group), entry.field)
+
+    def param_value(self, index: int) -> mavlink.MAVLink_param_value_message:
+        """PARAM_VALUE of the parameter at ``index``."""
+        e = PARAM_TABLE[index]
+        return mavlink.MAVLink_param_value_message(
+            e.param_id.encode(), encode_value(e, self.value(e)), e.param_type, self.count, index
+        )
+
+    def handle(self, m: mavlink.MAVLink_message) -> list[mavlink.MAVLink_message]:
+        """The messages to broadcast for ``m`` ([] when it is not a parameter request for us)."""
+        kind = m.get_type()
+        if kind not in PARAM_MESSAGES or not self._for_us(m):
+            return []
+        if kind == "PARAM_REQUEST_LIST":
+            return [self.param_value(i) for i in range(self.count)]
+        if kind == "PARAM_REQUEST_READ":
+            index = self._index(m.param_id) if m.param_index == -1 else m.param_index
+            return [] if index is None or not 0 <= index < self.count else [self.param_value(index)]
+        return self._set(m)
+
+    def _for_us(self, m: mavlink.MAVLink_message) -> bool:
+        return m.target_system in (0, self.system_id) and m.target_component in (
+            0,
+            self.component_id,
+        )
+
+    @staticmethod
+    def _index(param_id: str | bytes) -> int | None:
+        name = param_id.decode(errors="replace") if isinstance(param_id, bytes) else param_id
+        entry = BY_ID.get(name.rstrip("\x00"))
+        return None if entry is None else PARAM_TABLE.index(entry)
+
+    def _set(self, m: mavlink.MAVLink_message) -> list[mavlink.MAVLink_message]:
+        index = self._index(m.param_id)
+        if index is None:
+            name = m.param_id if isinstance(m.param_id, str) else m.param_id.decode("replace")
+            return self._say(f"PARAM_SET: no parameter {name.rstrip(chr(0))}")
+        entry = PARAM_TABLE[index]
+        if m.param_type != entry.param_type:
+            want = "INT32" if entry.param_type == mavlink.MAV_PARAM_TYPE_INT32 else "REAL32"
+            return [self.param_value(index), *self._say(f"{entry.param_id}: type is {want}")]
+        value = decode_value(entry, m.param_value)
+        if value == self.value(entry):
+            return [self.param_value(index)]  # unchanged: nothing to apply
+        try:
+            new = with_value(self.params, entry, value)
+        except ConfigError as exc:
+            reason = str(exc).removeprefix(f"{entry.key}: ")
+            return [self.param_value(index), *self._say(f"{entry.param_id}: {reason}")]
+        answer = self.writer(entry, new)
+        if answer.refused is not None:
+            return [self.param_value(index), *self._say(f"{entry.param_id}: {answer.refused}")]
+        self.params = new
+        notes = (
+            [] if answer.note is None else self._say(f"{entry.param_id}: {answer.note}", ok=True)
+        )
+        return [self.param_value(index), *notes]
+
+    def _say(self, text: str, ok: bool = False) -> list[mavlink.MAVLink_message]:
+        severity = mavlink.MAV_SEVERITY_INFO if ok else mavlink.MAV_SEVERITY_WARNING
+        self._chunk_id = self._chunk_id % 65535 + 1
+        return statustext(text, severity, self._chunk_id)
