@@ -1,0 +1,70 @@
+"""Ground tools read and tune the vehicle's parameters: ``awe-sitl up`` (idle stack in real time)
+with a pymavlink client on the ground-station port and MAVSDK-Python on the API port. One stack
+for both: a start-up costs more than the test."""
+
+from __future__ import annotations
+
+import struct
+import time
+
+import pytest
+from pymavlink.dialects.v20 import common as mavlink
+
+from links.param_names import PARAM_TABLE
+from tools.stack.testing import receive
+
+REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
+
+
+def param_value(conn, param_id: str, timeout: float = 10.0):
+    return receive(conn, "PARAM_VALUE", timeout, where=lambda m: m.param_id == param_id)
+
+
+def test_tools_list_set_and_read_back_parameters(awe_stack):
+    gcs = awe_stack.client
+    # the whole list, as MAVProxy and QGroundControl fetch it
+    gcs.param_fetch_all()
+    deadline = time.monotonic() + 15.0
+    seen: dict[int, str] = {}
+    while len(seen) < len(PARAM_TABLE):
+        assert time.monotonic() < deadline, f"{len(seen)} of {len(PARAM_TABLE)} parameters"
+        m = gcs.recv_match(type="PARAM_VALUE", blocking=True, timeout=0.5)
+        if m is not None:
+            assert m.param_count == len(PARAM_TABLE)
+            seen[m.param_index] = m.param_id
+    assert sorted(seen) == list(range(len(PARAM_TABLE)))
+    assert gcs.params["CTL_MAX_TILT"] == pytest.approx(0.6)  # pymavlink's own parameter cache
+
+    # set one: the PARAM_VALUE answer carries the new value, and reading it back gives it
+    gcs.param_set_send("CTL_MAX_TILT", 0.5, REAL32)
+    assert param_value(gcs, "CTL_MAX_TILT").param_value == pytest.approx(0.5)
+    gcs.mav.param_request_read_send(1, 1, b"CTL_MAX_TILT", -1)
+    assert param_value(gcs, "CTL_MAX_TILT").param_value == pytest.approx(0.5)
+
+    # out of range: the old value stays, and the vehicle says why
+    gcs.param_set_send("CTL_MAX_TILT", 5.0, REAL32)
+    assert param_value(gcs, "CTL_MAX_TILT").param_value == pytest.approx(0.5)
+    text = receive(gcs, "STATUSTEXT", where=lambda m: m.text.startswith("CTL_MAX_TILT"))
+    assert "must be < 1.5" in text.text
+
+    # MAVSDK on the API port: INT32 values decode bytewise, floats set and read back
+    from mavsdk import ComponentType, Configuration, Mavsdk
+    from mavsdk.plugins.param import Param, ParamError
+
+    cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+    with Mavsdk(cfg) as sdk:
+        sdk.add_any_connection(f"udpin://127.0.0.1:{awe_stack.ports.api}")
+        drone = sdk.first_autopilot(timeout_s=30.0)
+        assert drone is not None, "MAVSDK found no autopilot"
+        param = Param(drone)
+        assert param.get_param_int("SUP_CYCLES") == 2
+        assert param.get_param_float("CTL_MAX_TILT") == pytest.approx(0.5)
+        param.set_param_float("CTL_POLE_RATES", 35.0)
+        assert param.get_param_float("CTL_POLE_RATES") == pytest.approx(35.0)
+        with pytest.raises(ParamError):
+            param.set_param_int("SUP_CYCLES", 5)  # the supervisor's: read-only
+    while gcs.recv_match(blocking=False) is not None:
+        pass  # what queued up meanwhile (a full socket buffer would drop the answer)
+    gcs.mav.param_request_read_send(1, 1, b"SUP_CYCLES", -1)
+    cycles = param_value(gcs, "SUP_CYCLES")
+    assert struct.pack("<f", cycles.param_value) == struct.pack("<i", 2)
