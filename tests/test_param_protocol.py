@@ -18,6 +18,7 @@ from awe_core.params import Params
 from firmware_py.flight_software import FlightSoftware
 from firmware_py.modes import FlightMode
 from firmware_py.param_policy import AT_NEXT_MODE, vehicle_param_server
+from firmware_py.tethered_control import Pattern, TetheredPattern
 from firmware_py.vehicle_state import VehicleState
 from links.param_names import (
     BY_ID,
@@ -228,3 +229,34 @@ def test_in_flight_a_set_applies_at_the_next_mode_entry():
     assert fsw.hover is not hover and fsw.hover.max_tilt == 0.4
     assert fsw.observer is observer  # the disturbance estimate carries on
     assert fsw.mode == FlightMode.LAND and fsw.pending_params is None
+
+
+def test_a_retune_at_a_mode_entry_is_invisible_when_the_values_are_the_same():
+    """The rebuilt controllers carry on exactly as the old ones would have: the observer's
+    estimate (hover) and the taut-tether pattern the supervisor asked for survive the retune."""
+    params = Params()
+    same, retuned = FlightSoftware(params), FlightSoftware(params)
+    state = hovering_state(30.0)
+
+    def fly_both(steps: int) -> None:
+        for _ in range(steps):
+            a, b = same.step(state), retuned.step(state)
+            assert a.thrust == b.thrust
+            np.testing.assert_array_equal(a.rate_ref, b.rate_ref)
+            np.testing.assert_array_equal(a.rotor_speeds, b.rotor_speeds)
+
+    for fsw in (same, retuned):
+        fsw.takeoff(state, 30.0)
+    fly_both(20)
+    assert np.linalg.norm(retuned.observer.estimate) > 0.1  # a state worth keeping
+    retuned.retune_at_next_mode(dataclasses.replace(params))
+    for fsw in (same, retuned):
+        fsw.goto(state, np.array([5.0, 0.0, 30.0]), 0.0)  # a hover-mode entry
+    assert retuned.pending_params is None
+    fly_both(20)
+    pattern = TetheredPattern(Pattern.ROTATION, 0.5, 0.4)
+    retuned.retune_at_next_mode(dataclasses.replace(params))
+    for fsw in (same, retuned):
+        fsw.fly_tethered_pattern(state, pattern)  # enters taut-tether flight
+    assert retuned.pending_params is None and retuned.tethered.pattern == pattern
+    fly_both(20)
