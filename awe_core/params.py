@@ -755,6 +755,20 @@ def params_from_dict(data: Mapping[str, Any]) -> Params:
     return Params(**built)
 
 
+def with_field(params: Params, key: str, value: Any) -> Params:
+    """``params`` with ``group.name`` = ``value``, validated as in a TOML file (the field's type,
+    bounds and choices, then the group's own check); ConfigError naming the key otherwise. Only
+    that group is rebuilt (a ground tool's PARAM_SET in the flight loop)."""
+    group, _, name = key.partition(".")
+    hints = _hints(Params)
+    if group not in hints:
+        raise ConfigError(f"{group}: unknown parameter group")
+    current = getattr(params, group)
+    values = {f.name: getattr(current, f.name) for f in dataclasses.fields(current)}
+    values[name] = value
+    return dataclasses.replace(params, **{group: _build_group(group, hints[group], values)})
+
+
 def params_to_dict(params: Params) -> dict[str, dict[str, Any]]:
     """Nested plain-data form of the tree (tuples become lists)."""
 

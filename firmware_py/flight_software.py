@@ -5,6 +5,7 @@ is thin and lives elsewhere; the in-process runner calls :meth:`FlightSoftware.s
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -60,6 +61,19 @@ class Telemetry:
     landed: bool = True
 
 
+@dataclass(frozen=True)
+class _Tuning:
+    """The controllers built from one tree, ready to be swapped in (FlightSoftware.retune)."""
+
+    params: Params
+    gains: Gains
+    rate_loop: RateController
+    hover: HoverController
+    flight: FreeFlightController
+    transition: TransitionController
+    tethered: TetheredController
+
+
 class FlightSoftware:
     def __init__(self, params: Params) -> None:
         self.params = params
@@ -96,7 +110,7 @@ class FlightSoftware:
         self.delivered_thrust = 0.0
         self._touchdown_timer = 0.0
         self.telemetry = Telemetry()
-        self.pending_params: Params | None = None  # a retune waiting for the next mode entry
+        self._pending: _Tuning | None = None  # a retune waiting for the next mode entry
 
     # --- tuning (ground tools' PARAM_SET) -------------------------------------------------------
 
@@ -108,31 +122,51 @@ class FlightSoftware:
         disturbance observer keeps its estimate (only its time constant changes); the rate loop
         and the hover cascade hold no state; a taut-tether pattern the supervisor asked for is
         kept. The plant groups and ``control.rate_hz`` (the schedule) must not change."""
-        if params.control.rate_hz != self.params.control.rate_hz:
-            raise ValueError("control.rate_hz cannot change in a run (it sets the schedule)")
-        old_traction = TetheredPattern.traction(self.params)
-        pattern = self.tethered.pattern
-        self.params = params
-        self.gains = gains = Gains.from_poles(params.control)
-        c = params.control
-        self.rate_loop = RateController(params.drone.inertia, gains.rates, c.max_body_rate)
-        self.observer.time_constant = c.disturbance_time_constant
-        self.hover = HoverController(params, gains)
-        self.flight = FreeFlightController(params, gains)
-        self.transition = TransitionController(params, gains)
-        self.tethered = TetheredController(params, gains)
-        if pattern != old_traction:
-            self.tethered.set_pattern(pattern)
-        self.pending_params = None
+        self._swap_in(self._prepare(params))
 
     def retune_at_next_mode(self, params: Params) -> None:
-        """Keep ``params`` for :meth:`retune` at the next mode entry (in flight: bumpless)."""
-        self.pending_params = params
+        """Build the controllers of ``params`` now and swap them in at the next mode entry (in
+        flight: bumpless). The swap costs microseconds; the gains (an LQR) are computed here."""
+        self._pending = self._prepare(params)
+
+    @property
+    def pending_params(self) -> Params | None:
+        """The tree of a retune waiting for the next mode entry (None: none)."""
+        return None if self._pending is None else self._pending.params
+
+    def _prepare(self, params: Params) -> _Tuning:
+        if params.control.rate_hz != self.params.control.rate_hz:
+            raise ValueError("control.rate_hz cannot change in a run (it sets the schedule)")
+        c = params.control
+        # the gains (an LQR: ~10 ms) come from the pole_* and lqr_* fields alone
+        keys = [f.name for f in dataclasses.fields(c) if f.name.startswith(("pole_", "lqr_"))]
+        old = self.params.control
+        same = all(getattr(c, k) == getattr(old, k) for k in keys)
+        gains = self.gains if same else Gains.from_poles(c)
+        return _Tuning(
+            params,
+            gains,
+            RateController(params.drone.inertia, gains.rates, c.max_body_rate),
+            HoverController(params, gains),
+            FreeFlightController(params, gains),
+            TransitionController(params, gains),
+            TetheredController(params, gains),
+        )
+
+    def _swap_in(self, t: _Tuning) -> None:
+        pattern = self.tethered.pattern
+        if pattern != TetheredPattern.traction(self.params):  # the supervisor's: keep it
+            t.tethered.set_pattern(pattern)
+        self.params, self.gains = t.params, t.gains
+        self.rate_loop, self.hover, self.flight = t.rate_loop, t.hover, t.flight
+        self.transition, self.tethered = t.transition, t.tethered
+        self.observer.time_constant = t.params.control.disturbance_time_constant
+        self._pending = None
 
     def _mode_entry(self) -> None:
         """A mode is entered: a waiting retune takes effect now."""
-        if self.pending_params is not None:
-            self.retune(self.pending_params)
+        if self._pending is not None:
+            self._swap_in(self._pending)
 
     # --- commands (the commander's inputs; later also reached over MAVLink) ---------------------
 

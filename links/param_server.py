@@ -21,7 +21,7 @@ from dataclasses import dataclass
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from awe_core.params import ConfigError, Params, params_from_dict, params_to_dict
+from awe_core.params import ConfigError, Params, with_field
 from links.param_names import BY_ID, PARAM_TABLE, ParamEntry, decode_value, encode_value
 
 #: The messages this server answers.
@@ -42,14 +42,6 @@ class WriteAnswer:
 #: The owner of the parameters: (entry, tree with the new value) -> its answer. An accepting
 #: owner has applied the tree (or scheduled it) by the time it returns.
 ParamWriter = Callable[[ParamEntry, Params], WriteAnswer]
-
-
-def with_value(params: Params, entry: ParamEntry, value: object) -> Params:
-    """``params`` with ``entry`` set to ``value``, validated as a TOML file would be
-    (ConfigError naming the key and what is allowed)."""
-    data = params_to_dict(params)
-    data[entry.group][entry.field] = value
-    return params_from_dict(data)
 
 
 def statustext(text: str, severity: int, chunk_id: int = 0) -> list[mavlink.MAVLink_message]:
@@ -127,7 +119,7 @@ class ParamServer:
         if value == self.value(entry):
             return [self.param_value(index)]  # unchanged: nothing to apply
         try:
-            new = with_value(self.params, entry, value)
+            new = with_field(self.params, entry.key, value)
         except ConfigError as exc:
             reason = str(exc).removeprefix(f"{entry.key}: ")
             return [self.param_value(index), *self._say(f"{entry.param_id}: {reason}")]
