@@ -25,9 +25,15 @@ def test_tools_list_set_and_read_back_parameters(awe_stack):
     # the whole list, as MAVProxy and QGroundControl fetch it
     gcs.param_fetch_all()
     deadline = time.monotonic() + 15.0
+    retry = time.monotonic() + 3.0
     seen: dict[int, str] = {}
     while len(seen) < len(PARAM_TABLE):
-        assert time.monotonic() < deadline, f"{len(seen)} of {len(PARAM_TABLE)} parameters"
+        now = time.monotonic()
+        assert now < deadline, f"{len(seen)} of {len(PARAM_TABLE)} parameters"
+        if now > retry:  # as QGroundControl does: ask for each missing index (UDP may drop)
+            for i in set(range(len(PARAM_TABLE))) - set(seen):
+                gcs.mav.param_request_read_send(1, 1, b"", i)
+            retry = now + 3.0
         m = gcs.recv_match(type="PARAM_VALUE", blocking=True, timeout=0.5)
         if m is not None:
             assert m.param_count == len(PARAM_TABLE)
