@@ -5,6 +5,7 @@ is thin and lives elsewhere; the in-process runner calls :meth:`FlightSoftware.s
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass, field
 
@@ -60,6 +61,19 @@ class Telemetry:
     landed: bool = True
 
 
+@dataclass(frozen=True)
+class _Tuning:
+    """The controllers built from one tree, ready to be swapped in (FlightSoftware.retune)."""
+
+    params: Params
+    gains: Gains
+    rate_loop: RateController
+    hover: HoverController
+    flight: FreeFlightController
+    transition: TransitionController
+    tethered: TetheredController
+
+
 class FlightSoftware:
     def __init__(self, params: Params) -> None:
         self.params = params
@@ -96,6 +110,63 @@ class FlightSoftware:
         self.delivered_thrust = 0.0
         self._touchdown_timer = 0.0
         self.telemetry = Telemetry()
+        self._pending: _Tuning | None = None  # a retune waiting for the next mode entry
+
+    # --- tuning (ground tools' PARAM_SET) -------------------------------------------------------
+
+    def retune(self, params: Params) -> None:
+        """Take the controller groups of ``params`` now: new gains, new controllers.
+
+        Only at a point where no controller carries state that matters: on the ground, or at a
+        mode entry (the entered mode's controller is re-initialised there anyway). The
+        disturbance observer keeps its estimate (only its time constant changes); the rate loop
+        and the hover cascade hold no state; a taut-tether pattern the supervisor asked for is
+        kept. The plant groups and ``control.rate_hz`` (the schedule) must not change."""
+        self._swap_in(self._prepare(params))
+
+    def retune_at_next_mode(self, params: Params) -> None:
+        """Build the controllers of ``params`` now and swap them in at the next mode entry (in
+        flight: bumpless). The swap costs microseconds; the gains (an LQR) are computed here."""
+        self._pending = self._prepare(params)
+
+    @property
+    def pending_params(self) -> Params | None:
+        """The tree of a retune waiting for the next mode entry (None: none)."""
+        return None if self._pending is None else self._pending.params
+
+    def _prepare(self, params: Params) -> _Tuning:
+        if params.control.rate_hz != self.params.control.rate_hz:
+            raise ValueError("control.rate_hz cannot change in a run (it sets the schedule)")
+        c = params.control
+        # the gains (an LQR: ~10 ms) come from the pole_* and lqr_* fields alone
+        keys = [f.name for f in dataclasses.fields(c) if f.name.startswith(("pole_", "lqr_"))]
+        old = self.params.control
+        same = all(getattr(c, k) == getattr(old, k) for k in keys)
+        gains = self.gains if same else Gains.from_poles(c)
+        return _Tuning(
+            params,
+            gains,
+            RateController(params.drone.inertia, gains.rates, c.max_body_rate),
+            HoverController(params, gains),
+            FreeFlightController(params, gains),
+            TransitionController(params, gains),
+            TetheredController(params, gains),
+        )
+
+    def _swap_in(self, t: _Tuning) -> None:
+        pattern = self.tethered.pattern
+        if pattern != TetheredPattern.traction(self.params):  # the supervisor's: keep it
+            t.tethered.set_pattern(pattern)
+        self.params, self.gains = t.params, t.gains
+        self.rate_loop, self.hover, self.flight = t.rate_loop, t.hover, t.flight
+        self.transition, self.tethered = t.transition, t.tethered
+        self.observer.time_constant = t.params.control.disturbance_time_constant
+        self._pending = None
+
+    def _mode_entry(self) -> None:
+        """A mode is entered: a waiting retune takes effect now."""
+        if self._pending is not None:
+            self._swap_in(self._pending)
 
     # --- commands (the commander's inputs; later also reached over MAVLink) ---------------------
 
@@ -103,6 +174,7 @@ class FlightSoftware:
         self.armed = True
 
     def disarm(self) -> None:
+        self._mode_entry()
         self.armed = False
         self.mode = FlightMode.IDLE
 
@@ -112,12 +184,14 @@ class FlightSoftware:
 
     def goto(self, state: VehicleState, position: Array, yaw: float) -> None:
         """Hover to ``position`` [m] in F with heading ``yaw`` [rad] of the upper wing x_B."""
+        self._mode_entry()
         self.mode = FlightMode.HOVER
         self.setpoint = HoverSetpoint(position=np.array(position, dtype=float), yaw=yaw)
 
     def land(self, state: VehicleState, position: Array | None = None) -> None:
         """Descend onto ``position`` (x, y; default straight down) and disarm on touchdown."""
         target = state.position if position is None else np.asarray(position, dtype=float)
+        self._mode_entry()
         self.mode = FlightMode.LAND
         self.setpoint = HoverSetpoint(
             position=np.array([target[0], target[1], state.position[2]]), yaw=self.setpoint.yaw
@@ -129,12 +203,14 @@ class FlightSoftware:
         """Pitch over from hover towards the side the upper wing faces away from, then fly free
         (``setpoint``) or, with ``tethered``, on the taut tether."""
         self.flight_setpoint = setpoint
+        self._mode_entry()
         self.transition.start(state, forward=True, tethered=tethered)
         self._after_transition = FlightMode.TETHERED if tethered else FlightMode.FREE_FLIGHT
         self.mode = FlightMode.TRANSITION_FORWARD
 
     def fly_tethered(self, state: VehicleState) -> None:
         """Taut-tether flight towards the figure-of-eight target points."""
+        self._mode_entry()
         self.tethered.reset(state)
         self.mode = FlightMode.TETHERED
 
@@ -158,6 +234,7 @@ class FlightSoftware:
         transition, in a forward transition when it ends."""
         self.flight_setpoint = setpoint
         if self.mode in (FlightMode.TETHERED, FlightMode.FREE_FLIGHT):
+            self._mode_entry()
             self.flight.reset()
             self.mode = FlightMode.FREE_FLIGHT
         elif self.mode == FlightMode.TRANSITION_FORWARD:
@@ -173,6 +250,7 @@ class FlightSoftware:
 
     def transition_to_hover(self, state: VehicleState) -> None:
         """Pitch up from free flight, slow down and hover where the speed has decayed."""
+        self._mode_entry()
         self.transition.start(state, forward=False)
         self.mode = FlightMode.TRANSITION_BACK
 
@@ -242,10 +320,12 @@ class FlightSoftware:
                 if self._after_transition == FlightMode.TETHERED:
                     self.fly_tethered(state)
                 else:
+                    self._mode_entry()
                     self.flight.reset()
                     self.mode = FlightMode.FREE_FLIGHT
         elif state.airspeed < self.params.control.hover_engage_airspeed:
             # at the hover attitude and slow: the hover cascade brakes what speed is left
+            self._mode_entry()
             self.mode = FlightMode.HOVER
             self.setpoint = HoverSetpoint(position=state.position.copy(), yaw=_yaw(state))
 
