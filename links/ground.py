@@ -169,15 +169,21 @@ def command_from_params(params: list[float]) -> DroneCommand:
 # --- MAVLink (pymavlink packs and parses; these only map fields) ---------------------------------
 
 
-def vehicle_heartbeat(mav, mode: FlightMode, armed: bool) -> mavlink.MAVLink_message:
-    """The vehicle's HEARTBEAT, PX4 style (HIL: its sensors and actuators are simulated)."""
+def vehicle_heartbeat(
+    mav, mode: FlightMode, armed: bool, px4_mode: tuple[int, int] | None = None
+) -> mavlink.MAVLink_message:
+    """The vehicle's HEARTBEAT, PX4 style (HIL: its sensors and actuators are simulated).
+    ``px4_mode`` (main, sub) replaces the flight mode's: the ground-tool link shows Mission (4, 4)
+    while it flies a mission; the supervisor link always shows the flight mode."""
     base = mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED | mavlink.MAV_MODE_FLAG_HIL_ENABLED
     if armed:
         base |= mavlink.MAV_MODE_FLAG_SAFETY_ARMED
     status = mavlink.MAV_STATE_ACTIVE if armed else mavlink.MAV_STATE_STANDBY
+    main, sub = PX4_MODES[mode] if px4_mode is None else px4_mode
     return mav.heartbeat_encode(
-        mavlink.MAV_TYPE_VTOL_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, base, custom_mode(mode), status
-    )
+        mavlink.MAV_TYPE_VTOL_QUADROTOR, mavlink.MAV_AUTOPILOT_PX4, base, (main << 16) | (sub << 24),
+        status,
+    )  # fmt: skip
 
 
 def extended_sys_state(mav, mode: FlightMode, landed: bool) -> mavlink.MAVLink_message:

@@ -50,6 +50,16 @@ _HOME_LON_E7 = round(HOME_LON_DEG * 1e7)
 _HOME_ALT_MM = round(HOME_ALT_M * 1000.0)
 
 
+def lat_lon_of(x: float, y: float) -> tuple[int, int]:
+    """Latitude and longitude [1e-7 deg] of the point (x, y) of F [m]: flat earth about home."""
+    return _HOME_LAT_E7 + round(x * _LAT_SCALE), _HOME_LON_E7 + round(-y * _LON_SCALE)
+
+
+def position_of(lat: int, lon: int) -> tuple[float, float]:
+    """(x, y) in F [m] of a latitude and longitude [1e-7 deg] (the inverse of :func:`lat_lon_of`)."""
+    return (lat - _HOME_LAT_E7) / _LAT_SCALE, -(lon - _HOME_LON_E7) / _LON_SCALE
+
+
 _F32 = struct.Struct("<f")
 _F32_SAMPLE = struct.Struct("<17f")  # the float fields of one HilSample
 _F32_CONTROLS = struct.Struct(f"<{N_CONTROLS}f")
@@ -151,14 +161,15 @@ def hil_sample(
         )
     )
     mg = 1000.0 / g
+    lat, lon = lat_lon_of(x, y)
     return HilSample(
         time_usec=round(t * 1e6),
         attitude_quaternion=(q0, q1, q2, q3),
         rollspeed=rs,
         pitchspeed=ps,
         yawspeed=ys,
-        lat=_HOME_LAT_E7 + round(x * _LAT_SCALE),
-        lon=_HOME_LON_E7 + round(-y * _LON_SCALE),
+        lat=lat,
+        lon=lon,
         alt=_HOME_ALT_MM + round(z * 1000.0),
         vx=_int16(vx * 100.0),
         vy=_int16(-vy * 100.0),
@@ -211,9 +222,7 @@ class HilEstimator:
         w, qx, qy, qz = s.attitude_quaternion
         H = quat_to_dcm((w, qx, -qy, -qz))
         z = (s.alt - _HOME_ALT_MM) / 1000.0
-        position = np.array(
-            [(s.lat - _HOME_LAT_E7) / _LAT_SCALE, -(s.lon - _HOME_LON_E7) / _LON_SCALE, z]
-        )
+        position = np.array([*position_of(s.lat, s.lon), z])
         vx, vy, vz = s.vx / 100.0, -s.vy / 100.0, -s.vz / 100.0
         ax, ay, az = s.acc
         acceleration = H.T @ np.array([ax, -ay, -az])
