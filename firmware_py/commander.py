@@ -10,6 +10,7 @@ Return overrides the mission (the supervisor sees the vehicle's mode change in i
 from __future__ import annotations
 
 import math
+from typing import Protocol
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
@@ -42,9 +43,18 @@ def _denied(text: str) -> Answer:
     return mavlink.MAV_RESULT_DENIED, text
 
 
+class MissionMode(Protocol):
+    """What flies Mission mode (``firmware_py.mission_runner.MissionRunner``)."""
+
+    def start(self, state: VehicleState, first: int | None = None) -> Answer: ...
+
+
 class Commander:
-    def __init__(self, params: Params, fsw: FlightSoftware) -> None:
+    def __init__(
+        self, params: Params, fsw: FlightSoftware, mission: MissionMode | None = None
+    ) -> None:
         self.fsw = fsw
+        self.mission = mission  # None: Mission mode is refused
         self.takeoff_height = params.supervisor.takeoff_altitude
         self.pending_takeoff: float | None = None  # asked while disarmed: climbs when armed
         self.returning = False
@@ -66,6 +76,11 @@ class Commander:
             return self.land(state)
         if command == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             return self.return_to_launch(state)
+        if command == mavlink.MAV_CMD_MISSION_START:
+            if self.mission is None:
+                return _denied("Mission: not offered by this vehicle")
+            first = int(p[0]) if math.isfinite(p[0]) and p[0] >= 0 else None  # param1: first item
+            return self.mission.start(state, first)
         if command == mavlink.MAV_CMD_DO_SET_MODE:
             if not (math.isfinite(p[1]) and math.isfinite(p[2])):
                 return _denied("set mode: main and sub mode must be numbers")
@@ -90,7 +105,9 @@ class Commander:
         if mode == PX4_TAKEOFF:
             return self.takeoff(state, self.takeoff_height)
         if mode == PX4_MISSION:
-            return _denied("Mission: power generation runs from the supervisor")
+            if self.mission is None:
+                return _denied("Mission: not offered by this vehicle")
+            return self.mission.start(state)
         return _denied(f"mode {main}.{sub} is not offered by this vehicle")
 
     def arm(self, state: VehicleState) -> Answer:

@@ -92,7 +92,7 @@ def test_modes():
     assert cmd.set_mode(4, 6, s)[0] == OK and fsw.mode == FlightMode.LAND
     cmd, fsw, s = flying()
     result, text = cmd.set_mode(4, 4, s)
-    assert result == DENIED and "supervisor" in text
+    assert result == DENIED and "not offered" in text  # no mission runner given
     assert cmd.set_mode(7, 0, s)[0] == DENIED  # STABILIZED: not offered
     assert cmd.command(mavlink.MAV_CMD_DO_SET_MODE, params7(1, 4, 3), s)[0] == OK  # Hold
     assert fsw.mode == FlightMode.HOVER and np.allclose(fsw.setpoint.position, s.position)

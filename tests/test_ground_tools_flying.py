@@ -22,10 +22,10 @@ def test_up_flies_what_a_ground_station_asks(awe_stack):
     """awe-sitl up: arm, take off, hold, land, with refusals that say why (3x real time)."""
     gcs = awe_stack.client
     armed = mavlink.MAV_MODE_FLAG_SAFETY_ARMED
-    # a mode this vehicle does not fly from a ground station: refused, with the reason
+    # Mission mode without a mission: refused, with the reason
     assert command(gcs, mavlink.MAV_CMD_DO_SET_MODE, 1, 4, 4) == mavlink.MAV_RESULT_DENIED
     text = receive(gcs, "STATUSTEXT")
-    assert "supervisor" in text.text
+    assert "no mission" in text.text
     assert command(gcs, mavlink.MAV_CMD_NAV_LAND) == mavlink.MAV_RESULT_DENIED  # on the pad
     # QGroundControl's order: take-off first (NaN: the take-off altitude), then arm
     nan = math.nan

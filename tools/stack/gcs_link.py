@@ -6,9 +6,11 @@ back. Every message in and out is written to ``ground.tlog`` in the run folder.
 Served: the streams below (rates in simulated time, SET_MESSAGE_INTERVAL changes them),
 REQUEST_MESSAGE (AUTOPILOT_VERSION, HOME_POSITION and any streamed message), GET_HOME_POSITION,
 PING, and through :class:`firmware_py.commander.Commander` arm/disarm, take-off, land, return and
-the PX4 modes Takeoff, Hold, Land, Return (DO_SET_MODE and SET_MODE), each refusal with a
-STATUSTEXT saying why. Every other command is acknowledged UNSUPPORTED, so a tool does not wait for
-its timeout. Parameters and missions for ground tools are not served yet (docs/links.md).
+the PX4 modes Takeoff, Hold, Land, Return and Mission (DO_SET_MODE and SET_MODE), each refusal with
+a STATUSTEXT saying why. The mission protocol (:mod:`firmware_py.mission_protocol`) and Mission
+mode (:mod:`firmware_py.mission_runner`) are pure objects: this link only passes them the messages
+and sends what they answer. Every other command is acknowledged UNSUPPORTED, so a tool does not
+wait for its timeout. Parameters for ground tools are not served yet (docs/links.md).
 """
 
 from __future__ import annotations
@@ -22,9 +24,12 @@ from typing import BinaryIO
 from pymavlink.dialects.v20 import common as mavlink
 
 from awe_core.rotor_geometry import RPM_TO_RAD_S
-from firmware_py.commander import Commander
+from firmware_py.commander import PX4_MISSION, Commander
 from firmware_py.flight_node import FlightNode
 from firmware_py.flight_software import FlightSoftware
+from firmware_py.generation import GenerationControl
+from firmware_py.mission_protocol import MissionPlan, MissionProtocol
+from firmware_py.mission_runner import MissionRunner, leaves_mission
 from links.ground import extended_sys_state, vehicle_heartbeat
 from links.hil import HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG
 from tools.stack.mavlink_udp import MavlinkUdp
@@ -42,7 +47,14 @@ DEFAULT_RATES = {
     "VFR_HUD": 4.0,
     "HOME_POSITION": 0.5,
     "BATTERY_STATUS": 0.5,
+    "MISSION_CURRENT": 1.0,  # and at once when it changes
 }
+#: The mission protocol's messages, for :class:`MissionProtocol`.
+MISSION_MESSAGES = frozenset(
+    ("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_REQUEST_LIST",
+     "MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK", "MISSION_CLEAR_ALL",
+     "MISSION_SET_CURRENT")
+)  # fmt: skip
 MSG_ID = {name: getattr(mavlink, f"MAVLINK_MSG_ID_{name}") for name in DEFAULT_RATES}
 NAME_OF_ID = {i: name for name, i in MSG_ID.items()}
 #: Sensors present, enabled and healthy (SYS_STATUS): IMU, magnetometer, pressures, GPS, motors,
@@ -98,7 +110,10 @@ def _euler_frd(q: tuple[float, float, float, float]) -> tuple[float, float, floa
 
 class GroundToolLink:
     def __init__(self, node: FlightNode, host: str, ports: tuple[int, int], system_id: int,
-                 component_id: int, tlog: Path) -> None:  # fmt: skip
+                 component_id: int, tlog: Path,
+                 generation: GenerationControl | None = None) -> None:  # fmt: skip
+        """``generation``: the vehicle's handle on the supervisor's power generation (None: the
+        generation item, and Mission mode with one, are refused)."""
         self.node = node
         self.endpoints = [MavlinkUdp(system_id, component_id, peer=(host, port)) for port in ports]
         self.system_id = system_id
@@ -114,7 +129,16 @@ class GroundToolLink:
         self.received = 0
         fsw = node.fsw
         self.commander = Commander(node.params, fsw) if isinstance(fsw, FlightSoftware) else None
-        self._shown: tuple[bool, int] | None = None  # (armed, mode) of the last HEARTBEAT
+        self.plan = MissionPlan()
+        self.missions = MissionProtocol(
+            self.plan, system_id, component_id, generation_available=generation is not None
+        )
+        self.runner: MissionRunner | None = None
+        if self.commander is not None:
+            self.runner = MissionRunner(self.commander, self.plan, generation)
+            self.commander.mission = self.runner
+        self._shown: tuple | None = None  # (armed, mode, Mission mode) of the last HEARTBEAT
+        self._mission_shown: tuple | None = None  # the last MISSION_CURRENT's fields
         self._said: list[tuple[str, int]] = []  # STATUSTEXT to send after the COMMAND_ACK
 
     # --- streams ----------------------------------------------------------------------------
@@ -126,10 +150,23 @@ class GroundToolLink:
             text = self.commander.step(self.node.state)
             if text:
                 self.status(text)
-        shown = (bool(getattr(self.node.fsw, "armed", False)), int(self.node.telemetry.mode))
+        if self.runner is not None and self.node.state is not None:
+            out = self.runner.step(self.node.state)
+            for seq in out.reached:
+                self._broadcast(mavlink.MAVLink_mission_item_reached_message(seq))
+            for text, severity in out.said:
+                self.status(text, severity)
+        self._send_mission(self.missions.update(time.monotonic()))
+        armed = bool(getattr(self.node.fsw, "armed", False))
+        shown = (armed, int(self.node.telemetry.mode), self.plan.mode_active)
         if shown != self._shown:
             self._due["HEARTBEAT"] = 0
             self._shown = shown
+        p = self.plan
+        mission_shown = (p.current, len(p.items), p.state, p.mode_active)
+        if mission_shown != self._mission_shown:
+            self._due["MISSION_CURRENT"] = 0
+            self._mission_shown = mission_shown
         msgs = []
         for name, interval in self.intervals.items():
             if interval > 0 and time_usec >= self._due[name]:
@@ -156,7 +193,11 @@ class GroundToolLink:
         vx, vy, vz = node.state.velocity.tolist()
         heading = math.degrees(math.atan2(-vy, vx)) % 360.0
         if name == "HEARTBEAT":
-            return vehicle_heartbeat(mav, tm.mode, armed)
+            # Mission mode shows as PX4's AUTO.MISSION for the whole mission (here only)
+            mission = PX4_MISSION if self.plan.mode_active else None
+            return vehicle_heartbeat(mav, tm.mode, armed, mission)
+        if name == "MISSION_CURRENT":
+            return self.missions.mission_current()
         if name == "SYS_STATUS":
             return mav.sys_status_encode(
                 SENSORS, SENSORS, SENSORS, 0, 65535, -1, -1, 0, 0, 0, 0, 0, 0
@@ -216,6 +257,18 @@ class GroundToolLink:
             elif kind == "NAMED_VALUE_FLOAT":
                 ep.send(ep.mav.named_value_float_encode(m.time_boot_ms, m.name.encode(), m.value))
 
+    def _broadcast(self, m: mavlink.MAVLink_message) -> None:
+        for ep in self.endpoints:
+            ep.send(m)
+
+    def _send_mission(self, out: list) -> None:
+        """Send the mission protocol's replies (channel None: to every tool)."""
+        for channel, m in out:
+            if channel is None:
+                self._broadcast(m)
+            else:
+                channel.send(m)
+
     def status(self, text: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> None:
         """STATUSTEXT to every tool (at most 50 characters, as the message holds)."""
         for ep in self.endpoints:
@@ -224,10 +277,16 @@ class GroundToolLink:
     def _handle(self, ep: MavlinkUdp, m: mavlink.MAVLink_message) -> None:
         self.received += 1
         kind = m.get_type()
-        if kind == "SET_MODE" and m.target_system == self.system_id:
+        if kind in MISSION_MESSAGES:
+            self._send_mission(self.missions.handle(m, ep, time.monotonic()))
+        elif kind == "SET_MODE" and m.target_system == self.system_id:
             if self.commander is not None and self.node.state is not None:
                 cm = m.custom_mode
-                self._say(*self.commander.set_mode((cm >> 16) & 0xFF, cm >> 24, self.node.state))
+                mode = ((cm >> 16) & 0xFF, cm >> 24)
+                answer = self.commander.set_mode(*mode, self.node.state)
+                if answer[0] == mavlink.MAV_RESULT_ACCEPTED and mode != PX4_MISSION:
+                    self._leave_mission()
+                self._say(*answer)
                 self._flush_said()
         elif kind == "PING" and m.target_system == 0:
             ep.send(ep.mav.ping_encode(m.time_usec, m.seq, m.get_srcSystem(), m.get_srcComponent()))
@@ -242,6 +301,12 @@ class GroundToolLink:
             if reply is not None:
                 ep.send(self.message(reply))
             self._flush_said()
+
+    def _leave_mission(self) -> None:
+        """Another mode or flight request was accepted: Mission mode pauses."""
+        if self.runner is not None and self.runner.active:
+            self.runner.leave()
+            self._said.append(("Mission paused", mavlink.MAV_SEVERITY_INFO))
 
     def _for_us(self, m: mavlink.MAVLink_message) -> bool:
         return m.target_system in (0, self.system_id) and m.target_component in (
@@ -267,8 +332,14 @@ class GroundToolLink:
         if self.commander is not None and self.node.state is not None:
             answer = self.commander.command(command, p, self.node.state)
             if answer is not None:
+                if answer[0] == mavlink.MAV_RESULT_ACCEPTED and leaves_mission(command, p):
+                    self._leave_mission()
                 self._say(*answer)
                 return answer[0], None
+        if command == mavlink.MAV_CMD_DO_SET_MISSION_CURRENT:
+            answer = self.missions.set_current_command(p)
+            self._say(*answer)
+            return answer[0], None
         if command == mavlink.MAV_CMD_REQUEST_MESSAGE:
             msg_id = int(p[0]) if math.isfinite(p[0]) else -1
             if msg_id == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
