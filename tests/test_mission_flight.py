@@ -1,0 +1,97 @@
+"""A ground station's mission, end to end: ``awe-sitl up`` (real time, the fixture's speed), a
+pymavlink client uploads take-off, a hover waypoint and a landing, downloads them back identical,
+arms, switches to Mission mode and watches each item reached until the vehicle is down."""
+
+from __future__ import annotations
+
+import math
+import time
+
+from pymavlink.dialects.v20 import common as mavlink
+
+from links.hil import lat_lon_of
+from tools.stack.testing import command, receive
+
+MISSION = mavlink.MAV_MISSION_TYPE_MISSION
+REL = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+MISSION_MODE = (4 << 16) | (4 << 24)
+NAN = math.nan
+
+
+def plan() -> list[mavlink.MAVLink_message]:
+    """Take-off to 8 m, hover 4 m east of the pad for 1 s, land there."""
+    lat, lon = lat_lon_of(0.0, -4.0)  # east = -y_F
+    rows = [
+        (mavlink.MAV_CMD_NAV_TAKEOFF, (0.0, 0.0, 0.0, NAN), 0, 0, 8.0),
+        (mavlink.MAV_CMD_NAV_WAYPOINT, (1.0, 0.0, 0.0, NAN), lat, lon, 8.0),
+        (mavlink.MAV_CMD_NAV_LAND, (0.0, 0.0, 0.0, NAN), 0, 0, 0.0),
+    ]
+    return [
+        mavlink.MAVLink_mission_item_int_message(1, 1, seq, REL, cmd, 0, 1, *p, x, y, z, MISSION)
+        for seq, (cmd, p, x, y, z) in enumerate(rows)
+    ]
+
+
+def upload(conn, items: list) -> int:
+    """The ground station's side of an upload; the vehicle's MISSION_ACK result."""
+    conn.mav.mission_count_send(1, 1, len(items), MISSION)
+    while True:
+        m = receive(conn, ["MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK"], 5.0)
+        if m.get_type() == "MISSION_ACK":
+            return m.type
+        conn.mav.send(items[m.seq])  # re-requests (the vehicle's retries) are answered again
+
+
+def download(conn) -> list:
+    conn.mav.mission_request_list_send(1, 1, MISSION)
+    count = receive(conn, "MISSION_COUNT", 5.0).count
+    got = []
+    for seq in range(count):
+        conn.mav.mission_request_int_send(1, 1, seq, MISSION)
+        got.append(receive(conn, "MISSION_ITEM_INT", 5.0, where=lambda m, s=seq: m.seq == s))
+    conn.mav.mission_ack_send(1, 1, mavlink.MAV_MISSION_ACCEPTED, MISSION)
+    return got
+
+
+def reached(conn, seq: int, timeout: float) -> None:
+    """Wait for MISSION_ITEM_REACHED ``seq``; a failure tells what the vehicle said meanwhile."""
+    said = []
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        m = conn.recv_match(type=["MISSION_ITEM_REACHED", "STATUSTEXT"], blocking=True, timeout=0.5)
+        if m is not None and m.get_type() == "STATUSTEXT":
+            said.append(m.text)
+        elif m is not None and m.seq == seq:
+            return
+    raise AssertionError(f"item {seq} not reached in {timeout:g} s; the vehicle said {said}")
+
+
+def fields(m) -> tuple:
+    values = (m.param1, m.param2, m.param3, m.param4, m.z)
+    floats = tuple("nan" if math.isnan(v) else v for v in values)
+    return (m.seq, m.frame, m.command, m.autocontinue, m.x, m.y, *floats)
+
+
+def test_a_ground_station_uploads_a_mission_and_the_vehicle_flies_it(awe_stack):
+    gcs = awe_stack.client
+    items = plan()
+    assert upload(gcs, items) == mavlink.MAV_MISSION_ACCEPTED
+    got = download(gcs)
+    packed = [mavlink.MAVLink(None).parse_buffer(m.pack(gcs.mav))[0] for m in items]
+    assert [fields(m) for m in got] == [fields(m) for m in packed]
+    # Mission mode, then arm: the mission starts on arming (as PX4)
+    assert command(gcs, mavlink.MAV_CMD_DO_SET_MODE, 1, 4, 4) == mavlink.MAV_RESULT_ACCEPTED
+    receive(gcs, "HEARTBEAT", 10, where=lambda m: m.custom_mode == MISSION_MODE)
+    assert command(gcs, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED
+    for seq in range(len(items)):
+        reached(gcs, seq, 90)
+        if seq == 1:  # the waypoint: hovering 4 m east of the pad at 8 m
+            pos = receive(gcs, "LOCAL_POSITION_NED")
+            assert abs(pos.y - 4.0) < 1.5 and abs(-pos.z - 8.0) < 1.5
+    cur = receive(gcs, "MISSION_CURRENT", 5, where=lambda m: m.mission_state != 0)
+    assert cur.mission_state == mavlink.MISSION_STATE_COMPLETE and cur.total == len(items)
+    on_ground = mavlink.MAV_LANDED_STATE_ON_GROUND
+    receive(gcs, "EXTENDED_SYS_STATE", 10, where=lambda m: m.landed_state == on_ground)
+    hb = receive(gcs, "HEARTBEAT", 10, where=lambda m: m.get_srcComponent() == 1)
+    assert not hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED  # disarmed on touchdown
+    assert hb.custom_mode != MISSION_MODE  # the mission is over
