@@ -95,3 +95,39 @@ def test_a_ground_station_uploads_a_mission_and_the_vehicle_flies_it(awe_stack):
     hb = receive(gcs, "HEARTBEAT", 10, where=lambda m: m.get_srcComponent() == 1)
     assert not hb.base_mode & mavlink.MAV_MODE_FLAG_SAFETY_ARMED  # disarmed on touchdown
     assert hb.custom_mode != MISSION_MODE  # the mission is over
+
+
+def test_mavsdk_uploads_downloads_and_flies_a_raw_mission(awe_stack):
+    """MAVSDK-Python (4.x, sync API, mission_raw) on the API port: the same mission."""
+    from mavsdk import ComponentType, Configuration, Mavsdk
+    from mavsdk.plugins.action import Action
+    from mavsdk.plugins.mission_raw import MissionItem, MissionRaw
+    from mavsdk.plugins.telemetry import Telemetry
+
+    items = [
+        MissionItem(m.seq, m.frame, m.command, int(m.seq == 0), m.autocontinue, m.param1,
+                    m.param2, m.param3, m.param4, m.x, m.y, m.z, MISSION)
+        for m in plan()
+    ]  # fmt: skip
+    cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+    with Mavsdk(cfg) as sdk:
+        sdk.add_any_connection(f"udpin://127.0.0.1:{awe_stack.ports.api}")
+        drone = sdk.first_autopilot(timeout_s=30.0)
+        assert drone is not None, "MAVSDK found no autopilot"
+        mission, action, telemetry = MissionRaw(drone), Action(drone), Telemetry(drone)
+
+        def until(test, timeout: float, what: str) -> None:
+            deadline = time.monotonic() + timeout
+            while not test():
+                assert time.monotonic() < deadline, what
+                time.sleep(0.2)
+
+        mission.upload_mission(items)
+        got = mission.download_mission()
+        assert [fields(m) for m in got] == [fields(m) for m in items]
+        until(lambda: telemetry.health_all_ok(), 30, "MAVSDK never saw the vehicle healthy")
+        action.arm()
+        mission.start_mission()
+        until(lambda: telemetry.in_air(), 30, "never in the air")
+        until(lambda: mission.is_mission_finished(), 120, "the mission did not finish")
+        until(lambda: not telemetry.armed(), 30, "not disarmed after touchdown")
