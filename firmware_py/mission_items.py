@@ -6,7 +6,7 @@ Items (MAVLink numbers; "alt" is param7 / z, lat/lon params 5 and 6):
 
 - NAV_TAKEOFF (22): alt (global frame); climbs straight up from where it is.
 - NAV_WAYPOINT (16), a hover point: lat/lon/alt (global frame); p1 hold time [s], p2 acceptance
-  radius [m] (0: the default), p4 yaw [deg, NED heading] (NaN: keep the heading).
+  radius [m] (0 or NaN: the default), p4 yaw [deg, NED heading] (NaN: keep the heading).
 - AWE_START_GENERATION (31011): p1 cycles (an integer >= 1), p2 strategy index into
   ``STRATEGY_CODES`` (NaN or -1: the parameter); MAV_FRAME_MISSION.
 - NAV_LAND (21): lat/lon (global frame; both 0: straight down).
@@ -131,7 +131,7 @@ def check_item(item: MissionItem, generation_available: bool) -> Problem | None:
     # waypoint
     if not (math.isfinite(item.param1) and 0.0 <= item.param1 <= MAX_HOLD):
         return mavlink.MAV_MISSION_INVALID_PARAM1, f"hold {item.param1} s: 0 to {MAX_HOLD:g} s"
-    if not (math.isfinite(item.param2) and 0.0 <= item.param2 <= MAX_RADIUS):
+    if not (math.isnan(item.param2) or 0.0 <= item.param2 <= MAX_RADIUS):
         return mavlink.MAV_MISSION_INVALID_PARAM2, f"acceptance radius {item.param2} m"
     if math.isinf(item.param4):
         return mavlink.MAV_MISSION_INVALID_PARAM4, "yaw must be finite (NaN: keep)"

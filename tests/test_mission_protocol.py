@@ -163,6 +163,17 @@ BAD_ITEMS = [
     (waypoint(0, z=500.0), mavlink.MAV_MISSION_INVALID_PARAM7),  # above 120 m
     (waypoint(0, hold=NAN), mavlink.MAV_MISSION_INVALID_PARAM1),
     (waypoint(0, hold=-1.0), mavlink.MAV_MISSION_INVALID_PARAM1),
+    (
+        item(
+            0,
+            mavlink.MAV_CMD_NAV_WAYPOINT,
+            p=(0, -1.0, 0, NAN),
+            x=lat_lon_of(0, 0)[0],
+            y=lat_lon_of(0, 0)[1],
+            z=10.0,
+        ),
+        mavlink.MAV_MISSION_INVALID_PARAM2,
+    ),
     (waypoint(0, east=300.0), mavlink.MAV_MISSION_INVALID_PARAM6_Y),  # 300 m east of home
     (
         item(
