@@ -13,6 +13,7 @@ waiting for a phase the drone no longer flies.
 from __future__ import annotations
 
 import math
+from typing import Protocol
 
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
@@ -52,12 +53,23 @@ def _denied(text: str) -> Answer:
     return mavlink.MAV_RESULT_DENIED, text
 
 
+class MissionMode(Protocol):
+    """What flies Mission mode (``firmware_py.mission_runner.MissionRunner``)."""
+
+    def start(self, state: VehicleState, first: int | None = None) -> Answer: ...
+
+
 class Commander:
     def __init__(
-        self, params: Params, fsw: FlightSoftware, generation: GenerationControl | None = None
+        self,
+        params: Params,
+        fsw: FlightSoftware,
+        generation: GenerationControl | None = None,
+        mission: MissionMode | None = None,
     ) -> None:
         self.fsw = fsw
         self.generation = generation
+        self.mission = mission  # None: Mission mode is refused
         self.takeoff_height = params.supervisor.takeoff_altitude
         self.pending_takeoff: float | None = None  # asked while disarmed: climbs when armed
         self.returning = False
@@ -84,6 +96,11 @@ class Commander:
             return self.return_to_launch(state)
         if command in (AWE_START_GENERATION, AWE_STOP_GENERATION):
             return self.generation_command(command, p)
+        if command == mavlink.MAV_CMD_MISSION_START:
+            if self.mission is None:
+                return _denied("Mission: not offered by this vehicle")
+            first = int(p[0]) if math.isfinite(p[0]) and p[0] >= 0 else None  # param1: first item
+            return self.mission.start(state, first)
         if command == mavlink.MAV_CMD_DO_SET_MODE:
             if not (math.isfinite(p[1]) and math.isfinite(p[2])):
                 return _denied("set mode: main and sub mode must be numbers")
@@ -110,7 +127,9 @@ class Commander:
         if mode == PX4_TAKEOFF:
             return self.takeoff(state, self.takeoff_height)
         if mode == PX4_MISSION:
-            return _denied("Mission: power generation runs from the supervisor")
+            if self.mission is None:
+                return _denied("Mission: not offered by this vehicle")
+            return self.mission.start(state)
         if main == 4 and sub >= PHASE_SUB_MODE_BASE:
             return _denied("AWE phases: start power generation instead")
         return _denied(f"mode {main}.{sub} is not offered by this vehicle")

@@ -7,10 +7,12 @@ Served: the streams below (rates in simulated time, SET_MESSAGE_INTERVAL changes
 REQUEST_MESSAGE (AUTOPILOT_VERSION, HOME_POSITION and any streamed message), GET_HOME_POSITION,
 PING, AVAILABLE_MODES (the mode names, AWE phases included: MAVLink's standard-modes protocol),
 and through :class:`firmware_py.commander.Commander` arm/disarm, take-off, land, return, the PX4
-modes Takeoff, Hold, Land, Return (DO_SET_MODE and SET_MODE) and the operator's power-generation
-commands, each refusal with a STATUSTEXT saying why. Every other command is acknowledged
-UNSUPPORTED, so a tool does not wait for its timeout. Parameters: :mod:`links.param_server`
-(owners: :mod:`firmware_py.param_policy`).
+modes Takeoff, Hold, Land, Return and Mission (DO_SET_MODE and SET_MODE) and the operator's
+power-generation commands, each refusal with a STATUSTEXT saying why. The mission protocol
+(:mod:`firmware_py.mission_protocol`), Mission mode (:mod:`firmware_py.mission_runner`) and the
+parameters (:mod:`links.param_server`, owners in :mod:`firmware_py.param_policy`) are pure objects:
+this link only passes them the messages and sends what they answer. Every other command is
+acknowledged UNSUPPORTED, so a tool does not wait for its timeout.
 """
 
 from __future__ import annotations
@@ -25,10 +27,12 @@ from pymavlink.dialects.v20 import common as mavlink
 from pymavlink.dialects.v20 import development
 
 from awe_core.rotor_geometry import RPM_TO_RAD_S
-from firmware_py.commander import Commander
+from firmware_py.commander import PX4_MISSION, Commander
 from firmware_py.flight_node import FlightNode
 from firmware_py.flight_software import FlightSoftware
 from firmware_py.generation import GenerationControl
+from firmware_py.mission_protocol import MissionPlan, MissionProtocol
+from firmware_py.mission_runner import MissionRunner, leaves_mission
 from firmware_py.param_policy import vehicle_param_server
 from groundstation.supervisor import Phase
 from links.ground import (
@@ -36,6 +40,7 @@ from links.ground import (
     custom_mode,
     extended_sys_state,
     phase_custom_mode,
+    px4_custom_mode,
     vehicle_heartbeat,
 )
 from links.hil import HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG
@@ -57,7 +62,14 @@ DEFAULT_RATES = {
     "BATTERY_STATUS": 0.5,
     "CURRENT_MODE": 1.0,
     "AVAILABLE_MODES_MONITOR": 0.2,
+    "MISSION_CURRENT": 1.0,  # and at once when it changes
 }
+#: The mission protocol's messages, for :class:`MissionProtocol`.
+MISSION_MESSAGES = frozenset(
+    ("MISSION_COUNT", "MISSION_ITEM_INT", "MISSION_ITEM", "MISSION_REQUEST_LIST",
+     "MISSION_REQUEST_INT", "MISSION_REQUEST", "MISSION_ACK", "MISSION_CLEAR_ALL",
+     "MISSION_SET_CURRENT")
+)  # fmt: skip
 MSG_ID = {name: getattr(development, f"MAVLINK_MSG_ID_{name}") for name in DEFAULT_RATES}
 NAME_OF_ID = {i: name for name, i in MSG_ID.items()}
 #: Sensors present, enabled and healthy (SYS_STATUS): IMU, magnetometer, pressures, GPS, motors,
@@ -121,6 +133,8 @@ class GroundToolLink:
     def __init__(self, node: FlightNode, host: str, ports: tuple[int, int], system_id: int,
                  component_id: int, tlog: Path,
                  generation: GenerationControl | None = None) -> None:  # fmt: skip
+        """``generation``: the vehicle's handle on the supervisor's power generation (None: the
+        generation item, and Mission mode with one, are refused)."""
         self.node = node
         self.endpoints = [MavlinkUdp(system_id, component_id, peer=(host, port)) for port in ports]
         self.system_id = system_id
@@ -143,7 +157,16 @@ class GroundToolLink:
             None if self.commander is None
             else vehicle_param_server(node.params, fsw, system_id, component_id)
         )  # fmt: skip
-        self._shown: tuple[bool, int] | None = None  # (armed, custom mode) of the last HEARTBEAT
+        self.plan = MissionPlan()
+        self.missions = MissionProtocol(
+            self.plan, system_id, component_id, generation_available=generation is not None
+        )
+        self.runner: MissionRunner | None = None
+        if self.commander is not None:
+            self.runner = MissionRunner(self.commander, self.plan, generation)
+            self.commander.mission = self.runner
+        self._shown: tuple | None = None  # (armed, custom mode) of the last HEARTBEAT
+        self._mission_shown: tuple | None = None  # the last MISSION_CURRENT's fields
         self._said: list[tuple[str, int]] = []  # STATUSTEXT to send after the COMMAND_ACK
         self._after_ack: list[mavlink.MAVLink_message] = []  # replies that follow the ACK
         self._named_due: dict[str, int] = {}  # NAMED_VALUE_FLOAT name -> next time [ms] to relay
@@ -157,11 +180,23 @@ class GroundToolLink:
             text = self.commander.step(self.node.state)
             if text:
                 self.status(text)
+        if self.runner is not None and self.node.state is not None:
+            out = self.runner.step(self.node.state)
+            for seq in out.reached:
+                self._broadcast(mavlink.MAVLink_mission_item_reached_message(seq))
+            for text, severity in out.said:
+                self.status(text, severity)
+        self._send_mission(self.missions.update(time.monotonic()))
         shown = (bool(getattr(self.node.fsw, "armed", False)), self.custom_mode())
         if shown != self._shown:
             self._due["HEARTBEAT"] = 0
             self._due["CURRENT_MODE"] = 0
             self._shown = shown
+        p = self.plan
+        mission_shown = (p.current, len(p.items), p.state, p.mode_active)
+        if mission_shown != self._mission_shown:
+            self._due["MISSION_CURRENT"] = 0
+            self._mission_shown = mission_shown
         msgs = []
         for name, interval in self.intervals.items():
             if interval > 0 and time_usec >= self._due[name]:
@@ -175,11 +210,13 @@ class GroundToolLink:
                 self._handle(ep, m)
 
     def custom_mode(self) -> int:
-        """The mode the tools see: the supervisor's phase while a power generation runs, else the
-        flight mode."""
+        """The mode the tools see: the supervisor's phase while a power generation runs, else
+        PX4's AUTO.MISSION while Mission mode flies the uploaded mission, else the flight mode."""
         phase = getattr(self.generation, "phase", None)
         if phase is not None:
             return phase_custom_mode(phase)
+        if self.plan.mode_active:
+            return px4_custom_mode(*PX4_MISSION)
         return custom_mode(self.node.telemetry.mode)
 
     def message(self, name: str) -> mavlink.MAVLink_message:
@@ -202,6 +239,8 @@ class GroundToolLink:
             return development.MAVLink_current_mode_message(standard, mode, mode)
         if name == "AVAILABLE_MODES_MONITOR":
             return development.MAVLink_available_modes_monitor_message(1)  # the list never changes
+        if name == "MISSION_CURRENT":
+            return self.missions.mission_current()
         if name == "SYS_STATUS":
             # errors_comm: frames from the tools that did not parse (bad CRC, garbage)
             errors = min(65535, sum(ep.rejected for ep in self.endpoints))
@@ -269,6 +308,18 @@ class GroundToolLink:
             elif kind == "NAMED_VALUE_FLOAT":
                 ep.send(ep.mav.named_value_float_encode(m.time_boot_ms, m.name.encode(), m.value))
 
+    def _broadcast(self, m: mavlink.MAVLink_message) -> None:
+        for ep in self.endpoints:
+            ep.send(m)
+
+    def _send_mission(self, out: list) -> None:
+        """Send the mission protocol's replies (channel None: to every tool)."""
+        for channel, m in out:
+            if channel is None:
+                self._broadcast(m)
+            else:
+                channel.send(m)
+
     def status(self, text: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> None:
         """STATUSTEXT to every tool (at most 50 characters, as the message holds)."""
         for ep in self.endpoints:
@@ -277,10 +328,16 @@ class GroundToolLink:
     def _handle(self, ep: MavlinkUdp, m: mavlink.MAVLink_message) -> None:
         self.received += 1
         kind = m.get_type()
-        if kind == "SET_MODE" and m.target_system == self.system_id:
+        if kind in MISSION_MESSAGES:
+            self._send_mission(self.missions.handle(m, ep, time.monotonic()))
+        elif kind == "SET_MODE" and m.target_system == self.system_id:
             if self.commander is not None and self.node.state is not None:
                 cm = m.custom_mode
-                self._say(*self.commander.set_mode((cm >> 16) & 0xFF, cm >> 24, self.node.state))
+                mode = ((cm >> 16) & 0xFF, cm >> 24)
+                answer = self.commander.set_mode(*mode, self.node.state)
+                if answer[0] == mavlink.MAV_RESULT_ACCEPTED and mode != PX4_MISSION:
+                    self._leave_mission()
+                self._say(*answer)
                 self._flush_said()
         elif kind in PARAM_MESSAGES and self.param_server is not None:
             if replies := self.param_server.handle(m):
@@ -302,6 +359,12 @@ class GroundToolLink:
                 ep.send(*self._after_ack)
                 self._after_ack.clear()
             self._flush_said()
+
+    def _leave_mission(self) -> None:
+        """Another mode or flight request was accepted: Mission mode pauses."""
+        if self.runner is not None and self.runner.active:
+            self.runner.leave()
+            self._said.append(("Mission paused", mavlink.MAV_SEVERITY_INFO))
 
     def _for_us(self, m: mavlink.MAVLink_message) -> bool:
         return m.target_system in (0, self.system_id) and m.target_component in (
@@ -327,8 +390,14 @@ class GroundToolLink:
         if self.commander is not None and self.node.state is not None:
             answer = self.commander.command(command, p, self.node.state)
             if answer is not None:
+                if answer[0] == mavlink.MAV_RESULT_ACCEPTED and leaves_mission(command, p):
+                    self._leave_mission()
                 self._say(*answer)
                 return answer[0], None
+        if command == mavlink.MAV_CMD_DO_SET_MISSION_CURRENT:
+            answer = self.missions.set_current_command(p)
+            self._say(*answer)
+            return answer[0], None
         if command == mavlink.MAV_CMD_REQUEST_MESSAGE:
             msg_id = int(p[0]) if math.isfinite(p[0]) else -1
             if msg_id == mavlink.MAVLINK_MSG_ID_AUTOPILOT_VERSION:
