@@ -27,6 +27,11 @@ from links.ground import (
     AWE_START_GENERATION,
     AWE_STOP_GENERATION,
     PHASE_SUB_MODE_BASE,
+    PX4_HOLD,
+    PX4_LAND,
+    PX4_MISSION,
+    PX4_RTL,
+    PX4_TAKEOFF,
     OperatorRequest,
 )
 from links.hil import HOME_ALT_M
@@ -39,11 +44,6 @@ RETURN_RADIUS = 1.5
 RETURN_SPEED = 0.7
 MIN_TAKEOFF_HEIGHT = 2.0  # m
 
-PX4_TAKEOFF = (4, 2)
-PX4_HOLD = (4, 3)
-PX4_MISSION = (4, 4)
-PX4_RTL = (4, 5)
-PX4_LAND = (4, 6)
 
 Answer = tuple[int, str | None]  # MAV_RESULT, text for STATUSTEXT (None: nothing to say)
 ACCEPTED: Answer = (mavlink.MAV_RESULT_ACCEPTED, None)

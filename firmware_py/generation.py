@@ -44,6 +44,12 @@ class GenerationControl(Protocol):
         """Stop generating and land at the pad (refused when not running)."""
         ...
 
+    @property
+    def phase(self) -> int | None:
+        """The supervisor's phase while a generation runs (groundstation.supervisor.Phase), else
+        None."""
+        ...
+
 
 class SupervisorGeneration:
     """The vehicle's :class:`GenerationControl`: checks a request against the drone's state, queues
@@ -59,7 +65,6 @@ class SupervisorGeneration:
         self.connected = connected
         self.outbox: list[OperatorRequest] = []
         self.phase: int | None = None  # the supervisor's phase (None: no generation)
-        self.cycle = 0
         self._pending = False  # a start sent, not answered yet
 
     @property
@@ -100,11 +105,9 @@ class SupervisorGeneration:
             self._pending = False
 
     def on_report(self, name: str, value: float) -> None:
-        """A NAMED_VALUE_FLOAT of the supervisor: AWE_PHASE (< 0: none) and AWE_CYCLE."""
+        """A NAMED_VALUE_FLOAT of the supervisor: AWE_PHASE (< 0: none) is the one it follows."""
         if name == "AWE_PHASE":
             self.phase = int(value) if value >= 0 else None
-        elif name == "AWE_CYCLE":
-            self.cycle = int(value)
 
 
 class FlightSoftwareView(Protocol):

@@ -23,12 +23,13 @@ from dataclasses import dataclass, field
 import numpy as np
 from pymavlink.dialects.v20 import common as mavlink
 
-from firmware_py.commander import PX4_MISSION, RETURN_RADIUS, RETURN_SPEED, Answer, Commander
+from firmware_py.commander import RETURN_RADIUS, RETURN_SPEED, Answer, Commander
 from firmware_py.generation import AWE_START_GENERATION, GenerationControl
 from firmware_py.mission_items import MissionItem, strategy_of
 from firmware_py.mission_protocol import MissionPlan
 from firmware_py.modes import FlightMode
 from firmware_py.vehicle_state import VehicleState
+from links.ground import PX4_MISSION
 
 #: A take-off or waypoint is reached within this distance [m] and below this speed [m/s] (the
 #: commander's for the point above the pad), unless the waypoint gives its own radius.

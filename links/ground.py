@@ -28,11 +28,17 @@ AWE_STOP_GENERATION = 31012  # MAV_CMD_USER_3
 #: param2 of AWE_START_GENERATION -> supervisor.strategy. Append-only.
 STRATEGY_CODES: tuple[str, ...] = ("free-flight", "rotation", "climb-descend")
 
+#: The PX4 modes a user asks for (main mode AUTO = 4, sub mode).
+PX4_TAKEOFF = (4, 2)
+PX4_HOLD = (4, 3)
+PX4_MISSION = (4, 4)
+PX4_RTL = (4, 5)
+PX4_LAND = (4, 6)
 #: FlightMode -> (PX4 main mode, sub mode); AWE modes use AUTO's external sub modes 11-14.
 PX4_MODES: dict[FlightMode, tuple[int, int]] = {
     FlightMode.IDLE: (4, 1),  # AUTO.READY
-    FlightMode.HOVER: (4, 3),  # AUTO.LOITER ("Hold")
-    FlightMode.LAND: (4, 6),  # AUTO.LAND
+    FlightMode.HOVER: PX4_HOLD,  # AUTO.LOITER
+    FlightMode.LAND: PX4_LAND,
     FlightMode.TRANSITION_FORWARD: (4, 11),
     FlightMode.FREE_FLIGHT: (4, 12),
     FlightMode.TRANSITION_BACK: (4, 13),
@@ -88,11 +94,11 @@ def available_modes(phases: dict[int, str]) -> tuple[ModeName, ...]:
     # standard-mode numbers (MAV_STANDARD_MODE): POSITION_HOLD 1, SAFE_RECOVERY 5, MISSION 6,
     # LAND 7, TAKEOFF 8 (the development dialect has the enum; common does not)
     modes = [
-        ModeName(px4_custom_mode(4, 2), "Takeoff", 8, True),
-        ModeName(px4_custom_mode(4, 3), "Hold", 1, True),
-        ModeName(px4_custom_mode(4, 4), "Mission", 6, True),
-        ModeName(px4_custom_mode(4, 5), "Return", 5, True),
-        ModeName(px4_custom_mode(4, 6), "Land", 7, True),
+        ModeName(px4_custom_mode(*PX4_TAKEOFF), "Takeoff", 8, True),
+        ModeName(px4_custom_mode(*PX4_HOLD), "Hold", 1, True),
+        ModeName(px4_custom_mode(*PX4_MISSION), "Mission", 6, True),
+        ModeName(px4_custom_mode(*PX4_RTL), "Return", 5, True),
+        ModeName(px4_custom_mode(*PX4_LAND), "Land", 7, True),
         ModeName(custom_mode(FlightMode.IDLE), "Ready"),
         ModeName(custom_mode(FlightMode.TRANSITION_FORWARD), "Transition to flight"),
         ModeName(custom_mode(FlightMode.FREE_FLIGHT), "Free flight"),

@@ -11,7 +11,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from awe_core.params import load_params
-from firmware_py.commander import PX4_HOLD, PX4_LAND, PX4_RTL, PX4_TAKEOFF, Commander
+from firmware_py.commander import Commander
 from firmware_py.flight_software import FlightSoftware
 from firmware_py.generation import SupervisorGeneration
 from firmware_py.modes import FlightMode
@@ -19,6 +19,10 @@ from groundstation.supervisor import Phase
 from links.ground import (
     AWE_START_GENERATION,
     AWE_STOP_GENERATION,
+    PX4_HOLD,
+    PX4_LAND,
+    PX4_RTL,
+    PX4_TAKEOFF,
     OperatorRequest,
     TelemetryAssembler,
     telemetry_messages,

@@ -27,7 +27,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from pymavlink.dialects.v20 import development
 
 from awe_core.rotor_geometry import RPM_TO_RAD_S
-from firmware_py.commander import PX4_MISSION, Commander
+from firmware_py.commander import Commander
 from firmware_py.flight_node import FlightNode
 from firmware_py.flight_software import FlightSoftware
 from firmware_py.generation import GenerationControl
@@ -36,6 +36,7 @@ from firmware_py.mission_runner import MissionRunner, leaves_mission
 from firmware_py.param_policy import vehicle_param_server
 from groundstation.supervisor import Phase
 from links.ground import (
+    PX4_MISSION,
     available_modes,
     custom_mode,
     extended_sys_state,
@@ -203,8 +204,7 @@ class GroundToolLink:
                 msgs.append(self.message(name))
                 self._due[name] = time_usec + interval
         if msgs:
-            for ep in self.endpoints:
-                ep.send(*msgs)
+            self._broadcast(*msgs)
         for ep in self.endpoints:
             for m in ep.pending():
                 self._handle(ep, m)
@@ -212,7 +212,7 @@ class GroundToolLink:
     def custom_mode(self) -> int:
         """The mode the tools see: the supervisor's phase while a power generation runs, else
         PX4's AUTO.MISSION while Mission mode flies the uploaded mission, else the flight mode."""
-        phase = getattr(self.generation, "phase", None)
+        phase = None if self.generation is None else self.generation.phase
         if phase is not None:
             return phase_custom_mode(phase)
         if self.plan.mode_active:
@@ -308,9 +308,10 @@ class GroundToolLink:
             elif kind == "NAMED_VALUE_FLOAT":
                 ep.send(ep.mav.named_value_float_encode(m.time_boot_ms, m.name.encode(), m.value))
 
-    def _broadcast(self, m: mavlink.MAVLink_message) -> None:
+    def _broadcast(self, *msgs: mavlink.MAVLink_message) -> None:
+        """Send ``msgs`` to every tool (one datagram per link)."""
         for ep in self.endpoints:
-            ep.send(m)
+            ep.send(*msgs)
 
     def _send_mission(self, out: list) -> None:
         """Send the mission protocol's replies (channel None: to every tool)."""
@@ -341,8 +342,7 @@ class GroundToolLink:
                 self._flush_said()
         elif kind in PARAM_MESSAGES and self.param_server is not None:
             if replies := self.param_server.handle(m):
-                for e in self.endpoints:  # broadcast: every tool sees the new value
-                    e.send(*replies)
+                self._broadcast(*replies)  # every tool sees the new value
         elif kind == "PING" and m.target_system == 0:
             ep.send(ep.mav.ping_encode(m.time_usec, m.seq, m.get_srcSystem(), m.get_srcComponent()))
         elif kind == "COMMAND_LONG" and self._for_us(m):
