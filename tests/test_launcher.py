@@ -273,6 +273,18 @@ def test_find_free_instance_returns_bindable_ports():
         assert find_free_instance(instance) > instance
 
 
+def test_find_free_instance_skips_an_instance_whose_tool_ports_a_running_stack_sends_to():
+    # a private port range, so that nothing else on the machine decides the answer
+    base = Ports(hil=41000, ground=41200, zenoh=41400, gcs=41610, api=41600)
+    first = find_free_instance(20, base)
+    assert find_free_instance(first, base) == first
+    neighbour = ports_for(first + 10, base)  # sends API telemetry to first's GCS port
+    with socket.socket(socket.AF_INET, socket.SOCK_DGRAM) as running:
+        running.bind(("127.0.0.1", neighbour.hil))
+        chosen = find_free_instance(first, base)
+    assert chosen != first and abs(chosen - (first + 10)) != 10
+
+
 def test_process_guard_kills_and_reports_leaks(tmp_path):
     pid_file = tmp_path / "pids"
     (tmp_path / "test_leak.py").write_text(

@@ -21,7 +21,8 @@ class Ports:
     zenoh: the Zenoh hub.
     gcs, api: where the vehicle sends its telemetry for ground stations (QGroundControl listens on
     14550) and for API clients (MAVSDK listens on 14540), as PX4's SITL does. Like PX4's, these
-    two ranges overlap for instances 10 and up (API of instance n + 10 = GCS of instance n).
+    two ranges overlap for instances 10 and up (API of instance n + 10 = GCS of instance n):
+    :func:`find_free_instance` skips an instance whose overlapping neighbour runs.
     """
 
     hil: int
@@ -58,15 +59,30 @@ def _port_free(port: int, host: str = "127.0.0.1") -> bool:
     return True
 
 
+def _running(instance: int, base: Ports) -> bool:
+    """Whether a stack seems to run as ``instance``: one of the ports its components bind (HIL,
+    ground link, Zenoh hub) is taken. The ground-tool ports are where tools listen, so they tell
+    nothing about the vehicle that sends to them."""
+    ports = ports_for(instance, base)
+    return not all(_port_free(p) for p in (ports.hil, ports.ground, ports.zenoh))
+
+
 def find_free_instance(start: int = 10, base: Ports = DEFAULT_PORTS) -> int:
-    """The first instance from ``start`` up to 99 whose ports are all free (UDP and TCP).
+    """The first instance from ``start`` up to 99 whose ports are all free (UDP and TCP) and
+    whose ground-tool ports no running stack sends to: instance n + k, k = gcs - api (10 by
+    default), sends its API telemetry to n's GCS port, and n - k its GCS telemetry to n's API port.
 
     The ports are probed by binding and closing, so another process may still take them before the
     caller does; good enough for tests, which use instances 10 and up by default.
     """
     _check_instance(start)
+    shift = base.gcs - base.api
     for instance in range(start, MAX_INSTANCE + 1):
         ports = ports_for(instance, base)
-        if all(_port_free(getattr(ports, f.name)) for f in fields(Ports)):
-            return instance
+        if not all(_port_free(getattr(ports, f.name)) for f in fields(Ports)):
+            continue
+        overlapping = [i for i in (instance - shift, instance + shift) if 0 <= i <= MAX_INSTANCE]
+        if shift != 0 and any(_running(i, base) for i in overlapping):
+            continue
+        return instance
     raise RuntimeError(f"no stack instance in {start}..{MAX_INSTANCE} has all its ports free")
