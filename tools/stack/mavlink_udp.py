@@ -15,6 +15,14 @@ from tools.stack.errors import LinkTimeoutError
 
 T = TypeVar("T")
 ANNOUNCE_PERIOD = 0.5  # s between announcements while waiting for a peer
+#: Receive buffer [bytes]. The kernel counts each datagram's overhead (~2 kB for a small one), so
+#: the default 208 kB holds only about a hundred: a reader busy for a second would lose datagrams.
+RECEIVE_BUFFER = 4 << 20
+
+
+def enlarge_receive_buffer(sock: socket.socket) -> None:
+    """Ask for RECEIVE_BUFFER (the kernel may grant less: net.core.rmem_max)."""
+    sock.setsockopt(socket.SOL_SOCKET, socket.SO_RCVBUF, RECEIVE_BUFFER)
 
 
 class MavlinkUdp:
@@ -30,6 +38,7 @@ class MavlinkUdp:
         first datagram received); ``only_peer``: drop datagrams from any other address (a link
         between two components: nobody else may write into it)."""
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
+        enlarge_receive_buffer(self.sock)
         self.sock.bind(bind)
         self.peer = peer
         self.mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)

@@ -32,6 +32,7 @@ from pathlib import Path
 import pytest
 from pymavlink import mavutil
 
+from tools.stack.mavlink_udp import enlarge_receive_buffer
 from tools.stack.ports import Ports, find_free_instance, ports_for
 
 #: Longest wait for the stack's first HEARTBEAT [s] (its start-up loads the compiled plant).
@@ -46,9 +47,11 @@ def free_instance(start: int | None = None) -> int:
 
 def mavlink_client(port: int):
     """A pymavlink connection listening where the vehicle sends (ids of a ground station)."""
-    return mavutil.mavlink_connection(
+    conn = mavutil.mavlink_connection(
         f"udpin:127.0.0.1:{port}", source_system=255, source_component=190, dialect="development"
     )
+    enlarge_receive_buffer(conn.port)  # a test that looks away for a while loses nothing
+    return conn
 
 
 def receive(conn, kind: str, timeout: float = 10.0, where: Callable = lambda m: True):
