@@ -626,6 +626,25 @@ class PlantDemo:
 
 
 @dataclass(frozen=True)
+class PlantErrors:
+    """Model errors of the plant: the simulated drone differs from the parameters the controllers
+    design on (Monte Carlo sweeps, docs/workbench.md). The plant alone applies them."""
+
+    mass_scale: float = spec(1.0, "-", "plant mass = drone.mass x this", gt=0)
+    inertia_scale: Vec3 = spec(
+        (1.0, 1.0, 1.0), "-", "plant inertia = S drone.inertia S, S = diag(sqrt(scale))", gt=0
+    )
+    lift_scale: float = spec(1.0, "-", "plant c_L = table c_L x this", gt=0)
+    drag_offset: float = spec(0.0, "-", "plant c_D = table c_D + this", ge=-0.05, le=1)
+    cg_offset: Vec3 = spec(
+        (0.0, 0.0, 0.0),
+        "m",
+        "centre of gravity shift in B: the rotors and the tether attachment sit this much less "
+        "far along B (aerodynamic moments stay about the CG)",
+    )
+
+
+@dataclass(frozen=True)
 class Params:
     environment: Environment = field(default_factory=Environment)
     drone: Drone = field(default_factory=Drone)
@@ -644,6 +663,7 @@ class Params:
     stack: Stack = field(default_factory=Stack)
     steering: Steering = field(default_factory=Steering)
     plant_demo: PlantDemo = field(default_factory=PlantDemo)
+    plant_errors: PlantErrors = field(default_factory=PlantErrors)
 
 
 # --------------------------------------------------------------------------------------------------

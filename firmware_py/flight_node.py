@@ -47,6 +47,13 @@ FLIGHT_COLUMNS = (
     "nu",
     "nu_ref",
     "landed",
+    "moment_x",
+    "moment_y",
+    "moment_z",
+    "vx_ref",
+    "vy_ref",
+    "vz_ref",
+    "half_figures",
 )
 
 
@@ -171,4 +178,7 @@ class FlightNode:
             tm.velocity_angle,
             tm.velocity_angle_ref,
             float(tm.landed),
+            *np.asarray(tm.moment, dtype=float).tolist(),
+            *np.asarray(tm.velocity_ref, dtype=float).tolist(),
+            tm.half_figures,
         ]

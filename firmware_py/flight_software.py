@@ -58,6 +58,7 @@ class Telemetry:
     velocity_angle: float = 0.0
     velocity_angle_ref: float = 0.0
     landed: bool = True
+    half_figures: int = 0  # side switches of the tethered pattern since it started
 
 
 class FlightSoftware:
@@ -228,6 +229,7 @@ class FlightSoftware:
             tm.tethered_angles = out_t.angles
             tm.velocity_angle = out_t.nu
             tm.velocity_angle_ref = out_t.nu_ref
+            tm.half_figures = self.tethered.planner.figures
             return self._output(state, out_t.thrust, out_t.rate_ref, None)
 
         out = self.flight.update(state, self.flight_setpoint, dist)

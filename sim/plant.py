@@ -136,7 +136,10 @@ class PlantConstants(NamedTuple):
 def plant_constants(params: Params, tables: AeroTables) -> PlantConstants:
     """Pack the parameter tree and coefficient tables for the kernel."""
     b, c, omega_max = si_coefficients(params.propellers)
-    inertia = np.ascontiguousarray(params.drone.inertia, dtype=float)
+    err = params.plant_errors  # the plant's model errors (the controllers do not see them)
+    root = np.diag(np.sqrt(np.asarray(err.inertia_scale, dtype=float)))
+    inertia = np.ascontiguousarray(root @ np.asarray(params.drone.inertia, dtype=float) @ root)
+    cg = np.asarray(err.cg_offset, dtype=float)
     a, t, w, g = params.aero, params.tether, params.wind, params.ground
     # the corners of the airframe's bounding box touch the ground (the lower four carry it on the pad)
     gear = np.array(
@@ -148,12 +151,12 @@ def plant_constants(params: Params, tables: AeroTables) -> PlantConstants:
         ]
     )
     return PlantConstants(
-        mass=params.drone.mass,
+        mass=params.drone.mass * err.mass_scale,
         gravity=params.environment.gravity,
         rho=params.environment.air_density,
         inertia=inertia,
         inertia_inv=np.ascontiguousarray(np.linalg.inv(inertia)),
-        rotor_pos=np.ascontiguousarray(params.propellers.positions, dtype=float),
+        rotor_pos=np.ascontiguousarray(np.asarray(params.propellers.positions, dtype=float) - cg),
         spin=np.array(params.propellers.spin, dtype=float),
         b=b,
         c=c,
@@ -164,8 +167,8 @@ def plant_constants(params: Params, tables: AeroTables) -> PlantConstants:
         surface=params.drone.wing_surface,
         chord=params.drone.chord,
         span=params.drone.span,
-        cL=tables.cL,
-        cD=tables.cD,
+        cL=np.ascontiguousarray(tables.cL * err.lift_scale),
+        cD=np.ascontiguousarray(tables.cD + err.drag_offset),
         cS=tables.cS,
         alpha0=float(tables.alpha[0]),
         dalpha=float(tables.alpha[1] - tables.alpha[0]),
@@ -176,7 +179,7 @@ def plant_constants(params: Params, tables: AeroTables) -> PlantConstants:
         ),
         authority=np.array(a.surface_authority, dtype=float),
         tether_on=float(t.enabled),
-        attachment=np.array(params.drone.tether_attachment, dtype=float),
+        attachment=np.array(params.drone.tether_attachment, dtype=float) - cg,
         breaking_force=t.breaking_force,
         max_elongation=t.max_elongation,
         smoothing_elongation=t.smoothing_elongation,

@@ -76,6 +76,10 @@ PLANT_COLUMNS = (
     "winch_energy",
     "rotor_power",
     "ground_normal",
+    "wind_x",
+    "wind_y",
+    "wind_z",
+    "elongation",
 )
 
 
@@ -211,4 +215,8 @@ class Simulator:
             float(self.x[WINCH_ENERGY]),
             d[D["rotor_power"]],
             d[D["ground_normal"]],
+            d[D["wind_x"]],
+            d[D["wind_y"]],
+            d[D["wind_z"]],
+            d[D["elongation"]],
         ]

@@ -30,7 +30,8 @@ from links.ground import DroneCommand, command_from_params
 from links.winch import WinchSetpoint
 from sim.simulator import PLANT_COLUMNS, Simulator
 from tools.missions.mission import MISSION_COLUMNS, HoldMission, Mission, MissionInputs, TruthView
-from tools.run_folder import COMPONENT_LOGS, TimeSeriesLog, merge_run_logs, write_json
+from tools.run_folder import COMPONENT_LOGS, TimeSeriesLog, write_json
+from tools.run_log import finish_run_logs
 
 
 class ClosedLoop:
@@ -147,8 +148,8 @@ class ClosedLoop:
 
 
 def run_in_process(params: Params, mission: Mission, out_dir: Path) -> dict[str, Any]:
-    """Fly ``mission`` to its end; writes the component logs, log.csv and summary.json into
-    ``out_dir`` and returns the summary."""
+    """Fly ``mission`` to its end; writes the component logs, log.csv, the run log log.parquet
+    (tools.run_log) and summary.json into ``out_dir`` and returns the summary."""
     loop = ClosedLoop(params, mission=mission, log_dir=out_dir)
     try:
         while loop.tick():
@@ -158,5 +159,5 @@ def run_in_process(params: Params, mission: Mission, out_dir: Path) -> dict[str,
         summary = mission.summary()
         summary["transport"] = "in-process"
         write_json(out_dir / "summary.json", summary)
-        merge_run_logs(out_dir)
+        finish_run_logs(out_dir)
     return summary

@@ -1,6 +1,7 @@
 """``awe-sitl run`` across processes: start sim, firmware, winch and supervisor with the run
 folder's params.toml, show progress, stop them all when the mission ends, on Ctrl-C or when one
-dies, then merge the logs. The summary is the supervisor's, marked incomplete if the run was not.
+dies, then merge the logs (log.csv, and the run log log.parquet). The summary is the supervisor's,
+marked incomplete if the run was not.
 """
 
 from __future__ import annotations
@@ -13,7 +14,8 @@ from pathlib import Path
 from typing import Any
 
 from awe_core.params import load_params
-from tools.run_folder import merge_run_logs, write_json
+from tools.run_folder import write_json
+from tools.run_log import finish_run_logs
 from tools.stack.launcher import Component, Launcher, LaunchResult
 
 COMPONENTS = ("sim", "firmware", "winch", "supervisor")
@@ -112,5 +114,5 @@ def run_stack(
     summary["startup_wall_time_s"] = show.startup
     summary["components_exit"] = result.returncodes
     write_json(path, summary)
-    merge_run_logs(out)
+    finish_run_logs(out)
     return summary, result
