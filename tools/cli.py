@@ -119,7 +119,66 @@ def build_parser() -> argparse.ArgumentParser:
     _common(params, with_out=False)
     tables = sub.add_parser("aero-tables", help="plot the aerodynamic coefficient tables")
     _common(tables)
+    log = sub.add_parser("log", help="a run's log (log.parquet): its shape, or --csv to export it")
+    log.add_argument("run", type=Path, help="run folder (or its log.parquet)")
+    log.add_argument("--csv", action="store_true", help="export the log as CSV (stdout or --out)")
+    log.add_argument("--out", type=Path, help="with --csv: write DIR/log_export.csv")
+    plot = sub.add_parser("plot", help="re-draw every figure of a run from its log")
+    plot.add_argument("run", type=Path, help="run folder (or its log.parquet)")
+    plot.add_argument("--out", type=Path, help="output folder (default: the run folder)")
+    _sweep_parser(sub)
     return parser
+
+
+def _sweep_parser(sub) -> None:
+    sweep = sub.add_parser(
+        "sweep",
+        help="a grid or Monte Carlo of missions on Dask (embedded local cluster by default)",
+    )
+    sweep.add_argument("--mission", choices=("pumping", "hover-demo"), default="pumping")
+    sweep.add_argument(
+        "--wind",
+        dest="wind_grid",
+        default="7",
+        metavar="LO:HI:STEP|V,V,..",
+        help="wind speeds [m/s] of the grid, e.g. 5:12:1 (inclusive) or 5,7,9 (default 7)",
+    )
+    sweep.add_argument(
+        "--strategy",
+        dest="strategies",
+        default="free-flight",
+        help="reentry strategies: all, or a comma-separated list (default free-flight)",
+    )
+    sweep.add_argument(
+        "--samples",
+        type=int,
+        default=0,
+        help="Monte Carlo: N draws per grid point of the model errors and the wind (0: grid only)",
+    )
+    sweep.add_argument("--seed", type=int, default=0, help="Monte Carlo seed (reproducible)")
+    sweep.add_argument(
+        "--turbulence",
+        type=float,
+        default=0.05,
+        help="Monte Carlo: turbulence intensity of the draws (each draws its own seed)",
+    )
+    sweep.add_argument(
+        "--cycles", type=int, help="pumping: cycles before landing (= supervisor.cycles)"
+    )
+    sweep.add_argument(
+        "--max-time", type=float, default=900.0, help="give up a mission after S simulated s"
+    )
+    sweep.add_argument(
+        "--scheduler",
+        metavar="ADDRESS",
+        help="an existing Dask scheduler, e.g. tcp://127.0.0.1:8786",
+    )
+    sweep.add_argument(
+        "--workers", type=int, default=2, help="local cluster: worker processes (1 thread each)"
+    )
+    sweep.add_argument("--plots", action="store_true", help="draw every run's figures as well")
+    sweep.add_argument("--quiet", action="store_true", help="no progress bar on stderr")
+    _common(sweep)
 
 
 def make_mission(name: str, params: Params, progress: bool, max_time: float):
@@ -148,8 +207,8 @@ def _check_stack_args(args: argparse.Namespace) -> None:
 def _cmd_run(args: argparse.Namespace, params: Params) -> int:
     from tools.closed_loop import run_in_process
     from tools.missions.plant_demo import run_plant_demo
-    from tools.plots import plot_flight, plot_pumping
     from tools.run_folder import create_run_folder, write_json
+    from tools.run_report import finish_run
     from tools.stack.stack_run import run_stack
 
     out = create_run_folder(args.out, args.mission, params)
@@ -170,10 +229,8 @@ def _cmd_run(args: argparse.Namespace, params: Params) -> int:
         if not result.ok:
             print(f"awe-sitl: error: {result.reason}", file=sys.stderr)
             status = 130 if result.interrupted else 1
-    if args.mission != "plant-demo" and (out / "log.csv").exists():
-        plot_flight(out / "log.csv", out)
-        if args.mission == "pumping":
-            plot_pumping(out / "log.csv", out)
+    if args.mission != "plant-demo":
+        finish_run(out, summary, params)  # scores.json, the scores in the summary, the figures
     summary["run_folder"] = str(out)
     write_json(out / "summary.json", summary)
     if args.json:
@@ -233,8 +290,16 @@ def summary_table(summary: dict) -> str:
             return "[" + ", ".join(fmt(x) for x in v) + "]"
         return "-" if v is None else str(v)
 
-    width = max(len(k) for k in summary)
-    return "\n".join(f"  {k:<{width}}  {fmt(v)}" for k, v in summary.items())
+    rows = {k: v for k, v in summary.items() if k != "scores"}
+    width = max(len(k) for k in rows)
+    lines = [f"  {k:<{width}}  {fmt(v)}" for k, v in rows.items()]
+    scores = summary.get("scores") or {}
+    if scores:
+        lines.append("  scores (0 good .. 1 bad; > 1 fails)")
+        w = max(len(k) for k in scores)
+        for name, s in scores.items():
+            lines.append(f"    {name:<{w}}  {fmt(s['score']):>6}  (value {fmt(s['value'])})")
+    return "\n".join(lines)
 
 
 def _cmd_steering(args: argparse.Namespace, params: Params) -> int:
@@ -262,6 +327,34 @@ def _cmd_aero_tables(args: argparse.Namespace, params: Params) -> int:
     return 0
 
 
+def _cmd_log(args: argparse.Namespace, params: Params) -> int:
+    from tools.run_log import log_command
+
+    try:
+        return log_command(args.run, args.csv, args.out)
+    except FileNotFoundError as exc:
+        print(f"awe-sitl: error: {exc}", file=sys.stderr)
+        return 2
+
+
+def _cmd_plot(args: argparse.Namespace, params: Params) -> int:
+    from tools.run_figures import plot_run
+
+    try:
+        written = plot_run(args.run, args.out)
+    except FileNotFoundError as exc:
+        print(f"awe-sitl: error: {exc}", file=sys.stderr)
+        return 2
+    print(f"awe-sitl: {len(written)} figures written to {written[0].parent}", file=sys.stderr)
+    return 0
+
+
+def _cmd_sweep(args: argparse.Namespace, params: Params) -> int:
+    from tools.sweep_command import sweep_command
+
+    return sweep_command(args, params)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     overrides = list(getattr(args, "overrides", []))
@@ -286,6 +379,9 @@ def main(argv: Sequence[str] | None = None) -> int:
         "up": _cmd_up,
         "steering": _cmd_steering,
         "aero-tables": _cmd_aero_tables,
+        "log": _cmd_log,
+        "plot": _cmd_plot,
+        "sweep": _cmd_sweep,
     }
     handlers.update(dict.fromkeys(COMPONENT_HELP, _cmd_component))
     try:

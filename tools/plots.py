@@ -12,6 +12,15 @@ from firmware_py.modes import FlightMode
 from tools.run_folder import read_log
 
 
+def load_log(log_path: Path) -> dict[str, np.ndarray]:
+    """A run's columns from its run log (log.parquet, or the run folder) or a CSV log."""
+    if log_path.suffix == ".csv":
+        return {k: np.asarray(v) for k, v in read_log(log_path).items()}
+    from tools.run_log import read_run_log
+
+    return read_run_log(log_path)
+
+
 def _figure(rows: int, height: float = 2.4) -> tuple[Figure, list]:
     fig = Figure(figsize=(10, height * rows))
     FigureCanvasAgg(fig)
@@ -63,7 +72,7 @@ def _tracking_figure(log: dict[str, np.ndarray], channels: str, ylabel: str) -> 
 
 def plot_flight(log_path: Path, out_dir: Path) -> list[Path]:
     """Write position.png, attitude.png, rates.png, rotors.png, path.png, tether.png."""
-    log = {k: np.asarray(v) for k, v in read_log(log_path).items()}
+    log = load_log(log_path)
     t, mode = log["t"], log["mode"]
     written = []
 
@@ -156,7 +165,7 @@ def plot_pumping(log_path: Path, out_dir: Path) -> list[Path]:
     """pumping.png (tether force, reel speed, winch and rotor power, tether length, elevation and
     azimuth over time; bands: traction green, reentry red) and pumping_path.png (the flight path
     and the elevation-azimuth track)."""
-    log = {k: np.asarray(v) for k, v in read_log(log_path).items()}
+    log = load_log(log_path)
     t, phase = log["t"], log["phase"]
     fig, axes = _figure(5)
     rows = (

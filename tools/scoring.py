@@ -1,0 +1,230 @@
+"""Scores of a run (after Makani's batch-simulation scoring, DESIGN notes §1.7, and the winch
+performance indicators of WinchControllers.jl, §2.3): pure functions of a run log's columns, its
+summary and the parameter tree.
+
+Each score reduces one quantity to a number over the phases where it matters, then maps it
+linearly onto a score: 0 at the *good* limit, 1 at the *bad* limit (larger is worse; values better
+than the good limit score 0; beyond the bad limit the score exceeds 1 and the run fails that
+score). A score with no sample in its phases is not applicable (value and score NaN). Severity
+says how much a failure matters: 1 performance, 2 operation, 3 safety. The limits are the table
+:data:`SCORES` (docs/workbench.md prints it); the tether-force margin is relative to the
+tether's breaking force from the parameter tree.
+"""
+
+from __future__ import annotations
+
+import math
+from collections.abc import Callable, Mapping
+from dataclasses import asdict, dataclass
+from typing import Any
+
+import numpy as np
+
+from awe_core.params import Params
+from firmware_py.modes import FlightMode
+from groundstation.supervisor import Phase, WinchMode
+from groundstation.winch_laws import generation_constant
+
+Log = Mapping[str, np.ndarray]
+
+#: Phases of taut-tether flight and the crosswind phases around it.
+TETHERED = ("TRANSITION_TO_GENERATION", "TRACTION", "REENTRY", "TRANSITION_TO_TRACTION")
+AIRBORNE = (*TETHERED, "TRANSITION_TO_HOVER", "LANDING_GLIDE")
+
+
+@dataclass(frozen=True)
+class ScoreSpec:
+    """One score: what it measures, its unit, good and bad limits, severity and phases."""
+
+    name: str
+    description: str
+    unit: str
+    good: float
+    bad: float
+    severity: int
+    phases: tuple[str, ...]
+
+
+@dataclass(frozen=True)
+class Score:
+    """A score of one run: the spec's fields, the measured value and the normalised score."""
+
+    name: str
+    description: str
+    unit: str
+    good: float
+    bad: float
+    severity: int
+    phases: tuple[str, ...]
+    value: float
+    score: float
+
+    @property
+    def failed(self) -> bool:
+        return self.score > 1.0
+
+    def as_dict(self) -> dict[str, Any]:
+        d = asdict(self)
+        d["phases"] = list(self.phases)
+        d["failed"] = self.failed
+        return d
+
+
+#: The score table: name, meaning, unit, good, bad, severity, phases.
+SCORES: tuple[ScoreSpec, ...] = (
+    ScoreSpec(
+        "tether_force_margin",
+        "smallest margin to the tether's breaking force, (F_max - F) / F_max",
+        "-", 0.5, 0.1, 3, TETHERED,
+    ),
+    ScoreSpec(
+        "min_height", "lowest height of the CG in crosswind flight", "m", 20.0, 5.0, 3, AIRBORNE
+    ),
+    ScoreSpec(
+        "velocity_angle_error",
+        "RMS velocity-angle tracking error |nu_ref - nu| in taut-tether flight",
+        "deg", 10.0, 45.0, 1, ("TRACTION",),
+    ),
+    ScoreSpec(
+        "hover_drift",
+        "largest horizontal distance from the hover set-point in the vertical climb and descent",
+        "m", 0.5, 3.0, 1, ("TAKEOFF", "LANDING"),
+    ),
+    ScoreSpec(
+        "touchdown_speed", "speed at the first ground contact of the landing",
+        "m/s", 0.3, 1.0, 2, ("LANDING",),
+    ),
+    ScoreSpec(
+        "mean_cycle_power",
+        "mean winch power over the pumping cycles (> 0 generating)",
+        "W", 500.0, 0.0, 2, ("TRACTION", "REENTRY", "TRANSITION_TO_TRACTION"),
+    ),
+    ScoreSpec(
+        "winch_force_error",
+        "max |F - F_set| / F_max under the generation law, F_set = k lambda'^2 / r_w within "
+        "[min_force, max_force] (WinchControllers.jl's relative force error)",
+        "-", 0.05, 0.25, 1, ("TRACTION",),
+    ),
+)  # fmt: skip
+SPECS: dict[str, ScoreSpec] = {s.name: s for s in SCORES}
+
+
+def normalised(value: float, good: float, bad: float) -> float:
+    """0 at ``good``, 1 at ``bad``, linear between, 0 for anything better than ``good``."""
+    if not math.isfinite(value):
+        return math.nan
+    return max(0.0, (value - good) / (bad - good))
+
+
+def in_phases(log: Log, phases: tuple[str, ...]) -> np.ndarray:
+    """Mask of the rows whose phase is one of ``phases`` (names of groundstation Phase)."""
+    return np.isin(log["phase"], [int(Phase[p]) for p in phases])
+
+
+def _wrap(a: np.ndarray) -> np.ndarray:
+    return (a + np.pi) % (2 * np.pi) - np.pi
+
+
+def tether_force_margin(log: Log, on: np.ndarray, summary: Mapping, params: Params) -> float:
+    f_max = params.tether.breaking_force
+    return float(np.min((f_max - log["tether_force"][on]) / f_max)) if on.any() else math.nan
+
+
+def min_height(log: Log, on: np.ndarray, summary: Mapping, params: Params) -> float:
+    return float(np.min(log["z"][on])) if on.any() else math.nan
+
+
+def velocity_angle_error(log: Log, on: np.ndarray, summary: Mapping, params: Params) -> float:
+    on = on & (log["mode"] == int(FlightMode.TETHERED))
+    if not on.any():
+        return math.nan
+    err = _wrap(log["nu_ref"][on] - log["nu"][on])
+    return float(np.degrees(np.sqrt(np.mean(err**2))))
+
+
+def hover_drift(log: Log, on: np.ndarray, summary: Mapping, params: Params) -> float:
+    on = on & np.isin(log["mode"], [int(FlightMode.HOVER), int(FlightMode.LAND)])
+    on &= np.isfinite(log["x_ref"]) & np.isfinite(log["y_ref"])
+    if not on.any():
+        return math.nan
+    return float(np.max(np.hypot(log["x"][on] - log["x_ref"][on], log["y"][on] - log["y_ref"][on])))
+
+
+def touchdown_speed(log: Log, on: np.ndarray, summary: Mapping, params: Params) -> float:
+    contact = np.flatnonzero(on & (log["ground_normal"] > 0.0))
+    if len(contact) == 0:
+        return math.nan
+    # the row before contact: the speed it hit the ground with (contact stops it within a step)
+    i = max(int(contact[0]) - 1, 0)
+    return float(math.sqrt(sum(float(log[c][i]) ** 2 for c in ("vx", "vy", "vz"))))
+
+
+def mean_cycle_power(log: Log, on: np.ndarray, summary: Mapping, params: Params) -> float:
+    value = summary.get("mean_cycle_power_w")
+    if value is None or (summary.get("completed_cycles") or 0) == 0:
+        return math.nan
+    return float(value)
+
+
+def winch_force_error(log: Log, on: np.ndarray, summary: Mapping, params: Params) -> float:
+    on = on & (log["winch_mode"] == int(WinchMode.GENERATION))
+    if not on.any():
+        return math.nan
+    w, c = params.winch, params.winch_control
+    drum_speed = np.maximum(log["reel_speed"][on], 0.0) / w.radius
+    f_set = np.clip(
+        generation_constant(params) * drum_speed**2 / w.radius, c.min_force, c.max_force
+    )
+    return float(np.max(np.abs(log["tether_force"][on] - f_set)) / params.tether.breaking_force)
+
+
+MEASURES: dict[str, Callable[[Log, np.ndarray, Mapping, Params], float]] = {
+    "tether_force_margin": tether_force_margin,
+    "min_height": min_height,
+    "velocity_angle_error": velocity_angle_error,
+    "hover_drift": hover_drift,
+    "touchdown_speed": touchdown_speed,
+    "mean_cycle_power": mean_cycle_power,
+    "winch_force_error": winch_force_error,
+}
+
+
+def score_run(log: Log, summary: Mapping[str, Any], params: Params) -> list[Score]:
+    """Every score of :data:`SCORES` for one run."""
+    scores = []
+    for spec in SCORES:
+        value = MEASURES[spec.name](log, in_phases(log, spec.phases), summary, params)
+        fields = asdict(spec)
+        scores.append(Score(**fields, value=value, score=normalised(value, spec.good, spec.bad)))
+    return scores
+
+
+def worst(scores: list[Score]) -> Score | None:
+    """The score that matters most: highest severity x score among the applicable ones."""
+    applicable = [s for s in scores if math.isfinite(s.score)]
+    return max(applicable, key=lambda s: (s.severity * s.score, s.severity), default=None)
+
+
+def scores_summary(scores: list[Score]) -> dict[str, Any]:
+    """What the run's summary shows: each score's value and score, the failures, the worst."""
+    w = worst(scores)
+    return {
+        "scores": {s.name: {"value": s.value, "score": s.score} for s in scores},
+        "failed_scores": [s.name for s in scores if s.failed],
+        "worst_score": None if w is None else w.name,
+    }
+
+
+def scores_markdown() -> str:
+    """The score table for docs/workbench.md (a test checks the docs against it)."""
+    lines = [
+        "| score | measures | unit | good | bad | severity | phases |",
+        "|---|---|---|---|---|---|---|",
+    ]
+    for s in SCORES:
+        phases = ", ".join(s.phases)
+        lines.append(
+            f"| `{s.name}` | {s.description} | {s.unit} | {s.good:g} | {s.bad:g} | "
+            f"{s.severity} | {phases} |"
+        )
+    return "\n".join(lines) + "\n"
