@@ -364,7 +364,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         if value is not None:
             overrides.append(f"{key}={value}")
     try:
-        params = load_params(args.config, overrides)
+        params = load_params(getattr(args, "config", None), overrides)
         Schedule.from_params(params)
         if hasattr(args, "instance"):
             _check_stack_args(args)

@@ -1,0 +1,42 @@
+"""`awe-sitl plot RUN` re-draws a finished run's figures from its log (issue 7): the same set of
+files as the run drew, with the same pixels."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+from tests.test_stack import OVERRIDES
+
+EXPECTED = {
+    "position.png", "attitude.png", "rates.png", "rotors.png", "tether.png", "path.png",
+    "pumping.png", "pumping_path.png", "aero_flown.png", "tether_law_flown.png",
+}  # fmt: skip
+
+
+def cli(*args: str) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "tools.cli", *args], capture_output=True, text=True, timeout=180
+    )
+
+
+def test_plot_redraws_the_runs_figures(tmp_path):
+    run = tmp_path / "run"
+    sets = [a for o in OVERRIDES for a in ("--set", o)]
+    proc = cli(
+        "run", "--in-process", "--max-time", "14", "--out", str(run), "--json", "--quiet", *sets
+    )
+    assert proc.returncode == 0, proc.stderr
+    drawn = {p.name for p in run.glob("*.png")}
+    assert drawn == EXPECTED
+    # the run was scored from its log: scores.json and the summary agree
+    scores = json.loads((run / "scores.json").read_text())["scores"]
+    summary = json.loads(proc.stdout)
+    assert {s["name"] for s in scores} == set(summary["scores"])
+    again = tmp_path / "again"
+    proc = cli("plot", str(run), "--out", str(again))
+    assert proc.returncode == 0, proc.stderr
+    assert {p.name for p in again.glob("*.png")} == drawn
+    for name in drawn:
+        assert (again / name).read_bytes() == (run / name).read_bytes(), name

@@ -1,0 +1,162 @@
+"""`awe-sitl sweep` (issue 7): the plan is reproducible from the seed; the embedded local cluster and
+an existing scheduler + worker on loopback give the same table; a worker killed mid-sweep loses
+and duplicates no row. Every process started here is stopped by its id."""
+
+from __future__ import annotations
+
+import contextlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from awe_core.params import Params
+from tests.test_stack import OVERRIDES
+from tools.sweep import MONTE_CARLO, TRUNCATION, apply_overrides, parse_values, plan_runs
+
+REPO = Path(__file__).resolve().parents[1]
+SETS = [a for o in OVERRIDES for a in ("--set", o)]
+
+
+def test_grid_and_values():
+    assert parse_values("5:12:1") == [5.0, 6.0, 7.0, 8.0, 9.0, 10.0, 11.0, 12.0]
+    assert parse_values("6,8") == [6.0, 8.0]
+    runs = plan_runs(parse_values("5:12:1"), ["free-flight", "rotation", "climb-descend"])
+    assert len(runs) == 24 and len({r.run_id for r in runs}) == 24
+    assert {(r.strategy, r.wind) for r in runs} == {
+        (s, w) for s in ("free-flight", "rotation", "climb-descend") for w in range(5, 13)
+    }
+    with pytest.raises(ValueError):
+        parse_values("5:1:1")
+
+
+def test_monte_carlo_is_reproducible_and_truncated():
+    a = plan_runs([7.0], ["rotation"], samples=40, seed=5)
+    b = plan_runs([7.0], ["rotation"], samples=40, seed=5)
+    c = plan_runs([7.0], ["rotation"], samples=40, seed=6)
+    assert [r.overrides for r in a] == [r.overrides for r in b]
+    assert [r.overrides for r in a] != [r.overrides for r in c]
+    # a run's draws do not depend on how many runs follow it
+    assert [r.overrides for r in plan_runs([7.0], ["rotation"], 10, 5)] == [
+        r.overrides for r in a[:10]
+    ]
+    mass = [r.overrides["plant_errors.mass_scale"] for r in a]
+    sigma = MONTE_CARLO["plant_errors.mass_scale"].sigma
+    assert max(abs(m - 1.0) for m in mass) <= TRUNCATION * sigma
+    assert len(set(mass)) == 40
+    wind = [r.overrides["wind.speed"] for r in a]
+    assert max(abs(w - 7.0) for w in wind) <= TRUNCATION * MONTE_CARLO["wind.speed"].sigma
+    params = apply_overrides(Params(), a[0].overrides)  # a valid tree
+    assert params.plant_errors.mass_scale == mass[0]
+    assert params.wind.turbulence_seed == a[0].overrides["wind.turbulence_seed"]
+
+
+def sweep_cli(out: Path, *extra: str) -> subprocess.CompletedProcess:
+    argv = [
+        sys.executable, "-m", "tools.cli", "sweep", "--wind", "6,8", "--strategy", "rotation",
+        "--samples", "1", "--seed", "3", "--max-time", "6", "--out", str(out), "--quiet",
+        *SETS, *extra,
+    ]  # fmt: skip
+    return subprocess.run(argv, capture_output=True, text=True, timeout=300, cwd=REPO)
+
+
+@contextlib.contextmanager
+def started(argv: list[str], log: Path):
+    """A process in its own session, stopped by its pid (then its group) when the block ends."""
+    env = dict(os.environ, PYTHONPATH=str(REPO))  # the workers import this checkout's code
+    with log.open("w") as f:
+        proc = subprocess.Popen(
+            argv, stdout=f, stderr=subprocess.STDOUT, env=env, start_new_session=True
+        )
+    try:
+        yield proc
+    finally:
+        if proc.poll() is None:
+            proc.send_signal(signal.SIGTERM)
+            try:
+                proc.wait(15)
+            except subprocess.TimeoutExpired:
+                proc.kill()
+                proc.wait()
+        with contextlib.suppress(ProcessLookupError):
+            os.killpg(proc.pid, signal.SIGKILL)  # the group we created: the worker's children
+
+
+def wait_for(path: Path, timeout: float = 60.0) -> None:
+    deadline = time.monotonic() + timeout
+    while not (path.exists() and path.stat().st_size > 0):
+        assert time.monotonic() < deadline, f"{path} did not appear"
+        time.sleep(0.1)
+
+
+def test_local_cluster_and_existing_scheduler_give_the_same_table(tmp_path):
+    local = sweep_cli(tmp_path / "local")
+    assert local.returncode == 0, local.stderr
+    file = tmp_path / "scheduler.json"
+    with started(
+        [sys.executable, "-m", "distributed.cli.dask_scheduler", "--host", "127.0.0.1",
+         "--port", "0", "--no-dashboard", "--scheduler-file", str(file)],
+        tmp_path / "scheduler.log",
+    ):  # fmt: skip
+        wait_for(file)
+        address = json.loads(file.read_text())["address"]
+        assert address.startswith("tcp://127.0.0.1:")
+        with started(
+            [sys.executable, "-m", "distributed.cli.dask_worker", address, "--nthreads", "1",
+             "--host", "127.0.0.1", "--no-dashboard"],
+            tmp_path / "worker.log",
+        ):  # fmt: skip
+            remote = sweep_cli(tmp_path / "remote", "--scheduler", address)
+    assert remote.returncode == 0, remote.stderr
+    a = (tmp_path / "local" / "sweep.csv").read_text()
+    b = (tmp_path / "remote" / "sweep.csv").read_text()
+    assert a == b
+    assert len(a.splitlines()) == 3
+    for name in ("sweep.parquet", "power_curve.png", "report.md"):
+        assert (tmp_path / "remote" / name).exists()
+    info = json.loads((tmp_path / "remote" / "sweep.json").read_text())
+    assert info["scheduler"] == address and info["runs"] == 2
+
+
+def test_a_worker_killed_mid_sweep_loses_and_duplicates_no_row(tmp_path):
+    from tests.conftest import make_params
+    from tools.sweep_command import dask_client, run_sweep
+    from tools.sweep_runner import fly_one
+
+    params = make_params(*OVERRIDES)
+    runs = plan_runs([6.0, 7.0, 8.0], ["rotation"], base=params)
+    killed: list[int] = []
+
+    def kill_a_busy_worker(client) -> None:
+        deadline = time.monotonic() + 60
+        while time.monotonic() < deadline:
+            busy = [w for w, tasks in client.processing().items() if tasks]
+            if busy:
+                pid = client.run(os.getpid, workers=[busy[0]])[busy[0]]
+                time.sleep(1.0)  # well into the mission
+                os.kill(pid, signal.SIGKILL)
+                killed.append(pid)
+                return
+            time.sleep(0.05)
+
+    with dask_client(None, 2) as client:
+        import threading
+
+        killer = threading.Thread(target=kill_a_busy_worker, args=(client,))
+        killer.start()
+        rows = run_sweep(client, runs, params, tmp_path, "pumping", 12.0)
+        killer.join()
+    assert killed, "no worker was killed"
+    assert [r["run_id"] for r in rows] == [r.run_id for r in runs]
+    # every row is a whole flight: the mission reached its time limit
+    for r in rows:
+        assert r["duration_s"] == pytest.approx(12.0, abs=0.06), r
+        assert r["failure"] == "not landed after 12 s"
+    # and the run that died with its worker is the same flight as without Dask
+    again = [fly_one(r, params, str(tmp_path / "again"), "pumping", 12.0) for r in runs]
+    assert json.dumps(again) == json.dumps(rows)  # NaN-aware: NaN != NaN, "NaN" == "NaN"
