@@ -1,0 +1,58 @@
+"""Sweep throughput: the same missions on a 2-worker Dask local cluster (awe-sitl sweep's default)
+against one after the other in one process; prints the ratio (issue 7's target: >= 1.6x on the
+2-core machine). The machine is shared: run it when it is as quiet as you can get.
+
+    python bench/sweep.py [--runs 6] [--max-time 60] [--workers 2]
+
+Both sides fly the same runs (grid: rotation reentry, winds 6, 7, 8, ... m/s) with scoring and
+without figures; the Dask side's time includes starting the cluster and the workers' imports,
+the sequential side's does not (its process is warm): the ratio is what a user gets.
+"""
+
+from __future__ import annotations
+
+import argparse
+import tempfile
+import time
+from pathlib import Path
+
+from awe_core.params import load_params
+from tools.sweep import plan_runs
+from tools.sweep_command import dask_client, run_sweep
+from tools.sweep_runner import fly_one
+
+#: Missions that reach traction soon (as in tests/test_stack.py).
+OVERRIDES = (
+    "supervisor.start_distance=150",
+    "supervisor.start_elevation=0.52",
+    "tethered.loops=up",
+)
+
+
+def main() -> None:
+    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    parser.add_argument("--runs", type=int, default=6)
+    parser.add_argument("--max-time", type=float, default=60.0, help="simulated s per mission")
+    parser.add_argument("--workers", type=int, default=2)
+    args = parser.parse_args()
+    params = load_params(overrides=OVERRIDES)
+    runs = plan_runs([6.0 + i for i in range(args.runs)], ["rotation"], base=params)
+    with tempfile.TemporaryDirectory() as tmp:
+        fly_one(runs[0], params, f"{tmp}/warm", "pumping", 1.0)  # load the compiled kernels
+        start = time.perf_counter()
+        seq = [fly_one(r, params, f"{tmp}/seq", "pumping", args.max_time) for r in runs]
+        t_seq = time.perf_counter() - start
+        start = time.perf_counter()
+        with dask_client(None, args.workers) as client:
+            par = run_sweep(client, runs, params, Path(tmp) / "dask", "pumping", args.max_time)
+        t_par = time.perf_counter() - start
+    same = [r["duration_s"] for r in seq] == [r["duration_s"] for r in par]
+    print(
+        f"{args.runs} missions of {args.max_time:g} s simulated: one after the other "
+        f"{t_seq:.1f} s, Dask {args.workers} workers {t_par:.1f} s (incl. cluster start); "
+        f"throughput ratio {t_seq / t_par:.2f}x (same flights: {same})"
+    )
+
+
+if __name__ == "__main__":
+    main()
