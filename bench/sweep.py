@@ -6,10 +6,20 @@ against one after the other in one process; prints the ratio (issue 7's target: 
 
 Both sides fly the same runs (grid: rotation reentry, winds 6, 7, 8, ... m/s) with scoring and
 without figures; the Dask side's time includes starting the cluster and the workers' imports,
-the sequential side's does not (its process is warm): the ratio is what a user gets.
+the sequential side's does not (its process is warm). Dask's nanny starts every worker with one
+BLAS/OpenMP thread (OMP_NUM_THREADS=1 and the like); the sequential side gets the same here (set
+before NumPy loads), or the ratio would include the cost of NumPy's multi-threaded BLAS on the
+plant's tiny matrices (``--blas-threads-default`` measures that way).
 """
 
 from __future__ import annotations
+
+import os
+import sys
+
+if "--blas-threads-default" not in sys.argv:
+    for var in ("OMP_NUM_THREADS", "OPENBLAS_NUM_THREADS", "MKL_NUM_THREADS"):
+        os.environ[var] = "1"
 
 import argparse
 import tempfile
@@ -34,6 +44,11 @@ def main() -> None:
     parser.add_argument("--runs", type=int, default=6)
     parser.add_argument("--max-time", type=float, default=60.0, help="simulated s per mission")
     parser.add_argument("--workers", type=int, default=2)
+    parser.add_argument(
+        "--blas-threads-default",
+        action="store_true",
+        help="leave the sequential side's BLAS threads",
+    )
     args = parser.parse_args()
     params = load_params(overrides=OVERRIDES)
     runs = plan_runs([6.0 + i for i in range(args.runs)], ["rotation"], base=params)
