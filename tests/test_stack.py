@@ -97,7 +97,7 @@ def test_lockstep_flies_the_in_process_flight(tmp_path):
     for key in ("max_tether_force_n", "duration_s", "failure"):
         assert got[key] == ref[key]
     # stronger than the 1 % the issue asks: every logged value is the same, bit for bit
-    for name in ("plant.csv", "flight.csv", "mission.csv"):
+    for name in ("plant.csv", "flight.csv", "mission.csv", "log.parquet"):
         assert (out / name).read_bytes() == (tmp_path / "in-process" / name).read_bytes(), name
 
 
@@ -158,7 +158,7 @@ def test_two_instances_run_side_by_side(tmp_path):
         for k, (_, sets) in runs.items():
             ref_dir = tmp_path / f"{k}-in-process"
             in_process_reference(ref_dir, 20.0, *sets)
-            for name in ("plant.csv", "flight.csv", "mission.csv"):
+            for name in ("plant.csv", "flight.csv", "mission.csv", "log.parquet"):
                 assert (tmp_path / k / name).read_bytes() == (ref_dir / name).read_bytes()
         # different winds: different flights (each stack flew its own)
         assert (tmp_path / "a" / "plant.csv").read_bytes() != (
