@@ -123,10 +123,14 @@ def test_local_cluster_and_existing_scheduler_give_the_same_table(tmp_path):
     assert info["scheduler"] == address and info["runs"] == 2
 
 
-def test_a_worker_killed_mid_sweep_loses_and_duplicates_no_row(tmp_path):
+def kill_scenario(out: str) -> None:
+    """Sweep 3 runs on a 2-worker local cluster and SIGKILL a worker busy with a run; print the
+    rows and the killed pid as JSON. Run in a subprocess (tests below): the local cluster's
+    multiprocessing helpers then end with it."""
+    import threading
+
     from tests.conftest import make_params
     from tools.sweep_command import dask_client, run_sweep
-    from tools.sweep_runner import fly_one
 
     params = make_params(*OVERRIDES)
     runs = plan_runs([6.0, 7.0, 8.0], ["rotation"], base=params)
@@ -145,13 +149,27 @@ def test_a_worker_killed_mid_sweep_loses_and_duplicates_no_row(tmp_path):
             time.sleep(0.05)
 
     with dask_client(None, 2) as client:
-        import threading
-
         killer = threading.Thread(target=kill_a_busy_worker, args=(client,))
         killer.start()
-        rows = run_sweep(client, runs, params, tmp_path, "pumping", 12.0)
+        rows = run_sweep(client, runs, params, Path(out), "pumping", 12.0)
         killer.join()
-    assert killed, "no worker was killed"
+    print(json.dumps({"killed": killed, "rows": rows}))
+
+
+def test_a_worker_killed_mid_sweep_loses_and_duplicates_no_row(tmp_path):
+    from tests.conftest import make_params
+    from tools.sweep_runner import fly_one
+
+    code = f"from tests.test_sweep import kill_scenario; kill_scenario({str(tmp_path / 'sweep')!r})"
+    proc = subprocess.run(
+        [sys.executable, "-c", code], capture_output=True, text=True, timeout=300, cwd=REPO
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    result = json.loads(proc.stdout.splitlines()[-1])
+    assert result["killed"], "no worker was killed"
+    rows = result["rows"]
+    params = make_params(*OVERRIDES)
+    runs = plan_runs([6.0, 7.0, 8.0], ["rotation"], base=params)
     assert [r["run_id"] for r in rows] == [r.run_id for r in runs]
     # every row is a whole flight: the mission reached its time limit
     for r in rows:
