@@ -131,3 +131,46 @@ def test_mavsdk_uploads_downloads_and_flies_a_raw_mission(awe_stack):
         until(lambda: telemetry.in_air(), 30, "never in the air")
         until(lambda: mission.is_mission_finished(), 120, "the mission did not finish")
         until(lambda: not telemetry.armed(), 30, "not disarmed after touchdown")
+
+
+def test_mavsdk_flies_a_mission_with_power_generation_to_its_landing(awe_stack):
+    """MAVSDK-Python mission_raw: take-off, one pumping cycle (AWE_START_GENERATION item, free
+    flight reentry), land. The supervisor flies the cycle and its landing; the mission finishes
+    with the drone disarmed on the pad."""
+    from mavsdk import ComponentType, Configuration, Mavsdk
+    from mavsdk.plugins.action import Action
+    from mavsdk.plugins.mission_raw import MissionItem, MissionRaw
+    from mavsdk.plugins.telemetry import Telemetry
+
+    from links.ground import AWE_START_GENERATION
+
+    frame_mission = mavlink.MAV_FRAME_MISSION
+    items = [
+        MissionItem(0, REL, mavlink.MAV_CMD_NAV_TAKEOFF, 1, 1, 0, 0, 0, NAN, 0, 0, 10.0, MISSION),
+        MissionItem(1, frame_mission, AWE_START_GENERATION, 0, 1, 1, 0, 0, 0, 0, 0, 0, MISSION),
+        MissionItem(2, REL, mavlink.MAV_CMD_NAV_LAND, 0, 1, 0, 0, 0, NAN, 0, 0, 0.0, MISSION),
+    ]
+    cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+    with Mavsdk(cfg) as sdk:
+        sdk.add_any_connection(f"udpin://127.0.0.1:{awe_stack.ports.api}")
+        drone = sdk.first_autopilot(timeout_s=30.0)
+        assert drone is not None, "MAVSDK found no autopilot"
+        mission, action, telemetry = MissionRaw(drone), Action(drone), Telemetry(drone)
+
+        def until(test, timeout: float, what: str) -> None:
+            deadline = time.monotonic() + timeout
+            while not test():
+                assert time.monotonic() < deadline, what
+                time.sleep(0.2)
+
+        mission.upload_mission(items)
+        until(lambda: telemetry.health_all_ok(), 30, "MAVSDK never saw the vehicle healthy")
+        action.arm()
+        mission.start_mission()
+        until(lambda: telemetry.in_air(), 30, "never in the air")
+        # the generation start point lies far above the take-off height: only the supervisor flies there
+        until(lambda: telemetry.position().relative_altitude_m > 30.0, 120, "never climbed out")
+        until(lambda: mission.is_mission_finished(), 240, "the mission did not finish")
+        until(lambda: not telemetry.armed(), 30, "not disarmed after touchdown")
+        position = telemetry.position_velocity_ned().position
+        assert math.hypot(position.north_m, position.east_m) < 2.0  # on the pad
