@@ -56,8 +56,10 @@ class SupervisorGeneration:
     it for the supervisor (sent with the next telemetry bundle) and follows the phase the supervisor
     reports. Pure: the flight-software process moves the requests and reports.
 
-    ``running`` is true while a start waits for the supervisor's answer and while the supervisor
-    reports a phase (any, IDLE included: it may wait on the pad for wind in the window).
+    ``running`` is true from an accepted start until the supervisor reports its first phase (or
+    refuses), and then while it reports a phase (any, IDLE included: it may wait on the pad for
+    wind in the window). The supervisor's answer and its first phase come in the same bundle, the
+    phase of the instant before the start first, so the answer alone does not end the wait.
     """
 
     def __init__(self, fsw: FlightSoftwareView, connected: Callable[[], bool]) -> None:
@@ -65,7 +67,7 @@ class SupervisorGeneration:
         self.connected = connected
         self.outbox: list[OperatorRequest] = []
         self.phase: int | None = None  # the supervisor's phase (None: no generation)
-        self._pending = False  # a start sent, not answered yet
+        self._pending = False  # a start sent, no phase reported for it yet
 
     @property
     def running(self) -> bool:
@@ -100,14 +102,16 @@ class SupervisorGeneration:
     # --- the supervisor's side ------------------------------------------------------------------
 
     def on_ack(self, command: int, result: int) -> None:
-        """The supervisor's COMMAND_ACK for an operator request."""
-        if command == AWE_START_GENERATION:
+        """The supervisor's COMMAND_ACK for an operator request: a refused start ends the wait."""
+        if command == AWE_START_GENERATION and result != mavlink.MAV_RESULT_ACCEPTED:
             self._pending = False
 
     def on_report(self, name: str, value: float) -> None:
         """A NAMED_VALUE_FLOAT of the supervisor: AWE_PHASE (< 0: none) is the one it follows."""
         if name == "AWE_PHASE":
             self.phase = int(value) if value >= 0 else None
+            if self.phase is not None:
+                self._pending = False
 
 
 class FlightSoftwareView(Protocol):

@@ -122,7 +122,7 @@ def test_during_a_generation_land_and_return_stop_it_hold_and_takeoff_are_refuse
     assert not gen.running
 
 
-def test_a_start_is_running_until_the_supervisor_answers_and_reports():
+def test_a_start_is_running_until_the_supervisor_refuses_it_or_its_generation_ends():
     cmd, fsw = on_pad()
     fsw.arm()
     gen = with_generation(cmd, fsw)
@@ -130,6 +130,16 @@ def test_a_start_is_running_until_the_supervisor_answers_and_reports():
     gen.on_report("AWE_PHASE", -1.0)  # a report from before the supervisor saw the request
     assert gen.running
     gen.on_ack(AWE_START_GENERATION, DENIED)
+    assert not gen.running
+    # accepted: the answer's bundle still carries the phase of the instant before the start
+    cmd.command(AWE_START_GENERATION, params7(), state())
+    gen.on_report("AWE_PHASE", -1.0)
+    gen.on_ack(AWE_START_GENERATION, OK)
+    assert gen.running
+    gen.on_report("AWE_PHASE", float(Phase.TAKEOFF))
+    gen.on_report("AWE_PHASE", float(Phase.LANDED))
+    assert gen.running
+    gen.on_report("AWE_PHASE", -1.0)  # the generation has ended
     assert not gen.running
 
 

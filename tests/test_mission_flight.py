@@ -7,6 +7,7 @@ from __future__ import annotations
 import math
 import time
 
+from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
 from links.hil import lat_lon_of
@@ -174,3 +175,14 @@ def test_mavsdk_flies_a_mission_with_power_generation_to_its_landing(awe_stack):
         until(lambda: not telemetry.armed(), 30, "not disarmed after touchdown")
         position = telemetry.position_velocity_ned().position
         assert math.hypot(position.north_m, position.east_m) < 2.0  # on the pad
+    # the generation item is reached only when the supervisor has landed the drone (ground.tlog)
+    time.sleep(1.0)  # the tlog is flushed every 0.5 s
+    log = mavutil.mavlink_connection(str(awe_stack.out / "ground.tlog"), dialect="development")
+    height = None
+    while (m := log.recv_match(type=["GLOBAL_POSITION_INT", "MISSION_ITEM_REACHED"])) is not None:
+        if m.get_type() == "GLOBAL_POSITION_INT":
+            height = m.relative_alt / 1000.0
+        elif m.seq == 1:
+            break
+    assert m is not None, "the generation item was never reached"
+    assert height is not None and height < 1.0, f"generation item reached at {height} m"
