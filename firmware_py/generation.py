@@ -86,13 +86,13 @@ class SupervisorGeneration:
         self.outbox.append(OperatorRequest(AWE_START_GENERATION, cycles, strategy))
         self._pending = True
         what = f"{cycles} cycles" if cycles is not None else "default cycles"
-        return mavlink.MAV_RESULT_ACCEPTED, f"Generation: {what}, {strategy or 'default'} reentry"
+        return mavlink.MAV_RESULT_ACCEPTED, f"Requested: {what}, {strategy or 'default'} reentry"
 
     def stop(self) -> Answer:
         if not self.running:
             return mavlink.MAV_RESULT_DENIED, "Stop generation: not generating"
         self.outbox.append(OperatorRequest(AWE_STOP_GENERATION))
-        return mavlink.MAV_RESULT_ACCEPTED, "Generation stops: landing at the pad"
+        return mavlink.MAV_RESULT_ACCEPTED, "Stop requested: landing at the pad"
 
     def take_outbox(self) -> tuple[OperatorRequest, ...]:
         """The requests to send with this telemetry bundle (the outbox is emptied)."""
