@@ -644,6 +644,113 @@ class PlantErrors:
     )
 
 
+NEVER = -1.0  # a fault time < 0: the fault never happens
+
+
+@dataclass(frozen=True)
+class Faults:
+    """Injected faults (docs/reliability.md), all off by default. ``--fault NAME=VALUE`` is
+    ``--set faults.NAME=VALUE``. Times are simulated seconds from the start of the run: a run's
+    summary.json gives its phase times, and lockstep and in-process flights are deterministic."""
+
+    seed: int = spec(
+        0, "-", "seed of every random fault (packet loss, duplication, reordering)", ge=0
+    )
+    ground_loss: float = spec(
+        0.0, "-", "MAVLink ground links: probability that a datagram is dropped", ge=0, le=1
+    )
+    ground_delay: float = spec(0.0, "s", "MAVLink ground links: added latency", ge=0, le=10)
+    ground_duplicate: float = spec(
+        0.0, "-", "MAVLink ground links: probability that a datagram is sent twice", ge=0, le=1
+    )
+    ground_reorder: float = spec(
+        0.0,
+        "-",
+        "MAVLink ground links: probability that a datagram is held back behind the next one",
+        ge=0,
+        le=1,
+    )
+    hil_loss: float = spec(
+        0.0, "-", "MAVLink HIL link: probability that a datagram is dropped", ge=0, le=1
+    )
+    hil_delay: float = spec(0.0, "s", "MAVLink HIL link: added latency", ge=0, le=10)
+    hil_duplicate: float = spec(
+        0.0, "-", "MAVLink HIL link: probability that a datagram is sent twice", ge=0, le=1
+    )
+    hil_reorder: float = spec(
+        0.0,
+        "-",
+        "MAVLink HIL link: probability that a datagram is held back behind the next one",
+        ge=0,
+        le=1,
+    )
+    zenoh_loss: float = spec(
+        0.0, "-", "Zenoh: probability that a published message is dropped", ge=0, le=1
+    )
+    zenoh_delay: float = spec(0.0, "s", "Zenoh: added latency of every message", ge=0, le=10)
+    kill_winch_time: float = spec(
+        NEVER, "s", "the winch controller is killed (SIGKILL) at this simulated time (<0: never)"
+    )
+    restart_winch_after: float = spec(
+        NEVER,
+        "s",
+        "wall-clock delay before the launcher restarts a killed winch controller (<0: never)",
+    )
+    kill_supervisor_time: float = spec(
+        NEVER, "s", "the supervisor is killed (SIGKILL) at this simulated time (<0: never)"
+    )
+    restart_supervisor_after: float = spec(
+        NEVER, "s", "wall-clock delay before the launcher restarts a killed supervisor (<0: never)"
+    )
+    gust_amplitude: float = spec(
+        0.0, "m/s", "peak of a 1-cosine gust added to the wind speed along x_F", ge=-20, le=20
+    )
+    gust_start: float = spec(NEVER, "s", "simulated time the gust starts (<0: no gust)")
+    gust_duration: float = spec(10.0, "s", "length of the 1-cosine gust", gt=0)
+    tether_break_time: float = spec(
+        NEVER, "s", "the tether breaks at this simulated time (<0: never)"
+    )
+
+
+@dataclass(frozen=True)
+class Failsafe:
+    """What the stack does when a link or a component is lost (docs/reliability.md)."""
+
+    ground_link_timeout: float = spec(
+        5.0, "s", "a ground tool seen before and silent this long: ground link lost", gt=0
+    )
+    ground_link_action: str = spec(
+        "continue",
+        "-",
+        "on ground-link loss: go on with the mission, or land",
+        choices=("continue", "land"),
+    )
+    supervisor_timeout: float = spec(
+        1.0, "s", "no supervisor message this long: supervisor lost, keep a safe state", gt=0
+    )
+    supervisor_land_delay: float = spec(
+        10.0,
+        "s",
+        "supervisor lost this long: transition to hover and land on the spot below",
+        ge=0,
+    )
+    winch_timeout: float = spec(
+        0.5,
+        "s",
+        "no torque command this long: winch controller lost, the drive holds tension",
+        gt=0,
+    )
+    winch_hold_force: float = spec(
+        300.0, "N", "tether tension the drive holds while the winch controller is lost", ge=0
+    )
+    tether_break_force: float = spec(
+        20.0, "N", "taut-tether phases: tether force below this means slack or broken", ge=0
+    )
+    tether_break_time: float = spec(
+        2.0, "s", "taut-tether phases: force below tether_break_force this long is a break", gt=0
+    )
+
+
 @dataclass(frozen=True)
 class Params:
     environment: Environment = field(default_factory=Environment)
@@ -664,6 +771,8 @@ class Params:
     steering: Steering = field(default_factory=Steering)
     plant_demo: PlantDemo = field(default_factory=PlantDemo)
     plant_errors: PlantErrors = field(default_factory=PlantErrors)
+    faults: Faults = field(default_factory=Faults)
+    failsafe: Failsafe = field(default_factory=Failsafe)
 
 
 # --------------------------------------------------------------------------------------------------

@@ -32,6 +32,14 @@ def _common(p: argparse.ArgumentParser, with_out: bool = True) -> None:
         metavar="GROUP.NAME=VALUE",
         help="override one parameter (repeatable), e.g. --set wind.speed=9",
     )
+    p.add_argument(
+        "--fault",
+        dest="faults",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="inject a fault (repeatable; = --set faults.NAME=VALUE), e.g. --fault ground_loss=0.2",
+    )
     if with_out:
         p.add_argument("--out", type=Path, help="output folder (default runs/<date>-<time>-<job>)")
         p.add_argument("--json", action="store_true", help="print the result as JSON on stdout")
@@ -364,6 +372,7 @@ def _cmd_sweep(args: argparse.Namespace, params: Params) -> int:
 def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     overrides = list(getattr(args, "overrides", []))
+    overrides += [f"faults.{text}" for text in getattr(args, "faults", [])]
     for option, key in (("strategy", "supervisor.strategy"), ("cycles", "supervisor.cycles"),
                         ("wind", "wind.speed")):  # fmt: skip
         value = getattr(args, option, None)
