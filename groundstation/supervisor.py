@@ -125,6 +125,7 @@ class WinchMode(IntEnum):
     LOW_FORCE = 0  # L_ref = |p| + Delta L (slack tether)
     GENERATION = 1  # T = k lambda'^2, reel-out under force
     REENTRY_SPEED = 2  # taut-tether reentry: speed control on a negative reel-speed reference
+    HOLD = 3  # failsafe (supervisor lost): brake the drum, yield above failsafe.winch_hold_force
 
 
 class DroneRequest(IntEnum):
@@ -194,6 +195,9 @@ class SupervisorInputs:
         reel_speed: reel-out speed dL/dt [m/s] (> 0 reels out); logged, not used by any gate.
         wind_speed: wind speed measured at the ground station [m/s].
         land_requested: an operator land request (latched by the supervisor).
+        winch_lost: the winch controller is gone (its reports stopped, or its liveliness token
+            vanished); the drive holds the tether (failsafe.winch_hold_force) and the mission
+            aborts towards landing. ``tether_*`` then hold the last report.
     """
 
     t: float
@@ -209,6 +213,11 @@ class SupervisorInputs:
     reel_speed: float
     wind_speed: float
     land_requested: bool = False
+    winch_lost: bool = False
+
+
+#: The abort reason when the winch controller is lost (the summary and STATUSTEXT carry it).
+WINCH_LOST = "winch controller lost"
 
 
 @dataclass(frozen=True)
@@ -609,6 +618,8 @@ class Supervisor:
 
     def _abort_cause(self, inputs: SupervisorInputs, t: float) -> str | None:
         """Why the mission should head for the ground now (None: no reason)."""
+        if inputs.winch_lost:  # the most severe: nobody controls the tether any more
+            return WINCH_LOST
         if self._land_latched:
             return "land requested"
         if self._wind_out_since is not None and t - self._wind_out_since >= WIND_ABORT_TIME:

@@ -2,7 +2,8 @@
 
 Low force (slack tether while hovering and in free-flight reentry), generation (traction) and
 taut-tether reentry (speed control). The supervisor sets the mode; every change re-initialises the
-law that takes over, so a hand-over starts from the current measurement.
+law that takes over, so a hand-over starts from the current measurement. HOLD is the failsafe the
+winch process enters by itself when the supervisor is lost (awe_core/tension_hold.py).
 """
 
 from __future__ import annotations
@@ -10,6 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from awe_core.params import Params
+from awe_core.tension_hold import hold_torque
 from groundstation.low_force import LowForceController
 from groundstation.supervisor import WinchMode
 from groundstation.winch_laws import GenerationController, ReentryController
@@ -32,6 +34,8 @@ class WinchStation:
         self.low_force = LowForceController(params.low_force, params.winch)
         self.generation = GenerationController(params)
         self.reentry = ReentryController(params)
+        self.winch = params.winch
+        self.hold_force = params.failsafe.winch_hold_force
         self.mode = WinchMode.LOW_FORCE
 
     def set_mode(self, mode: WinchMode) -> None:
@@ -46,6 +50,12 @@ class WinchStation:
             return self.generation.update(m.tether_force, m.reel_speed)
         if self.mode == WinchMode.REENTRY_SPEED:
             return self.reentry.update(m.tether_force, m.reel_speed)
+        if self.mode == WinchMode.HOLD:
+            w = self.winch
+            drum_speed = m.reel_speed / w.radius
+            return hold_torque(
+                m.tether_force, drum_speed, self.hold_force, w.radius, w.inertia, w.friction
+            )
         return self.low_force.update(
             m.tether_length, m.reel_speed, m.drone_position, m.drone_velocity
         )

@@ -12,6 +12,14 @@ At every physics step where a controller runs (awe_core.schedule), in this order
 4. the flight software steps and its actuator controls reach the plant; the winch controller steps
    on the drive state and its torque reaches the plant;
 5. log rows at log instants; the plant integrates to the next instant with the inputs held.
+
+The component kills (faults.kill_winch_time, faults.kill_supervisor_time) are flown here too, as
+the stack's lockstep sees them: the killed component stops at its first instant at or after the
+kill time. Winch controller: the drive holds the tether on its own (sim/drive_failsafe.py) and
+the mission gets ``winch_lost`` with the last report. Supervisor: no more mission updates; the
+flight software declares it lost at its next step and runs the link failsafe
+(firmware_py/link_failsafe.py), the winch controller holds (mode HOLD) from its next instant,
+and the run ends when the failsafe has landed and disarmed the drone. No restarts in-process.
 """
 
 from __future__ import annotations
@@ -25,10 +33,13 @@ import numpy as np
 from awe_core.params import Params
 from firmware_py.flight_node import FLIGHT_COLUMNS, FlightNode, SteppedFlightSoftware
 from firmware_py.flight_software import Telemetry
+from firmware_py.link_failsafe import LinkFailsafe, apply_actions, view_of
 from firmware_py.vehicle_state import VehicleState
+from groundstation.supervisor import WinchMode
 from groundstation.winch_node import WinchNode
 from links.ground import DroneCommand, OperatorRequest, command_from_params
-from links.winch import WinchSetpoint
+from links.winch import WinchReport, WinchSetpoint
+from sim.drive_failsafe import DriveFailsafe
 from sim.simulator import PLANT_COLUMNS, Simulator
 from tools.missions.mission import MISSION_COLUMNS, HoldMission, Mission, MissionInputs, TruthView
 from tools.run_folder import COMPONENT_LOGS, TimeSeriesLog, write_json
@@ -70,6 +81,13 @@ class ClosedLoop:
         #: operator requests for the next mission instant (what the vehicle passes on from the
         #: ground tools across processes; tests put them here)
         self.operator: list[OperatorRequest] = []
+        # injected component kills (module docstring)
+        self.winch_alive = True
+        self.supervisor_alive = True
+        self.drive_failsafe = DriveFailsafe(params)
+        self.link_failsafe = LinkFailsafe(params.failsafe)
+        self.failsafe_messages: list[tuple[float, str]] = []  # (t [s], STATUSTEXT)
+        self._report: WinchReport | None = None  # the last report the mission had
 
     # --- views for tests and benches ----------------------------------------------------------
 
@@ -99,10 +117,17 @@ class ClosedLoop:
 
     def tick(self) -> bool:
         """Run the controllers due at this step and integrate to the next instant; False once the
-        mission is done (after the instant at which it finished)."""
+        mission is done (after the instant at which it finished), or, with the supervisor
+        killed, once the failsafe has landed and disarmed the drone."""
         sim, s = self.sim, self.schedule
         k = sim.step_count
         fsw_tick, winch_tick = k % s.fsw == 0, k % s.winch == 0
+        faults = self.params.faults
+        if winch_tick and self.winch_alive and 0.0 <= faults.kill_winch_time <= sim.t:
+            self.winch_alive = False
+        mission_tick = k % s.mission == 0
+        if mission_tick and self.supervisor_alive and 0.0 <= faults.kill_supervisor_time <= sim.t:
+            self.supervisor_alive = False
         if fsw_tick:
             self.flight.receive(sim.hil_sample())
             for cmd in self._commands:  # the last mission instant's commands
@@ -112,29 +137,22 @@ class ClosedLoop:
         if winch_tick and self._setpoint is not None:  # the last mission instant's set-point
             self.winch.set_setpoint(self._setpoint)
             self._setpoint = None
+        elif winch_tick and not self.supervisor_alive and self.winch.station.mode != WinchMode.HOLD:
+            self.winch.station.set_mode(WinchMode.HOLD)  # its set-point wait gives up
         done = False
-        if k % s.mission == 0:
+        if mission_tick and self.supervisor_alive:
             assert drive is not None
-            drone = self.flight.ground_telemetry()
-            if self.operator:
-                drone = dataclasses.replace(drone, operator=tuple(self.operator))
-                self.operator.clear()
-            inputs = MissionInputs(
-                t=drone.t,  # from the time stamp in us, as across processes
-                drone=drone,
-                winch=self.winch.report(drive),
-                wind_speed=sim.anemometer().wind_speed,
-                truth=TruthView(sim.truth()),
-            )
-            out = self.mission.update(inputs)
-            self._commands, self._setpoint = out.commands, out.winch
-            if self.logs:
-                self.logs[2].write(self.mission.log_row())
-            done = self.mission.done
+            done = self._mission_instant(drive)
+        if fsw_tick and not self.supervisor_alive:
+            done = self._failsafe_step()
         if fsw_tick:
             sim.apply_actuators(self.flight.step())
         if drive is not None:
-            sim.apply_torque(self.winch.update(drive))
+            if self.winch_alive:
+                sim.apply_torque(self.winch.update(drive))
+            else:
+                self.drive_failsafe.check(sim.t, controller_gone=True)
+                sim.apply_torque(self.drive_failsafe.torque(drive))
         if self.logs and k % s.log == 0:
             self.logs[0].write(sim.log_row())
             self.logs[1].write(self.flight.log_row())
@@ -142,6 +160,42 @@ class ClosedLoop:
             return False
         sim.advance(s.next_event(k))
         return True
+
+    def _mission_instant(self, drive) -> bool:
+        """The mission's update; True when it is done."""
+        sim = self.sim
+        drone = self.flight.ground_telemetry()
+        if self.operator:
+            drone = dataclasses.replace(drone, operator=tuple(self.operator))
+            self.operator.clear()
+        if self.winch_alive or self._report is None:
+            self._report = self.winch.report(drive)
+        inputs = MissionInputs(
+            t=drone.t,  # from the time stamp in us, as across processes
+            drone=drone,
+            winch=self._report,
+            wind_speed=sim.anemometer().wind_speed,
+            truth=TruthView(sim.truth()),
+            winch_lost=not self.winch_alive,
+        )
+        out = self.mission.update(inputs)
+        self._commands, self._setpoint = out.commands, out.winch
+        if self.logs:
+            self.logs[2].write(self.mission.log_row())
+        self.link_failsafe.supervisor.heard(drone.t)
+        return self.mission.done
+
+    def _failsafe_step(self) -> bool:
+        """The flight software's link failsafe with the supervisor gone; True once it is done."""
+        fsw, state = self.flight.fsw, self.flight.state
+        logic = self.link_failsafe
+        logic.supervisor.declare_lost()
+        if state is None or not hasattr(fsw, "transition_to_hover"):
+            return False
+        out = logic.update(self.sim.t, 0.0, view_of(fsw))  # type: ignore[arg-type]
+        apply_actions(out.actions, fsw, state)  # type: ignore[arg-type]
+        self.failsafe_messages += [(self.sim.t, m) for m in out.messages]
+        return logic.supervisor_done
 
     def advance(self) -> None:
         """Run one flight-software period."""
@@ -165,6 +219,17 @@ def run_in_process(params: Params, mission: Mission, out_dir: Path) -> dict[str,
         loop.close()
         summary = mission.summary()
         summary["transport"] = "in-process"
+        faults = [
+            f"{name} killed (injected fault) at t = {t:g} s"
+            for name, t, alive in (
+                ("winch", params.faults.kill_winch_time, loop.winch_alive),
+                ("supervisor", params.faults.kill_supervisor_time, loop.supervisor_alive),
+            )
+            if not alive
+        ]
+        if faults:
+            summary["faults"] = faults + [f"t = {t:.2f} s: {m}" for t, m in loop.failsafe_messages]
+            summary["incomplete"] = True
         write_json(out_dir / "summary.json", summary)
         finish_run_logs(out_dir)
     return summary

@@ -44,6 +44,8 @@ class MissionInputs:
     winch: WinchReport
     wind_speed: float  # m/s, anemometer
     truth: TruthView
+    #: the winch controller is gone (``winch`` then holds its last report): the mission aborts
+    winch_lost: bool = False
 
 
 @dataclass

@@ -120,6 +120,7 @@ class PumpingMission:
             tether_force=w.tether_force,
             reel_speed=w.reel_speed,
             wind_speed=inputs.wind_speed,
+            winch_lost=inputs.winch_lost,
         )
 
     def _traction_pattern(self) -> tuple[float, ...]:
@@ -379,6 +380,8 @@ class PumpingMission:
             "strategy": self.params.supervisor.strategy,
             "completed": self.failure is None and self.done,
             "failure": self.failure if self.failure or self.done else "stopped before the end",
+            # why the supervisor headed for the ground early (None: it flew the whole plan)
+            "abort_reason": self.supervisor.abort_reason,
             "phases": [
                 {"name": r.phase.name, "start_s": r.start, "end_s": r.end}
                 for r in self.supervisor.phase_log

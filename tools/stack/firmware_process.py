@@ -9,6 +9,14 @@ TIMESYNC, and only then steps (the commands act one step after the mission insta
 too, so the supervisor's work overlaps the next HIL round trip).
 Real time: its own scheduler ticks at the fixed rate on the newest sample; the loop period is
 measured and written to flight_timing.csv.
+
+Link failsafes (firmware_py/link_failsafe.py): in lockstep, an answer that does not come within
+failsafe.supervisor_timeout (wall clock) means the supervisor is lost (in real time: no message
+for that long, simulated). The loop then steps on without waiting, forgets the supervisor's
+address (a restarted supervisor is learned from its first datagram and re-joins lockstep), and
+the failsafe holds, transitions, lands and disarms. After that landing, with the supervisor still
+silent, the process exits 0: the launcher ends the run. The ground-tool link's silence is
+watched on the wall clock.
 """
 
 from __future__ import annotations
@@ -23,10 +31,12 @@ from pymavlink.dialects.v20 import common as mavlink
 from firmware_py.flight_node import FLIGHT_COLUMNS, FlightNode
 from firmware_py.flight_software import FlightSoftware
 from firmware_py.generation import SupervisorGeneration
+from firmware_py.link_failsafe import LinkFailsafe, apply_actions, view_of
 from links.ground import AWE_FLIGHT_COMMAND, command_from_params, telemetry_messages
 from links.hil import HilSample, actuator_message, hil_sample_from_messages
 from tools.run_folder import TimeSeriesLog
 from tools.stack.component import ComponentContext
+from tools.stack.errors import LinkTimeoutError
 from tools.stack.gcs_link import GroundToolLink
 from tools.stack.mavlink_udp import MavlinkUdp, link_counters
 
@@ -90,7 +100,10 @@ class GroundLink:
             only_peer=True,
         )
         self.commands = 0
+        self.heard = 0  # messages from the supervisor (its link's liveliness)
         self.relay: Callable[[mavlink.MAVLink_message], None] | None = None
+        # True while a failsafe landing runs: the supervisor's flight commands are refused
+        self.refuse_flight: Callable[[], bool] = lambda: False
         # the operator's power-generation requests go to the supervisor with the telemetry
         self.generation: SupervisorGeneration | None = None
         if isinstance(node.fsw, FlightSoftware):
@@ -113,6 +126,7 @@ class GroundLink:
     def handle(self, msgs: list, time_usec: int | None = None) -> bool:
         """Handle ground messages; True when one is the supervisor's answer for ``time_usec``."""
         answered = False
+        self.heard += len(msgs)
         for m in msgs:
             kind = m.get_type()
             if kind == "COMMAND_LONG":
@@ -134,6 +148,8 @@ class GroundLink:
             return
         if m.command != AWE_FLIGHT_COMMAND:
             result = mavlink.MAV_RESULT_UNSUPPORTED
+        elif self.refuse_flight():
+            result = mavlink.MAV_RESULT_DENIED  # the failsafe landing goes on
         else:
             params = [m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7]
             try:
@@ -148,6 +164,10 @@ class GroundLink:
             )
         )
 
+    def forget_supervisor(self) -> None:
+        """The supervisor is lost: the next one to write (a restart, from a new port) is it."""
+        self.udp.peer = None
+
     def wait_answer(self, time_usec: int, timeout: float) -> None:
         """Handle the supervisor's commands until it has answered the bundle of ``time_usec``."""
         self.udp.wait_for(
@@ -155,6 +175,51 @@ class GroundLink:
             timeout,
             f"supervisor answer for t = {time_usec} us",
         )
+
+
+class Failsafes:
+    """The link failsafes wired to the process: the monitors fed from the links, the actions
+    applied to the flight software, each step's STATUSTEXT sent to the ground tools."""
+
+    def __init__(
+        self, ctx: ComponentContext, node: FlightNode, ground: GroundLink, tools: GroundToolLink
+    ) -> None:
+        self.ctx, self.node, self.ground, self.tools = ctx, node, ground, tools
+        self.logic = LinkFailsafe(ctx.params.failsafe)
+        ground.refuse_flight = lambda: self.logic.landing
+        self._heard = 0
+        self._received = 0
+        self._forgotten = False
+
+    def supervisor_lost(self) -> None:
+        """A lockstep wait for the supervisor's answer gave up."""
+        self.logic.supervisor.declare_lost()
+
+    def step(self, t: float) -> bool:
+        """Feed the monitors, act; True once the failsafe landing is done (the run's end)."""
+        logic, ground, fsw = self.logic, self.ground, self.node.fsw
+        if ground.heard != self._heard:
+            self._heard = ground.heard
+            logic.supervisor.heard(t)
+            self._forgotten = False
+        if self.tools.received != self._received:
+            self._received = self.tools.received
+            logic.ground.heard(time.monotonic())
+        if logic.supervisor.lost(t) and not self._forgotten:
+            ground.forget_supervisor()
+            self._forgotten = True
+        if not isinstance(fsw, FlightSoftware) or self.node.state is None:
+            return False
+        generation = ground.generation
+        out = logic.update(
+            t, time.monotonic(), view_of(fsw, generation is not None and generation.running)
+        )
+        stop = None if generation is None else generation.stop
+        apply_actions(out.actions, fsw, self.node.state, stop)
+        for text in out.messages:
+            self.ctx.log(f"failsafe at t = {t:.3f} s: {text}")
+            self.tools.status(text, mavlink.MAV_SEVERITY_WARNING)
+        return logic.supervisor_done
 
 
 def run_firmware(ctx: ComponentContext) -> None:
@@ -169,6 +234,7 @@ def run_firmware(ctx: ComponentContext) -> None:
         ctx.out / "ground.tlog", ground.generation,
     )  # fmt: skip
     ground.relay = tools.relay
+    failsafes = Failsafes(ctx, node, ground, tools)
     links = {
         "hil": hil,
         "supervisor": ground.udp,
@@ -184,17 +250,32 @@ def run_firmware(ctx: ComponentContext) -> None:
         sample = receiver.next(st.startup_timeout, announce=True)
         ctx.log("simulator and supervisor connected")
         if ctx.realtime:
-            _realtime_loop(ctx, node, receiver, ground, tools, log, sample)
+            _realtime_loop(ctx, node, receiver, ground, tools, log, sample, failsafes)
             return
         timeout = st.startup_timeout
+        # lockstep: the longest wall-clock wait for the supervisor's answer before it is lost
+        answer_timeout = min(st.lockstep_timeout, params.failsafe.supervisor_timeout)
+        first_answer = True
         asked: int | None = None  # time stamp of the telemetry bundle not yet answered
         while True:
             node.receive(sample)
             if asked is not None:  # the last mission instant's commands apply now
-                ground.wait_answer(asked, timeout)
+                try:
+                    ground.wait_answer(asked, timeout if first_answer else answer_timeout)
+                except LinkTimeoutError:
+                    if first_answer:
+                        raise
+                    failsafes.supervisor_lost()
+                first_answer = False
                 asked = None
+            elif ground.udp.peer is None and (msgs := ground.udp.pending()):
+                ground.handle(msgs)  # the supervisor was lost: a restarted one announces itself
+            if failsafes.step(sample.time_usec * 1e-6):
+                log.write(node.log_row())
+                ctx.log("failsafe landing done, the supervisor still silent: exiting")
+                return
             k = s.step_of(sample.time_usec)
-            if k % s.mission == 0:
+            if k % s.mission == 0 and ground.udp.peer is not None:
                 ground.send_telemetry(sample.time_usec)
                 asked = sample.time_usec
             hil.send(actuator_message(hil.mav, node.step(), lockstep=True))
@@ -205,7 +286,7 @@ def run_firmware(ctx: ComponentContext) -> None:
             sample = receiver.next(timeout, announce=False)
 
 
-def _realtime_loop(ctx, node, receiver, ground, tools, log, sample) -> None:
+def _realtime_loop(ctx, node, receiver, ground, tools, log, sample, failsafes) -> None:
     """Fixed-rate scheduler on the wall clock (absolute deadlines, so errors do not accumulate)."""
     s = ctx.schedule
     period = 1.0 / ctx.params.control.rate_hz / ctx.speed
@@ -221,6 +302,10 @@ def _realtime_loop(ctx, node, receiver, ground, tools, log, sample) -> None:
             node.receive(sample)
             if msgs := ground.udp.pending():
                 ground.handle(msgs)
+            if failsafes.step(sample.time_usec * 1e-6):
+                log.write(node.log_row())
+                ctx.log("failsafe landing done, the supervisor still silent: exiting")
+                return
             if tick % ticks_per_mission == 0:
                 ground.send_telemetry(sample.time_usec)
             receiver.hil.send(actuator_message(receiver.hil.mav, node.step(), lockstep=False))

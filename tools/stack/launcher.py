@@ -5,6 +5,12 @@ only the launcher, which then stops every group itself, grandchildren included. 
 started are signalled, by the process-group id of the child we spawned; a child's pid is reaped
 only after its group has been killed, so that id cannot be recycled while we still signal it.
 A grandchild that leaves its group (setsid, setpgid) escapes the launcher.
+
+Injected crashes (faults.kill_*_time): a component marked ``injected_kill`` that dies by SIGKILL
+once is a fault, not the run's failure. It is restarted after ``restart_after`` wall seconds (with
+``restart_argv``), or the run goes on without it; when that was the main component, a service
+that then exits 0 (the flight software after its failsafe landing) ends the run. Every such event
+is in the result's ``faults``.
 """
 
 from __future__ import annotations
@@ -34,6 +40,12 @@ class Component:
     name: str
     argv: list[str]
     role: str = "service"
+    #: one death by SIGKILL is an injected fault (the component kills itself), not a failure
+    injected_kill: bool = False
+    #: wall seconds after such a death before it is started again (None: never)
+    restart_after: float | None = None
+    #: the restart's command line (None: argv), e.g. with its kill fault turned off
+    restart_argv: list[str] | None = None
 
     def __post_init__(self) -> None:
         if self.role not in ROLES:
@@ -55,6 +67,7 @@ class LaunchResult:
     returncodes: dict[str, int | None]
     interrupted: bool
     log_tail: str = ""
+    faults: tuple[str, ...] = ()  # injected deaths and restarts, in order
 
 
 @dataclass
@@ -63,6 +76,7 @@ class _Proc:
     popen: subprocess.Popen[bytes]
     log: Path
     reaped: bool = field(default=False)
+    killed: bool = field(default=False)  # its one injected kill happened
 
 
 class _TerminatedError(Exception):
@@ -159,6 +173,20 @@ class Launcher:
         """Pid (= process-group id) of every started component."""
         return {p.component.name: p.popen.pid for p in self._procs}
 
+    def _spawn(self, c: Component, argv: list[str], mode: str) -> subprocess.Popen[bytes]:
+        with self.log_path(c.name).open(mode) as out:
+            popen = subprocess.Popen(
+                argv,
+                stdin=subprocess.DEVNULL,
+                stdout=out,
+                stderr=subprocess.STDOUT,
+                env=self.env,
+                start_new_session=True,
+            )
+        for hook in SPAWN_HOOKS:
+            hook(popen)
+        return popen
+
     def start(self) -> None:
         """Spawn every component in order; if one cannot be spawned, stop the others and raise."""
         if self._procs:
@@ -167,19 +195,7 @@ class Launcher:
         self._started = time.monotonic()
         try:
             for c in self.components:
-                log = self.log_path(c.name)
-                with log.open("wb") as out:
-                    popen = subprocess.Popen(
-                        c.argv,
-                        stdin=subprocess.DEVNULL,
-                        stdout=out,
-                        stderr=subprocess.STDOUT,
-                        env=self.env,
-                        start_new_session=True,
-                    )
-                self._procs.append(_Proc(c, popen, log))
-                for hook in SPAWN_HOOKS:
-                    hook(popen)
+                self._procs.append(_Proc(c, self._spawn(c, c.argv, "wb"), self.log_path(c.name)))
         except BaseException:
             self.stop()
             raise
@@ -187,12 +203,30 @@ class Launcher:
     def returncodes(self) -> dict[str, int | None]:
         return {p.component.name: _peek(p.popen) for p in self._procs}
 
+    def _bury(self, p: _Proc) -> None:
+        """Kill what is left of a crashed component's group, then reap its leader."""
+        _killpg(p, signal.SIGKILL)
+        with contextlib.suppress(subprocess.TimeoutExpired):
+            p.popen.wait(timeout=REAP_TIMEOUT_S)
+            p.reaped = True
+
+    def _restart(self, p: _Proc) -> None:
+        c = p.component
+        with p.log.open("ab") as out:
+            out.write(f"--- launcher: {c.name} restarted ---\n".encode())
+        p.popen = self._spawn(c, c.restart_argv or c.argv, "ab")
+        p.reaped = False
+
     def wait(
-        self, poll: float = 0.05, on_poll: Callable[[float], object] | None = None
+        self,
+        poll: float = 0.05,
+        on_poll: Callable[[float], object] | None = None,
+        on_fault: Callable[[str], object] | None = None,
     ) -> LaunchResult:
         """Watch the components every ``poll`` s until the main one exits with 0 (ok), any other
         exit happens (failed), or Ctrl-C / SIGTERM / SIGHUP (interrupted); then stop() them all.
-        ``on_poll(elapsed_s)`` is called on every poll, e.g. to print progress."""
+        ``on_poll(elapsed_s)`` is called on every poll, e.g. to print progress; ``on_fault(text)``
+        at every injected death and restart (module docstring)."""
         if not self._procs:
             raise RuntimeError("launcher not started")
         previous = {}
@@ -201,18 +235,56 @@ class Launcher:
                 previous[sig] = signal.signal(sig, _raise_terminated)
         main = [p for p in self._procs if p.component.role == "main"]
         failed: _Proc | None = None
+        ended_by: _Proc | None = None  # the service whose exit 0 ended a run without its main
+        main_lost = False
+        restarts: dict[int, float] = {}  # index in _procs -> monotonic time of the restart
+        gone: set[int] = set()  # indices killed by their fault and not (yet) restarted
+        faults: list[str] = []
+
+        def fault(text: str) -> None:
+            faults.append(text)
+            if on_fault is not None:
+                on_fault(text)
+
         rc = 0
         interrupted = ""
         try:
             while True:
-                if main and _peek(main[0].popen) == 0:
+                if main and not main_lost and _peek(main[0].popen) == 0:
                     break
-                for p in self._procs:
-                    if (code := _peek(p.popen)) is not None:
+                now = time.monotonic()
+                for i, p in enumerate(self._procs):
+                    if i in gone or (code := _peek(p.popen)) is None:
+                        continue
+                    c = p.component
+                    if c.injected_kill and not p.killed and code == -signal.SIGKILL:
+                        p.killed = True
+                        gone.add(i)
+                        self._bury(p)
+                        text = (
+                            f"{c.name} killed (injected fault) at {now - self._started:.1f} s wall"
+                        )
+                        if c.restart_after is not None:
+                            restarts[i] = now + c.restart_after
+                            text += f"; restart in {c.restart_after:g} s"
+                        elif c.role == "main":
+                            main_lost = True
+                            text += "; the run goes on without it"
+                        fault(text)
+                        continue
+                    if main_lost and code == 0 and c.role == "service":
+                        ended_by = p
+                    else:
                         failed, rc = p, code
-                        break
-                if failed is not None:
                     break
+                if failed is not None or ended_by is not None:
+                    break
+                for i, due in list(restarts.items()):
+                    if now >= due:
+                        del restarts[i]
+                        gone.discard(i)
+                        self._restart(self._procs[i])
+                        fault(f"{self._procs[i].component.name} restarted")
                 if on_poll is not None:
                     on_poll(time.monotonic() - self._started)
                 time.sleep(poll)
@@ -225,16 +297,22 @@ class Launcher:
                 signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
             self.stop()
         codes = self.returncodes()
+        done = tuple(faults)
         if interrupted:
             reason = f"interrupted ({interrupted}); all components stopped"
-            return LaunchResult(False, reason, None, codes, True)
+            return LaunchResult(False, reason, None, codes, True, faults=done)
+        if ended_by is not None:
+            name = main[0].component.name
+            reason = f"{name} lost (injected fault); {ended_by.component.name} ended the run"
+            return LaunchResult(False, reason, None, codes, False, faults=done)
         if failed is None:
-            return LaunchResult(True, f"{main[0].component.name} finished", None, codes, False)
+            reason = f"{main[0].component.name} finished"
+            return LaunchResult(True, reason, None, codes, False, faults=done)
         # a service exiting at all, or anything killed by a signal, died; main exiting != 0 failed
         died = failed.component.role != "main" or (rc is not None and rc < 0)
         name, verb = failed.component.name, "died" if died else "failed"
         reason = f"{name} {verb} ({_describe(rc)}); see {failed.log}"
-        return LaunchResult(False, reason, name, codes, False, _tail(failed.log))
+        return LaunchResult(False, reason, name, codes, False, _tail(failed.log), done)
 
     def stop(self, grace: float = 1.0) -> None:
         """SIGTERM each component's process group, SIGKILL it after ``grace`` s, reap everything.

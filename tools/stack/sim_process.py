@@ -6,6 +6,11 @@ HIL_ACTUATOR_CONTROLS); the winch drive on Zenoh
 Lockstep: after sending what a step's instants need, it waits for the actuator controls and the
 torque of the same time stamp, then integrates. Real time: it paces to the wall clock and holds the
 newest inputs that arrived.
+
+Winch controller lost (its liveliness token gone; in real time also no torque for
+failsafe.winch_timeout): the drive stops waiting for torque and holds the tether on its own
+(sim/drive_failsafe.py). A restarted controller re-joins: once its token is back the drive waits
+for its torque again.
 """
 
 from __future__ import annotations
@@ -17,9 +22,11 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from links.hil import GPS_RATE, ActuatorControls, actuators_from_message, gps_message, hil_messages
 from links.winch import Anemometer, DriveCommand, DriveState, Truth
+from sim.drive_failsafe import DriveFailsafe
 from sim.simulator import PLANT_COLUMNS, Simulator
 from tools.run_folder import TimeSeriesLog
 from tools.stack.component import ComponentContext
+from tools.stack.liveliness import Liveliness, record_at
 from tools.stack.mavlink_udp import MavlinkUdp, link_counters
 from tools.stack.zenoh_link import Inbox, Outbox, session_config
 
@@ -57,6 +64,11 @@ def _checked(hil: MavlinkUdp, m) -> ActuatorControls | None:
         return None
 
 
+def _say(ctx: ComponentContext, message: str | None) -> None:
+    if message is not None:
+        ctx.log(message)
+
+
 def run_sim(ctx: ComponentContext) -> None:
     params, s = ctx.params, ctx.schedule
     st = params.stack
@@ -73,6 +85,8 @@ def run_sim(ctx: ComponentContext) -> None:
         truth_out = Outbox(session, st.key_prefix, Truth)
         wind_out = Outbox(session, st.key_prefix, Anemometer)
         torque_in = Inbox(session, st.key_prefix, DriveCommand)
+        winch_alive = Liveliness(session, st.key_prefix, "winch")
+        drive_failsafe = DriveFailsafe(params)
         _wait_for_flight_software(hil, st.startup_timeout)
         for out in (drive_out, truth_out, wind_out):
             out.wait_subscribed(st.startup_timeout)
@@ -104,12 +118,25 @@ def run_sim(ctx: ComponentContext) -> None:
                     sim.apply_actuators(actuators)
                 torque = torque_in.latest()
                 if torque is not None:
+                    _say(ctx, drive_failsafe.commanded(sim.t))
                     sim.apply_torque(torque)
+                if winch_tick:
+                    _say(ctx, drive_failsafe.check(sim.t, winch_alive.lost))
+                    if drive_failsafe.lost:
+                        sim.apply_torque(drive_failsafe.torque(sim.drive_state()))
             else:
                 if fsw_tick:
                     sim.apply_actuators(_actuators_at(hil, t_us, timeout))
                 if winch_tick:
-                    sim.apply_torque(torque_in.at(t_us, timeout))
+                    if drive_failsafe.lost and winch_alive.alive:  # restarted: re-join
+                        _say(ctx, drive_failsafe.commanded(sim.t))
+                    torque = None
+                    if not drive_failsafe.lost:
+                        torque = record_at(torque_in, t_us, timeout, winch_alive)
+                    if torque is None:  # the controller is gone: the drive's own law
+                        _say(ctx, drive_failsafe.check(sim.t, controller_gone=True))
+                        torque = drive_failsafe.torque(sim.drive_state())
+                    sim.apply_torque(torque)
                 timeout = st.lockstep_timeout
             if k % s.log == 0:
                 log.write(sim.log_row())

@@ -2,6 +2,12 @@
 folder's params.toml, show progress, stop them all when the mission ends, on Ctrl-C or when one
 dies, then merge the logs (log.csv, and the run log log.parquet). The summary is the supervisor's,
 marked incomplete if the run was not.
+
+Injected crashes (faults.kill_winch_time, faults.kill_supervisor_time): the launcher is told that
+the component's SIGKILL is a fault, restarts it after faults.restart_*_after wall seconds (with its
+kill turned off) if asked, and says so on stderr and in the summary's ``faults``; such a run is
+marked incomplete. Without the supervisor, the run ends when the flight software exits after its
+failsafe landing.
 """
 
 from __future__ import annotations
@@ -13,7 +19,7 @@ import time
 from pathlib import Path
 from typing import Any
 
-from awe_core.params import load_params
+from awe_core.params import Params, load_params
 from tools.run_folder import write_json
 from tools.run_log import finish_run_logs
 from tools.stack.launcher import Component, Launcher, LaunchResult
@@ -38,6 +44,30 @@ def component_argv(
     if name == "supervisor":
         argv += mission_args
     return argv
+
+
+#: The components that can be killed by a fault: name -> (kill time, restart delay) fields.
+KILLABLE = {
+    "winch": ("kill_winch_time", "restart_winch_after"),
+    "supervisor": ("kill_supervisor_time", "restart_supervisor_after"),
+}
+
+
+def make_component(name: str, argv: list[str], params: Params) -> Component:
+    """The launcher's view of a component, with its injected kill and restart (params.faults)."""
+    role = "main" if name == "supervisor" else "service"
+    if name not in KILLABLE or getattr(params.faults, KILLABLE[name][0]) < 0:
+        return Component(name, argv, role=role)
+    kill, restart = KILLABLE[name]
+    delay = getattr(params.faults, restart)
+    return Component(
+        name,
+        argv,
+        role=role,
+        injected_kill=True,
+        restart_after=delay if delay >= 0 else None,
+        restart_argv=[*argv, "--set", f"faults.{kill}=-1"],  # the restart does not crash again
+    )
 
 
 class Progress:
@@ -89,19 +119,23 @@ def run_stack(
     """Fly the mission across the four processes; returns (summary, how the launch ended)."""
     logs = out / "logs"
     # this run's own Zenoh keys: a stack started on a taken instance cannot read another's records
-    prefix = f"{load_params(out / 'params.toml').stack.key_prefix}/run-{secrets.token_hex(4)}"
+    params = load_params(out / "params.toml")
+    prefix = f"{params.stack.key_prefix}/run-{secrets.token_hex(4)}"
     components = [
-        Component(
-            name,
-            component_argv(name, out, instance, realtime, speed, mission_args, prefix),
-            role="main" if name == "supervisor" else "service",
+        make_component(
+            name, component_argv(name, out, instance, realtime, speed, mission_args, prefix), params
         )
         for name in COMPONENTS
     ]
     show = Progress(logs, progress)
+
+    def on_fault(text: str) -> None:
+        if progress:
+            print(("\n" if sys.stderr.isatty() else "") + f"awe-sitl: {text}", file=sys.stderr)
+
     start = time.monotonic()
     with Launcher(components, logs) as launcher:
-        result = launcher.wait(on_poll=show)
+        result = launcher.wait(on_poll=show, on_fault=on_fault)
     show.end()
     wall = time.monotonic() - start
     path = out / "summary.json"
@@ -109,6 +143,9 @@ def run_stack(
     if not result.ok:
         summary["completed"] = False
         summary["failure"] = result.reason
+        summary["incomplete"] = True
+    if result.faults:  # a component was killed: its logs end there
+        summary["faults"] = list(result.faults)
         summary["incomplete"] = True
     summary["wall_time_s"] = wall
     summary["startup_wall_time_s"] = show.startup

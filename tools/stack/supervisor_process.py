@@ -7,6 +7,11 @@ the ground truth of the same time stamp, updates the mission, sends its commands
 bundle's TIMESYNC (in lockstep the flight software waits for that answer) and publishes the winch
 set-point. When the mission is done it writes summary.json and exits 0; the launcher then stops
 the others.
+
+Winch controller lost (its liveliness token gone while the supervisor waits for its report): the
+mission goes on with the last report and ``winch_lost`` set, so the supervisor aborts towards
+landing ("winch controller lost"); reports that come later (a restarted winch controller) are
+read without waiting, the abort stands.
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ import time
 import zenoh
 from pymavlink.dialects.v20 import common as mavlink
 
+from groundstation.supervisor import WinchMode
 from links.ground import AWE_FLIGHT_COMMAND, DroneTelemetry, TelemetryAssembler
 from links.winch import Anemometer, Truth, WinchReport, WinchSetpoint
 from tools.missions.mission import (
@@ -27,6 +33,8 @@ from tools.missions.mission import (
 )
 from tools.run_folder import TimeSeriesLog, write_json
 from tools.stack.component import ComponentContext
+from tools.stack.kill_fault import kill_if_due
+from tools.stack.liveliness import Liveliness, record_at
 from tools.stack.mavlink_udp import MavlinkUdp
 from tools.stack.zenoh_link import Inbox, Outbox, session_config
 
@@ -94,28 +102,53 @@ def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:
             wind_in = Inbox(session, st.key_prefix, Anemometer)
             truth_in = Inbox(session, st.key_prefix, Truth)
             setpoint_out = Outbox(session, st.key_prefix, WinchSetpoint)
+            winch = Liveliness(session, st.key_prefix, "winch")
             setpoint_out.wait_subscribed(st.startup_timeout)
             timeout = st.startup_timeout
             announce = True
+            kill_time = ctx.params.faults.kill_supervisor_time
+            winch_lost = False
+            # before any report: the tether as it starts (a winch controller lost that early)
+            report = WinchReport(0, ctx.params.tether.initial_length, 0.0, 0.0, WinchMode.LOW_FORCE)
+            reported = False
+            said_lost = False
             latest: dict[str, object] = {}
             while not mission.done:
                 tm = _next_telemetry(ground, assembler, timeout, announce)
+                kill_if_due(ctx, tm.t, kill_time)
                 announce = False
                 if ctx.realtime:
-                    for name, inbox in (("r", report_in), ("w", wind_in), ("t", truth_in)):
+                    winch_lost = winch_lost or winch.lost
+                    for name, inbox in (("w", wind_in), ("t", truth_in)):
                         latest[name] = inbox.latest() or latest.get(name) or inbox.next(timeout)
+                    new = report_in.latest()
+                    if new is None and not reported and not winch_lost:
+                        new = report_in.next(timeout)  # the first one: wait for it
+                elif winch_lost:
+                    new = report_in.latest()
                 else:
-                    latest["r"] = report_in.at(tm.time_usec, timeout)
+                    new = record_at(report_in, tm.time_usec, timeout, winch)
+                    winch_lost = new is None
+                if not ctx.realtime:
                     latest["w"] = wind_in.at(tm.time_usec, timeout)
                     latest["t"] = truth_in.at(tm.time_usec, timeout)
+                if new is not None:
+                    report, reported = new, True
+                events = []
+                if winch_lost and not said_lost:
+                    said_lost = True
+                    ctx.log(f"winch controller lost at t = {tm.t:.3f} s: aborting")
+                    events.append("Winch controller lost: landing")
                 inputs = MissionInputs(
                     t=tm.t,
                     drone=tm,
-                    winch=latest["r"],  # type: ignore[arg-type]
+                    winch=report,
                     wind_speed=latest["w"].wind_speed,  # type: ignore[attr-defined]
                     truth=TruthView(latest["t"]),  # type: ignore[arg-type]
+                    winch_lost=winch_lost,
                 )
                 out = mission.update(inputs)
+                out.events[:0] = events
                 for command, reason in assembler.refused:  # operator requests that did not decode
                     out.events.append(f"Refused: {reason}"[:50])
                     ground.send(

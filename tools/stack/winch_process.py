@@ -1,44 +1,69 @@
 """``awe-sitl winch``: the winch-controller process. Reaches the drive and the supervisor only
 through Zenoh: drive state in, torque out; report out at every mission instant, and the
 supervisor's set-point for it applied at the next winch instant (in lockstep it waits for it
-there)."""
+there).
+
+Supervisor lost (its liveliness token gone): the controller stops waiting for set-points and
+holds the tether (mode HOLD, awe_core/tension_hold.py) while the flight software lands the drone;
+a set-point that arrives later (a restarted supervisor) is applied, and lockstep resumes. The
+token is declared only once the subscribers and publishers are matched, so a restarted winch
+controller is ready for the drive's next state when the drive sees it back.
+"""
 
 from __future__ import annotations
 
 import zenoh
 
+from groundstation.supervisor import WinchMode
 from groundstation.winch_node import WinchNode
 from links.winch import DriveCommand, DriveState, WinchReport, WinchSetpoint
 from tools.stack.component import ComponentContext
+from tools.stack.kill_fault import kill_if_due
+from tools.stack.liveliness import Liveliness, record_at, token_key
 from tools.stack.zenoh_link import Inbox, Outbox, session_config
 
 
 def run_winch(ctx: ComponentContext) -> None:
     params, s = ctx.params, ctx.schedule
     st = params.stack
+    kill_time = params.faults.kill_winch_time
     node = WinchNode(params)
     cfg = session_config(ctx.host, ctx.ports.zenoh, is_hub=False)
     with zenoh.open(cfg) as session:
-        _token = session.liveliness().declare_token(f"{st.key_prefix}/winch/alive")
         drive_in = Inbox(session, st.key_prefix, DriveState)
         setpoint_in = Inbox(session, st.key_prefix, WinchSetpoint)
         torque_out = Outbox(session, st.key_prefix, DriveCommand)
         report_out = Outbox(session, st.key_prefix, WinchReport)
+        supervisor = Liveliness(session, st.key_prefix, "supervisor")
         for out in (torque_out, report_out):
             out.wait_subscribed(st.startup_timeout)
+        _token = session.liveliness().declare_token(token_key(st.key_prefix, "winch"))
         ctx.log("drive and supervisor connected")
         timeout = st.startup_timeout
         asked: int | None = None  # time stamp of the report whose set-point is still due
+        supervisor_lost = False
         while True:
             drive = drive_in.next(timeout)
-            if ctx.realtime:
+            kill_if_due(ctx, drive.time_usec * 1e-6, kill_time)
+            if ctx.realtime or supervisor_lost:
                 setpoint = setpoint_in.latest()
             elif asked is not None:  # the last mission instant's set-point applies now
-                setpoint, asked = setpoint_in.at(asked, timeout), None
+                setpoint = record_at(setpoint_in, asked, timeout, supervisor)
             else:
                 setpoint = None
+            asked = None
             if setpoint is not None:
+                if supervisor_lost:
+                    ctx.log(f"supervisor back at t = {drive.time_usec * 1e-6:.3f} s")
+                    supervisor_lost = False
                 node.set_setpoint(setpoint)
+            elif not supervisor_lost and supervisor.lost:
+                supervisor_lost = True
+                node.station.set_mode(WinchMode.HOLD)
+                ctx.log(
+                    f"supervisor lost at t = {drive.time_usec * 1e-6:.3f} s: HOLD "
+                    f"(<= {params.failsafe.winch_hold_force:g} N)"
+                )
             if s.step_of(drive.time_usec) % s.mission == 0:
                 report_out.put(node.report(drive))
                 asked = drive.time_usec
