@@ -74,7 +74,9 @@ def test_supervisor_lost_in_taut_tether_flight_holds_then_transitions_lands_and_
     assert trans.messages == ["Supervisor lost: transition to hover"]
     assert t3 == pytest.approx(20.04) and land.actions == [Action.LAND]
     assert land.messages == ["Supervisor lost: landing on the spot"]
-    assert t4 == 22.0 and done.actions == [] and done.messages == ["Supervisor lost: landed, disarmed"]
+    assert (
+        t4 == 22.0 and done.actions == [] and done.messages == ["Supervisor lost: landed, disarmed"]
+    )
     assert fs.supervisor_done
 
 
