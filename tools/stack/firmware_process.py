@@ -101,6 +101,7 @@ class GroundLink:
         )
         self.commands = 0
         self.heard = 0  # messages from the supervisor (its link's liveliness)
+        self.ending = False  # the supervisor said its mission ended (HEARTBEAT POWEROFF)
         self.relay: Callable[[mavlink.MAVLink_message], None] | None = None
         # True while a failsafe landing runs: the supervisor's flight commands are refused
         self.refuse_flight: Callable[[], bool] = lambda: False
@@ -138,6 +139,8 @@ class GroundLink:
                     self.generation.on_report(m.name, m.value)
                 if self.relay is not None:
                     self.relay(m)
+            elif kind == "HEARTBEAT" and m.system_status == mavlink.MAV_STATE_POWEROFF:
+                self.ending = True  # the mission ended: the launcher stops us, no failsafe
             elif kind == "TIMESYNC" and m.tc1 != 0 and time_usec is not None:
                 answered = answered or m.ts1 == time_usec * 1000
         return answered
@@ -198,6 +201,8 @@ class Failsafes:
     def step(self, t: float) -> bool:
         """Feed the monitors, act; True once the failsafe landing is done (the run's end)."""
         logic, ground, fsw = self.logic, self.ground, self.node.fsw
+        if ground.ending:  # the supervisor said goodbye: the launcher ends the run
+            return False
         if ground.heard != self._heard:
             self._heard = ground.heard
             logic.supervisor.heard(t)
@@ -265,6 +270,8 @@ def run_firmware(ctx: ComponentContext) -> None:
                 except LinkTimeoutError:
                     if first_answer:
                         raise
+                    if ground.ending:  # the mission ended: wait to be stopped, as before
+                        ground.wait_answer(asked, st.lockstep_timeout)
                     failsafes.supervisor_lost()
                 first_answer = False
                 asked = None

@@ -237,6 +237,7 @@ class Launcher:
         failed: _Proc | None = None
         ended_by: _Proc | None = None  # the service whose exit 0 ended a run without its main
         main_lost = False
+        finished = False
         restarts: dict[int, float] = {}  # index in _procs -> monotonic time of the restart
         gone: set[int] = set()  # indices killed by their fault and not (yet) restarted
         faults: list[str] = []
@@ -272,12 +273,14 @@ class Launcher:
                             text += "; the run goes on without it"
                         fault(text)
                         continue
-                    if main_lost and code == 0 and c.role == "service":
+                    if c.role == "main" and code == 0:
+                        finished = True  # it ended while another one was looked at
+                    elif main_lost and code == 0 and c.role == "service":
                         ended_by = p
                     else:
                         failed, rc = p, code
                     break
-                if failed is not None or ended_by is not None:
+                if finished or failed is not None or ended_by is not None:
                     break
                 for i, due in list(restarts.items()):
                     if now >= due:

@@ -42,16 +42,19 @@ SYSTEM_ID = 255  # a ground station's MAVLink ids
 COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER
 
 
+def _heartbeat(ground: MavlinkUdp, state: int) -> mavlink.MAVLink_message:
+    """The supervisor's HEARTBEAT: ACTIVE announces it, POWEROFF says that the mission ended."""
+    return ground.mav.heartbeat_encode(
+        mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, state
+    )
+
+
 def _next_telemetry(
     ground: MavlinkUdp, assembler: TelemetryAssembler, timeout: float, announce: bool
 ) -> DroneTelemetry:
     """The next telemetry bundle; with ``announce``, heartbeats tell the flight software where the
     supervisor is."""
-    hello = None
-    if announce:
-        hello = ground.mav.heartbeat_encode(
-            mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, mavlink.MAV_STATE_ACTIVE
-        )
+    hello = _heartbeat(ground, mavlink.MAV_STATE_ACTIVE) if announce else None
 
     def bundle(msgs: list) -> DroneTelemetry | None:
         done = None
@@ -166,7 +169,8 @@ def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:
                 # for the operator: the vehicle relays these to the ground tools
                 ground.send(*_operator_messages(ground.mav, tm, inputs.winch, out))
                 log.write(mission.log_row())
-                if mission.done:
+                if mission.done:  # goodbye: the flight software must not take it for a crash
+                    ground.send(_heartbeat(ground, mavlink.MAV_STATE_POWEROFF))
                     break
                 # the answer: tc1 = our clock (never 0), ts1 = the request's stamp
                 ground.send(ground.mav.timesync_encode(time.monotonic_ns(), tm.time_usec * 1000))
