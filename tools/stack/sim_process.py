@@ -9,8 +9,8 @@ newest inputs that arrived.
 
 Winch controller lost (its liveliness token gone; in real time also no torque for
 failsafe.winch_timeout): the drive stops waiting for torque and holds the tether on its own
-(sim/drive_failsafe.py). A restarted controller re-joins: once its token is back the drive waits
-for its torque again.
+(sim/drive_failsafe.py). A restarted controller re-joins: once its token is back and its first
+torque has come, the drive waits for its torque again from the next winch instant on.
 """
 
 from __future__ import annotations
@@ -128,13 +128,16 @@ def run_sim(ctx: ComponentContext) -> None:
                 if fsw_tick:
                     sim.apply_actuators(_actuators_at(hil, t_us, timeout))
                 if winch_tick:
-                    if drive_failsafe.lost and winch_alive.alive:  # restarted: re-join
-                        _say(ctx, drive_failsafe.commanded(sim.t))
                     torque = None
                     if not drive_failsafe.lost:
                         torque = record_at(torque_in, t_us, timeout, winch_alive)
-                    if torque is None:  # the controller is gone: the drive's own law
-                        _say(ctx, drive_failsafe.check(sim.t, controller_gone=True))
+                        if torque is None:  # the controller is gone: the drive's own law
+                            _say(ctx, drive_failsafe.check(sim.t, controller_gone=True))
+                    elif winch_alive.alive and torque_in.latest() is not None:
+                        # a restarted controller answers the drive states: lockstep from the
+                        # next winch instant on (this one is held still)
+                        _say(ctx, drive_failsafe.commanded(sim.t))
+                    if torque is None:
                         torque = drive_failsafe.torque(sim.drive_state())
                     sim.apply_torque(torque)
                 timeout = st.lockstep_timeout
