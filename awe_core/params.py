@@ -741,7 +741,18 @@ class Failsafe:
         gt=0,
     )
     winch_hold_force: float = spec(
-        300.0, "N", "tether tension the drive holds while the winch controller is lost", ge=0
+        300.0,
+        "N",
+        "largest tension of the failsafe tension hold on a taut tether (winch controller or "
+        "supervisor lost)",
+        ge=0,
+    )
+    winch_slack_hold_force: float = spec(
+        20.0,
+        "N",
+        "largest tension of the failsafe tension hold once the tether was slack "
+        "(tether_break_force, tether_break_time): a hovering drone is not pulled",
+        ge=0,
     )
     tether_break_force: float = spec(
         20.0, "N", "taut-tether phases: tether force below this means slack or broken", ge=0

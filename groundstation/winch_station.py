@@ -11,7 +11,7 @@ from __future__ import annotations
 from dataclasses import dataclass
 
 from awe_core.params import Params
-from awe_core.tension_hold import hold_torque
+from awe_core.tension_hold import TensionHold
 from groundstation.low_force import LowForceController
 from groundstation.supervisor import WinchMode
 from groundstation.winch_laws import GenerationController, ReentryController
@@ -35,13 +35,16 @@ class WinchStation:
         self.generation = GenerationController(params)
         self.reentry = ReentryController(params)
         self.winch = params.winch
-        self.hold_force = params.failsafe.winch_hold_force
+        self.failsafe = params.failsafe
+        self.dt = 1.0 / params.winch_control.rate_hz
+        self.hold: TensionHold | None = None
         self.mode = WinchMode.LOW_FORCE
 
     def set_mode(self, mode: WinchMode) -> None:
         if mode != self.mode:
             self.generation.reset()
             self.reentry.reset()
+            self.hold = None
             self.mode = mode
 
     def update(self, m: WinchMeasurement) -> float:
@@ -51,11 +54,9 @@ class WinchStation:
         if self.mode == WinchMode.REENTRY_SPEED:
             return self.reentry.update(m.tether_force, m.reel_speed)
         if self.mode == WinchMode.HOLD:
-            w = self.winch
-            drum_speed = m.reel_speed / w.radius
-            return hold_torque(
-                m.tether_force, drum_speed, self.hold_force, w.radius, w.inertia, w.friction
-            )
+            if self.hold is None:  # its force chosen by the tether's state as the hold begins
+                self.hold = TensionHold(self.failsafe, self.winch, m.tether_force)
+            return self.hold.update(m.tether_force, m.reel_speed / self.winch.radius, self.dt)
         return self.low_force.update(
             m.tether_length, m.reel_speed, m.drone_position, m.drone_velocity
         )

@@ -11,16 +11,18 @@ no clock: the sim process calls it.
 from __future__ import annotations
 
 from awe_core.params import Params
-from awe_core.tension_hold import hold_torque
+from awe_core.tension_hold import TensionHold
 from links.winch import DriveCommand, DriveState
 
 
 class DriveFailsafe:
     def __init__(self, params: Params) -> None:
         self.winch = params.winch
+        self.failsafe = params.failsafe
         self.timeout = params.failsafe.winch_timeout
-        self.hold_force = params.failsafe.winch_hold_force
+        self.dt = 1.0 / params.winch_control.rate_hz  # the drive's law runs at winch instants
         self.lost = False
+        self.hold: TensionHold | None = None
         self._last: float | None = None  # simulated time [s] of the last torque command
 
     def commanded(self, t: float) -> str | None:
@@ -37,16 +39,13 @@ class DriveFailsafe:
         if not self.lost and (controller_gone or silent):
             self.lost = True
             why = "its token is gone" if controller_gone else f"silent {t - self._last:.2f} s"
-            return (
-                f"winch controller lost at t = {t:.3f} s ({why}): the drive holds "
-                f"<= {self.hold_force:g} N"
-            )
+            self.hold = None  # chosen by the tether's state at the first hold step
+            return f"winch controller lost at t = {t:.3f} s ({why}): the drive holds the tether"
         return None
 
     def torque(self, drive: DriveState) -> DriveCommand:
         """The drive's own command for its measured state (the plant applies its limits)."""
-        w = self.winch
-        torque = hold_torque(
-            drive.tether_force, drive.drum_speed, self.hold_force, w.radius, w.inertia, w.friction
-        )
+        if self.hold is None:
+            self.hold = TensionHold(self.failsafe, self.winch, drive.tether_force)
+        torque = self.hold.update(drive.tether_force, drive.drum_speed, self.dt)
         return DriveCommand(drive.time_usec, torque)

@@ -8,7 +8,7 @@ import math
 
 import pytest
 
-from awe_core.tension_hold import HOLD_TIME_CONSTANT, hold_torque
+from awe_core.tension_hold import HOLD_TIME_CONSTANT, TensionHold, hold_torque
 from firmware_py.link_failsafe import Action, LinkFailsafe, LinkMonitor, Step, VehicleView
 from firmware_py.modes import FlightMode
 from groundstation.supervisor import WINCH_LOST, Phase, WinchMode
@@ -185,7 +185,27 @@ def test_hold_torque_brakes_yields_above_the_hold_force_and_never_reels_a_slack_
             assert abs(torque(force, speed)) <= hold * r + 1e-12 < w.max_torque
 
 
-def test_winch_station_hold_mode_uses_the_hold_law():
+def test_tension_hold_force_is_the_taut_one_until_the_tether_was_slack_long_enough():
+    params = make_params()
+    f, w = params.failsafe, params.winch
+    dt = 0.008
+    taut = TensionHold(f, w, tether_force=400.0)
+    assert taut.hold_force == f.winch_hold_force == 300.0
+    assert taut.update(800.0, 0.0, dt) == pytest.approx(300.0 * w.radius)
+    steps = round(f.tether_break_time / dt)
+    for _ in range(steps - 1):  # slack, but not yet long enough
+        taut.update(0.0, 0.0, dt)
+    assert taut.hold_force == 300.0
+    taut.update(50.0, 0.0, dt)  # taut again: the slack time starts over
+    for _ in range(steps):
+        taut.update(0.0, 0.0, dt)
+    assert taut.hold_force == f.winch_slack_hold_force == 20.0
+    assert taut.update(800.0, 0.0, dt) == pytest.approx(20.0 * w.radius)  # for good
+    slack = TensionHold(f, w, tether_force=5.0)  # slack when the hold began (a hover)
+    assert slack.hold_force == 20.0
+
+
+def test_winch_station_hold_mode_uses_the_tension_hold():
     params = make_params("failsafe.winch_hold_force=250")
     station = WinchStation(params)
     station.set_mode(WinchMode.HOLD)
@@ -204,13 +224,15 @@ def test_drive_failsafe_takes_over_when_the_controller_is_gone_and_hands_back():
     message = fs.check(1.51, controller_gone=False)  # real time: silent longer than the timeout
     assert fs.lost and "silent 0.51 s" in message
     assert fs.check(2.0, controller_gone=True) is None  # said once
-    cmd = fs.torque(DriveState(2_000_000, 10.0, 5.0, 400.0))
+    cmd = fs.torque(DriveState(2_000_000, 10.0, 5.0, 400.0))  # taut: the taut hold force
     w = params.winch
     assert cmd.time_usec == 2_000_000
     assert cmd.torque == hold_torque(400.0, 5.0, 300.0, w.radius, w.inertia, w.friction)
     assert fs.commanded(2.1).startswith("winch controller back") and not fs.lost
     gone = DriveFailsafe(params)
     assert "token is gone" in gone.check(0.0, controller_gone=True)  # lockstep: the token
+    slack = gone.torque(DriveState(0, 0.0, 5.0, 0.0))  # slack as the hold begins: 20 N at most
+    assert slack.torque == hold_torque(0.0, 5.0, 20.0, w.radius, w.inertia, w.friction)
 
 
 # --- the supervisor's abort ------------------------------------------------------------------

@@ -60,10 +60,7 @@ def run_winch(ctx: ComponentContext) -> None:
             elif not supervisor_lost and supervisor.lost:
                 supervisor_lost = True
                 node.station.set_mode(WinchMode.HOLD)
-                ctx.log(
-                    f"supervisor lost at t = {drive.time_usec * 1e-6:.3f} s: HOLD "
-                    f"(<= {params.failsafe.winch_hold_force:g} N)"
-                )
+                ctx.log(f"supervisor lost at t = {drive.time_usec * 1e-6:.3f} s: tension hold")
             if s.step_of(drive.time_usec) % s.mission == 0:
                 report_out.put(node.report(drive))
                 asked = drive.time_usec
