@@ -37,7 +37,7 @@ MISSION = (
 )
 TRACTION_START = 41.64  # s, in the reference flight of MISSION
 KILL_WINCH = 45.0  # s: 3.4 s into traction
-LOCKSTEP_END = 52.0  # s: the lockstep run's --max-time, 7 s after the abort
+LOCKSTEP_END = 49.0  # s: the lockstep run's --max-time, 4 s after the abort
 #: Bounds stated for the landings (simulated s after the kill); measured in
 #: docs/reliability_component-loss.md: winch 112 s, supervisor 41 s.
 WINCH_LANDING_BOUND = 150.0

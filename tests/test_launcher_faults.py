@@ -14,14 +14,14 @@ from tools.stack.launcher import Component
 
 __all__ = ["make_launcher"]  # the fixture, used by name
 
-SUICIDE = "import os, signal, time; time.sleep(0.3); os.kill(os.getpid(), signal.SIGKILL)"
+SUICIDE = "import os, signal, time; time.sleep(0.2); os.kill(os.getpid(), signal.SIGKILL)"
 
 
 def test_injected_kill_of_a_service_is_a_fault_and_the_run_goes_on(make_launcher):
     launcher = make_launcher(
         Component("winch", py(SUICIDE), injected_kill=True),
         Component("sim", py(SERVICE)),
-        Component("supervisor", py("import time; time.sleep(1.0)"), role="main"),
+        Component("supervisor", py("import time; time.sleep(0.6)"), role="main"),
     )
     launcher.start()
     pids = launcher.pids
@@ -41,7 +41,7 @@ def test_injected_kill_with_restart_starts_it_again_with_its_restart_argv(make_l
         Component(
             "winch", py(SUICIDE), injected_kill=True, restart_after=0.2, restart_argv=py(restarted)
         ),
-        Component("supervisor", py("import time; time.sleep(1.2)"), role="main"),
+        Component("supervisor", py("import time; time.sleep(1.5)"), role="main"),
     )
     launcher.start()
     first = launcher.pids["winch"]
@@ -60,7 +60,7 @@ def test_injected_kill_with_restart_starts_it_again_with_its_restart_argv(make_l
 
 
 def test_main_killed_by_its_fault_ends_the_run_when_a_service_exits_0(make_launcher):
-    firmware = "import time; time.sleep(1.0); print('landed, disarmed')"
+    firmware = "import time; time.sleep(0.6); print('landed, disarmed')"
     launcher = make_launcher(
         Component("sim", py(SERVICE)),
         Component("firmware", py(firmware)),
@@ -92,7 +92,7 @@ def test_only_one_kill_is_a_fault_a_second_one_fails_the_run_within_2_s(make_lau
 
     faults: list[str] = []
     result = launcher.wait(on_poll=watch, on_fault=faults.append)
-    assert time.monotonic() - died_at[0] < 0.3 + STOP_LIMIT_S
+    assert time.monotonic() - died_at[0] < 0.2 + STOP_LIMIT_S
     assert not result.ok and result.failed_component == "winch"
     assert result.reason.startswith("winch died (exit -9, SIGKILL)")
     assert len(result.faults) == 2
