@@ -9,8 +9,9 @@ waiting for it in lockstep):
 2. from forward flight (free flight, taut-tether, a forward transition), TRANSITION to hover
    through the existing transition-back;
 3. LAND on the spot below (the hover cascade's vertical landing, which disarms on touchdown);
-4. DONE: on the ground, disarmed. The firmware process then exits 0 (the run's end when the
-   supervisor is not coming back).
+4. DONE: on the ground, disarmed. Once the supervisor has also been silent for
+   supervisor_timeout + supervisor_land_delay, the firmware process exits 0 (the run's end when
+   the supervisor is not coming back; a drone lost its supervisor on the pad waits that long).
 
 A supervisor heard again during HOLD clears the failsafe; once the vehicle transitions or lands,
 the landing goes on and the supervisor's flight commands are refused until it is on the ground.
@@ -167,10 +168,15 @@ class LinkFailsafe:
         """A failsafe transition or landing runs: refuse the supervisor's flight commands."""
         return self.supervisor_landing.active or self.ground_landing.active
 
-    @property
-    def supervisor_done(self) -> bool:
-        """Landed and disarmed after the supervisor was lost, and it is still silent."""
-        return self.supervisor_landing.step is Step.DONE and self._hold_until is None
+    def supervisor_done(self, t: float) -> bool:
+        """Landed and disarmed after the supervisor was lost, and it has been silent at least
+        supervisor_timeout + supervisor_land_delay at ``t`` [s]: the vehicle's part is over (so a
+        short silence while it waits disarmed on the pad does not end anything)."""
+        if self.supervisor_landing.step is not Step.DONE or self._hold_until is not None:
+            return False
+        last = self.supervisor.last
+        quiet = self.config.supervisor_timeout + self.config.supervisor_land_delay
+        return last is not None and t - last >= quiet
 
     def update(self, t: float, wall: float, v: VehicleView) -> FailsafeOutput:
         """``t``: simulated time [s] (the supervisor monitor's clock and the hold delay);

@@ -77,7 +77,7 @@ def test_supervisor_lost_in_taut_tether_flight_holds_then_transitions_lands_and_
     assert (
         t4 == 22.0 and done.actions == [] and done.messages == ["Supervisor lost: landed, disarmed"]
     )
-    assert fs.supervisor_done
+    assert fs.supervisor_done(22.0)  # silent since 5 s, longer than timeout + delay
 
 
 def test_supervisor_lost_while_hovering_lands_at_once_after_the_delay():
@@ -86,7 +86,7 @@ def test_supervisor_lost_while_hovering_lands_at_once_after_the_delay():
     fs, said = fly_failsafe(views, heard_until=1.0, delay=2.0)
     assert [out.actions for _, out in said] == [[], [Action.LAND]]
     assert said[1][0] == pytest.approx(1.0 + 1.0 + 2.0, abs=0.05)  # timeout + delay
-    assert fs.landing and not fs.supervisor_done
+    assert fs.landing and not fs.supervisor_done(8.0)
 
 
 def test_supervisor_back_during_the_hold_clears_the_failsafe():
@@ -105,9 +105,10 @@ def test_supervisor_back_during_the_hold_clears_the_failsafe():
 
 
 def test_supervisor_lost_with_the_drone_disarmed_on_the_pad_is_done_at_once():
-    fs, said = fly_failsafe([(0.0, ON_PAD), (2.0, ON_PAD)], heard_until=0.0)
+    fs, said = fly_failsafe([(0.0, ON_PAD), (2.0, ON_PAD)], heard_until=0.0, delay=10.0)
     assert [out.messages for _, out in said] == [["Supervisor lost: landed, disarmed"]]
-    assert fs.supervisor_done
+    # the vehicle's part ends only after timeout + delay of silence: a stall does not end it
+    assert not fs.supervisor_done(10.9) and fs.supervisor_done(11.0)
 
 
 def test_landing_resumed_when_something_else_takes_over():

@@ -195,7 +195,7 @@ class ClosedLoop:
         out = logic.update(self.sim.t, 0.0, view_of(fsw))  # type: ignore[arg-type]
         apply_actions(out.actions, fsw, state)  # type: ignore[arg-type]
         self.failsafe_messages += [(self.sim.t, m) for m in out.messages]
-        return logic.supervisor_done
+        return logic.supervisor_done(self.sim.t)
 
     def advance(self) -> None:
         """Run one flight-software period."""

@@ -224,7 +224,7 @@ class Failsafes:
         for text in out.messages:
             self.ctx.log(f"failsafe at t = {t:.3f} s: {text}")
             self.tools.status(text, mavlink.MAV_SEVERITY_WARNING)
-        return logic.supervisor_done
+        return logic.supervisor_done(t)
 
 
 def run_firmware(ctx: ComponentContext) -> None:
