@@ -312,3 +312,30 @@ def test_process_guard_kills_and_reports_leaks(tmp_path):
     assert run.returncode == pytest.ExitCode.TESTS_FAILED, run.stdout + run.stderr
     assert "2 process(es) left running by the tests, now killed" in run.stdout
     assert all(f"pid {pid} " in run.stdout for pid in pids)
+
+
+# A launcher that hangs on Ctrl-C with a component in its own session (as the real one starts them).
+HUNG_LAUNCHER = """
+import signal, subprocess, sys, time
+signal.signal(signal.SIGINT, signal.SIG_IGN)
+child = subprocess.Popen([sys.executable, "-c", "import time; time.sleep(60)"],
+                         start_new_session=True)
+print(child.pid, flush=True)
+time.sleep(60)
+"""
+
+
+def test_stop_launcher_kills_the_components_of_a_launcher_that_hangs():
+    from tools.stack.testing import stop_launcher
+
+    proc = subprocess.Popen(py(HUNG_LAUNCHER), stdout=subprocess.PIPE, text=True)
+    try:
+        component = int(proc.stdout.readline())
+        assert alive(component)
+        stop_launcher(proc, timeout=0.5)
+        assert proc.returncode == -signal.SIGKILL  # it ignored Ctrl-C and was killed
+        wait_for(lambda: not alive(component), timeout=2.0)
+    finally:
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait()

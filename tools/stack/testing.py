@@ -19,6 +19,7 @@ its processes with it, when the test ends, whether the test passed or failed.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import random
 import signal
@@ -71,15 +72,46 @@ def command(conn, cmd: int, *params: float, timeout: float = 10.0) -> int:
     return receive(conn, "COMMAND_ACK", timeout, where=lambda m: m.command == cmd).result
 
 
-def stop_launcher(proc: subprocess.Popen) -> None:
-    """Ctrl-C to a launcher we started (it stops its components), then kill if it hangs."""
+def _start_time(pid: int) -> str | None:
+    """Field 22 of /proc/PID/stat (start time in clock ticks), or None if the process is gone."""
+    try:
+        return Path(f"/proc/{pid}/stat").read_text().rsplit(")", 1)[1].split()[19]
+    except (OSError, IndexError):
+        return None
+
+
+def _children(pid: int) -> list[tuple[int, str]]:
+    """The children of ``pid`` with their start times (the launcher's components)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if not entry.name.isdigit():
+            continue
+        try:
+            fields = (entry / "stat").read_text().rsplit(")", 1)[1].split()
+        except OSError:
+            continue
+        if int(fields[1]) == pid:
+            found.append((int(entry.name), fields[19]))
+    return found
+
+
+def stop_launcher(proc: subprocess.Popen, timeout: float = 30.0) -> None:
+    """Ctrl-C to a launcher we started (it stops its components, then writes the run folder), then
+    kill it if it hangs. A launcher killed before it stopped its components would leave them
+    running in their own sessions, so their process groups are killed too (each only if its leader
+    is still the process we saw, by start time: a recycled pid is never hit)."""
+    components = _children(proc.pid)
     if proc.poll() is None:
         proc.send_signal(signal.SIGINT)
         try:
-            proc.wait(5)
+            proc.wait(timeout)
         except subprocess.TimeoutExpired:
             proc.kill()
             proc.wait()
+    for pid, started in components:
+        if _start_time(pid) == started:
+            with contextlib.suppress(ProcessLookupError, PermissionError):
+                os.killpg(pid, signal.SIGKILL)
 
 
 @dataclass
