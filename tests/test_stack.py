@@ -13,12 +13,15 @@ import sys
 import time
 from pathlib import Path
 
+import numpy as np
 import pytest
+from pymavlink import mavutil
 
 from tests.conftest import make_params
 from tools.closed_loop import run_in_process
 from tools.missions.pumping import PumpingMission
 from tools.run_folder import create_run_folder
+from tools.run_log import read_run_log
 from tools.stack.stack_run import COMPONENTS
 from tools.stack.testing import free_instance as find_free_instance
 from tools.stack.testing import stop_launcher as stop
@@ -101,6 +104,51 @@ def test_lockstep_flies_the_in_process_flight(tmp_path):
         assert (out / name).read_bytes() == (tmp_path / "in-process" / name).read_bytes(), name
 
 
+def wait_until_simulating(proc: subprocess.Popen, out: Path) -> None:
+    deadline = time.monotonic() + 120
+    sim_log = out / "logs" / "sim.log"
+    while not (sim_log.exists() and "simulating" in sim_log.read_text()):
+        assert time.monotonic() < deadline, "the stack did not come up"
+        assert proc.poll() is None, proc.communicate()
+        time.sleep(0.1)
+
+
+def assert_nothing_lost(out: Path, failure: str, slack_s: float) -> None:
+    """The run folder of an ended run is complete and readable: a summary marked incomplete with
+    the phases flown, the run log up to within ``slack_s`` of the last mission instant (a killed
+    component loses what it had not flushed), and a ground .tlog that pymavlink reads."""
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["incomplete"] is True and summary["completed"] is False
+    assert failure in summary["failure"]
+    assert summary["phases"][0]["name"] == "IDLE" and summary["phases"][-1]["end_s"] is None
+    t = read_run_log(out)["t"]
+    assert len(t) > 50 and np.all(np.diff(t) > 0)
+    assert abs(t[-1] - summary["duration_s"]) <= slack_s, (t[-1], summary["duration_s"])
+    tlog = mavutil.mavlink_connection(str(out / "ground.tlog"), dialect="development")
+    kinds = set()
+    while (m := tlog.recv_match()) is not None:
+        kinds.add(m.get_type())
+    assert {"HEARTBEAT", "GLOBAL_POSITION_INT", "STATUSTEXT"} <= kinds
+    assert "BAD_DATA" not in kinds
+
+
+@pytest.mark.parametrize("sig", [signal.SIGINT, signal.SIGTERM], ids=["ctrl-c", "sigterm"])
+def test_an_interrupted_run_keeps_its_logs_and_says_it_is_incomplete(tmp_path, sig):
+    proc = subprocess.Popen(
+        run_args(tmp_path, find_free_instance(), 600.0), stdout=subprocess.PIPE, text=True
+    )
+    try:
+        wait_until_simulating(proc, tmp_path)
+        time.sleep(3.0)
+        proc.send_signal(sig)
+        proc.communicate(timeout=60)
+        assert proc.returncode != 0
+        label = "Ctrl-C" if sig == signal.SIGINT else "SIGTERM"
+        assert_nothing_lost(tmp_path, f"interrupted ({label})", slack_s=0.1)
+    finally:
+        stop(proc)
+
+
 @pytest.mark.parametrize("victim", COMPONENTS)
 def test_a_dead_component_stops_the_stack_and_is_named(tmp_path, victim):
     proc = subprocess.Popen(
@@ -110,12 +158,7 @@ def test_a_dead_component_stops_the_stack_and_is_named(tmp_path, victim):
         text=True,
     )
     try:
-        deadline = time.monotonic() + 120
-        sim_log = tmp_path / "logs" / "sim.log"
-        while not (sim_log.exists() and "simulating" in sim_log.read_text()):
-            assert time.monotonic() < deadline, "the stack did not come up"
-            assert proc.poll() is None, proc.communicate()
-            time.sleep(0.1)
+        wait_until_simulating(proc, tmp_path)
         time.sleep(1.0)  # mid-run
         pids = children(proc.pid)
         assert set(pids) == set(COMPONENTS)
@@ -129,8 +172,8 @@ def test_a_dead_component_stops_the_stack_and_is_named(tmp_path, victim):
         assert proc.returncode != 0
         assert f"{victim} died" in err
         assert not any(alive(p) for p in pids.values())
-        summary = json.loads((tmp_path / "summary.json").read_text())
-        assert summary["incomplete"] and summary["completed"] is False
+        # a killed component's CSV misses at most its last 100 unflushed rows (2 s at 50 Hz)
+        assert_nothing_lost(tmp_path, f"{victim} died", slack_s=2.5)
     finally:
         stop(proc)
 

@@ -18,13 +18,14 @@ import sys
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
-from typing import TextIO
+from typing import Any, TextIO
 
 import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 
 from firmware_py.flight_node import FLIGHT_COLUMNS
+from groundstation.supervisor import Phase
 from sim.simulator import PLANT_COLUMNS
 from tools.missions.mission import MISSION_COLUMNS
 from tools.run_folder import merge_run_logs
@@ -177,6 +178,34 @@ def time_in_phase(t: np.ndarray, phase: np.ndarray) -> np.ndarray:
     change = np.r_[True, phase[1:] != phase[:-1]]
     start_index = np.maximum.accumulate(np.where(change, np.arange(len(t)), 0))
     return t - t[start_index]
+
+
+def phase_records(t: np.ndarray, phase: np.ndarray) -> list[dict[str, Any]]:
+    """The phases of a logged run as the summary lists them (name, start_s, end_s; the last one
+    open, end_s None): what a run whose supervisor died before writing its summary still tells."""
+    if len(t) == 0:
+        return []
+    starts = np.flatnonzero(np.r_[True, phase[1:] != phase[:-1]])
+    ends = [*(float(t[i]) for i in starts[1:]), None]
+    return [
+        {"name": Phase(int(phase[i])).name, "start_s": float(t[i]), "end_s": end}
+        for i, end in zip(starts, ends, strict=True)
+    ]
+
+
+def recovered_summary(folder: Path) -> dict[str, Any]:
+    """What the mission log ``folder/mission.csv`` tells of a run without a summary: its phases
+    and its simulated duration (empty when there is no mission log)."""
+    path = folder / "mission.csv"
+    if not path.exists():
+        return {}
+    cols = _read_csv_columns(path)
+    if len(cols["t"]) == 0:
+        return {}
+    return {
+        "phases": phase_records(cols["t"], cols["phase"]),
+        "duration_s": float(cols["t"][-1]),
+    }
 
 
 def derive(columns: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:

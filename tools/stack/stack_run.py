@@ -15,7 +15,7 @@ from typing import Any
 
 from awe_core.params import load_params
 from tools.run_folder import write_json
-from tools.run_log import finish_run_logs
+from tools.run_log import finish_run_logs, recovered_summary
 from tools.stack.launcher import Component, Launcher, LaunchResult
 
 COMPONENTS = ("sim", "firmware", "winch", "supervisor")
@@ -105,7 +105,10 @@ def run_stack(
     show.end()
     wall = time.monotonic() - start
     path = out / "summary.json"
-    summary: dict[str, Any] = json.loads(path.read_text()) if path.exists() else {}
+    # a supervisor killed before it wrote the summary: what its mission log tells
+    summary: dict[str, Any] = (
+        json.loads(path.read_text()) if path.exists() else recovered_summary(out)
+    )
     if not result.ok:
         summary["completed"] = False
         summary["failure"] = result.reason
