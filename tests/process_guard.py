@@ -104,8 +104,16 @@ def _kill(pid: int, start_time: int) -> None:
             os.close(fd)
 
 
+def _xdist_controller(config: pytest.Config) -> bool:
+    """The pytest-xdist process that only hands tests to its workers: each worker guards its own
+    tests (and the controller would take its live workers, which carry its marker, for leaks)."""
+    return bool(getattr(config.option, "numprocesses", None)) and not hasattr(config, "workerinput")
+
+
 def pytest_sessionstart(session: pytest.Session) -> None:
     global _marker
+    if _xdist_controller(session.config):
+        return
     _marker = f"{os.getpid()}-{secrets.token_hex(6)}"
     os.environ[MARKER_VAR] = _marker
     table = _table()
@@ -118,6 +126,9 @@ def pytest_sessionstart(session: pytest.Session) -> None:
 
 @pytest.hookimpl(tryfirst=True)
 def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
+    if _xdist_controller(session.config):
+        _report(session, _worker_leaks)
+        return
     table = _table()
     leaked = sorted(_ours(table))
     if not leaked:
@@ -139,7 +150,27 @@ def pytest_sessionfinish(session: pytest.Session, exitstatus: int) -> None:
         if all((st := _stat(pid)) is None or st[0] in "ZX" for pid in leaked):
             break
         time.sleep(0.02)
-    title = f"process_guard: {len(leaked)} process(es) left running by the tests, now killed"
+    workeroutput = getattr(session.config, "workeroutput", None)
+    if workeroutput is not None:  # an xdist worker: its controller reports
+        workeroutput["process_guard_leaks"] = lines
+        return
+    _report(session, lines)
+
+
+_worker_leaks: list[str] = []
+
+
+@pytest.hookimpl(optionalhook=True)
+def pytest_testnodedown(node: object, error: object) -> None:
+    """xdist controller: collect what a finished worker's guard found and killed."""
+    _worker_leaks.extend(getattr(node, "workeroutput", {}).get("process_guard_leaks", []))
+
+
+def _report(session: pytest.Session, lines: list[str]) -> None:
+    """Print the leaked processes and fail the session (nothing to do when there are none)."""
+    if not lines:
+        return
+    title = f"process_guard: {len(lines)} process(es) left running by the tests, now killed"
     reporter = session.config.pluginmanager.get_plugin("terminalreporter")
     if reporter is not None:
         reporter.write_line("")  # end the progress line

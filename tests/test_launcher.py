@@ -285,7 +285,8 @@ def test_find_free_instance_skips_an_instance_whose_tool_ports_a_running_stack_s
     assert chosen != first and abs(chosen - (first + 10)) != 10
 
 
-def test_process_guard_kills_and_reports_leaks(tmp_path):
+@pytest.mark.parametrize("workers", [[], ["-n", "2"]], ids=["serial", "xdist"])
+def test_process_guard_kills_and_reports_leaks(tmp_path, workers):
     pid_file = tmp_path / "pids"
     (tmp_path / "test_leak.py").write_text(
         textwrap.dedent(f"""
@@ -299,8 +300,9 @@ def test_process_guard_kills_and_reports_leaks(tmp_path):
         """)
     )
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).parent)}
+    argv = [sys.executable, "-m", "pytest", "-p", "process_guard", "-q", "-p", "no:cacheprovider"]
     run = subprocess.run(
-        [sys.executable, "-m", "pytest", "-p", "process_guard", "-q", "-p", "no:cacheprovider"],
+        [*argv, *workers],
         cwd=tmp_path,
         env=env,
         capture_output=True,

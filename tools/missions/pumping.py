@@ -99,6 +99,7 @@ class PumpingMission:
         # traction means for Loyd's bound (truth, metrics only): samples, elevation, cL, cD, wind
         self._traction_sums = [0.0, 0.0, 0.0, 0.0, 0.0]
         self.touchdown: dict[str, float] | None = None
+        self._speed_before: float | None = None  # the drone's speed at the last instant [m/s]
         # reentry geometry per cycle (truth, metrics only): azimuth swept [rad], top elevation [rad]
         self.reentry_geometry: list[list[float]] = []
         self._last_azimuth: float | None = None
@@ -286,13 +287,18 @@ class PumpingMission:
                 g[0] += math.remainder(azimuth - self._last_azimuth, 2 * math.pi)
                 g[1] = max(g[1], elevation)
             self._last_azimuth = azimuth
+        speed = float(math.sqrt(float(truth.velocity @ truth.velocity)))
         if out.phase == Phase.LANDING and self.touchdown is None and truth.d["ground_normal"] > 0:
-            v = truth.velocity
+            # the speed it hit the ground with: the instant before contact (contact brakes it
+            # within a few ms, so the first instant in contact reads the braked speed)
             self.touchdown = {
-                "touchdown_speed_m_s": float(math.sqrt(float(v @ v))),
+                "touchdown_speed_m_s": self._speed_before
+                if self._speed_before is not None
+                else speed,
                 "touchdown_distance_m": float(math.hypot(float(p[0]), float(p[1]))),
                 "touchdown_time_s": inputs.t,
             }
+        self._speed_before = speed
 
     def log_row(self) -> list[float]:
         out = self.output

@@ -338,6 +338,17 @@ class GroundToolLink:
                 answer = self.commander.set_mode(*mode, self.node.state)
                 if answer[0] == mavlink.MAV_RESULT_ACCEPTED and mode != PX4_MISSION:
                     self._leave_mission()
+                # as PX4: the message is answered as the command DO_SET_MODE, to its sender
+                ep.send(
+                    ep.mav.command_ack_encode(
+                        mavlink.MAV_CMD_DO_SET_MODE,
+                        answer[0],
+                        0,
+                        0,
+                        m.get_srcSystem(),
+                        m.get_srcComponent(),
+                    )
+                )
                 self._say(*answer)
                 self._flush_said()
         elif kind in PARAM_MESSAGES and self.param_server is not None:
