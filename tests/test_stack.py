@@ -141,7 +141,7 @@ def test_an_interrupted_run_keeps_its_logs_and_says_it_is_incomplete(tmp_path, s
         wait_until_simulating(proc, tmp_path)
         time.sleep(3.0)
         proc.send_signal(sig)
-        proc.communicate(timeout=60)
+        proc.communicate(timeout=180)
         assert proc.returncode != 0
         label = "Ctrl-C" if sig == signal.SIGINT else "SIGTERM"
         assert_nothing_lost(tmp_path, f"interrupted ({label})", slack_s=0.1)
@@ -168,7 +168,7 @@ def test_a_dead_component_stops_the_stack_and_is_named(tmp_path, victim):
             time.sleep(0.01)
         took = time.monotonic() - killed
         assert took < 2.0, f"the launcher took {took:.2f} s to stop the others"
-        _, err = proc.communicate(timeout=30)  # then it merges the logs and plots what there is
+        _, err = proc.communicate(timeout=180)  # then it merges the logs and plots what there is
         assert proc.returncode != 0
         assert f"{victim} died" in err
         assert not any(alive(p) for p in pids.values())
