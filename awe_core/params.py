@@ -585,6 +585,12 @@ class Stack:
     startup_timeout: float = spec(
         120.0, "s", "longest wait for the other components to come up", gt=0
     )
+    signing_key_file: str = spec(
+        "",
+        "-",
+        "MAVLink 2 signing of the ground-tool links: key file, a passphrase line (SHA-256, as "
+        "MAVProxy) or 32 raw bytes; made by awe-sitl keygen (empty: no signing)",
+    )
 
 
 @dataclass(frozen=True)

@@ -137,6 +137,15 @@ def build_parser() -> argparse.ArgumentParser:
     plot = sub.add_parser("plot", help="re-draw every figure of a run from its log")
     plot.add_argument("run", type=Path, help="run folder (or its log.parquet)")
     plot.add_argument("--out", type=Path, help="output folder (default: the run folder)")
+    keygen = sub.add_parser(
+        "keygen",
+        help="write a MAVLink signing key file (mode 0600) for stack.signing_key_file",
+    )
+    keygen.add_argument("file", type=Path, help="the key file to write")
+    keygen.add_argument(
+        "--passphrase", help="use this passphrase (default: 256 random bits, URL-safe base64)"
+    )
+    keygen.add_argument("--force", action="store_true", help="replace an existing file")
     _sweep_parser(sub)
     return parser
 
@@ -207,7 +216,7 @@ def make_mission(name: str, params: Params, progress: bool, max_time: float):
     return PumpingMission(params, progress=progress, max_time=max_time)
 
 
-def _check_stack_args(args: argparse.Namespace) -> None:
+def _check_stack_args(args: argparse.Namespace, params: Params) -> None:
     from tools.stack.ports import ports_for
 
     try:
@@ -216,6 +225,36 @@ def _check_stack_args(args: argparse.Namespace) -> None:
         raise ConfigError(f"--instance: {exc}") from None
     if args.speed <= 0:
         raise ConfigError("--speed: must be > 0")
+    _check_signing_key(params)
+
+
+def _check_signing_key(params: Params) -> None:
+    """A signing key file that cannot be used ends the command with one line."""
+    from links.signing import SigningKeyError, read_key
+
+    if params.stack.signing_key_file:
+        try:
+            read_key(Path(params.stack.signing_key_file))
+        except SigningKeyError as exc:
+            raise ConfigError(f"stack.signing_key_file: {exc}") from None
+
+
+def _cmd_keygen(args: argparse.Namespace, params: Params) -> int:
+    from links.signing import SigningKeyError, write_key_file
+
+    try:
+        write_key_file(args.file, args.passphrase, args.force)
+    except (SigningKeyError, OSError) as exc:
+        print(f"awe-sitl: error: keygen: {exc}", file=sys.stderr)
+        return 2
+    print(
+        f"awe-sitl keygen: wrote {args.file} (mode 0600). Use it with\n"
+        f"  awe-sitl up --set stack.signing_key_file={args.file}\n"
+        f"  MAVProxy: signing key $(cat {args.file})\n"
+        f"  pymavlink: conn.setup_signing(links.signing.read_key(Path({str(args.file)!r})))",
+        file=sys.stderr,
+    )
+    return 0
 
 
 def _cmd_run(args: argparse.Namespace, params: Params) -> int:
@@ -382,7 +421,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         params = load_params(getattr(args, "config", None), overrides)
         Schedule.from_params(params)
         if hasattr(args, "instance"):
-            _check_stack_args(args)
+            _check_stack_args(args, params)
     except ConfigError as exc:
         print(f"awe-sitl: error: {exc}", file=sys.stderr)
         return 2
@@ -402,6 +441,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "log": _cmd_log,
         "plot": _cmd_plot,
         "sweep": _cmd_sweep,
+        "keygen": _cmd_keygen,
     }
     handlers.update(dict.fromkeys(COMPONENT_HELP, _cmd_component))
     try:

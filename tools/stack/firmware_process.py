@@ -17,6 +17,7 @@ import contextlib
 import dataclasses
 import time
 from collections.abc import Callable
+from pathlib import Path
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -25,9 +26,10 @@ from firmware_py.flight_software import FlightSoftware
 from firmware_py.generation import SupervisorGeneration
 from links.ground import AWE_FLIGHT_COMMAND, command_from_params, telemetry_messages
 from links.hil import HilSample, actuator_message, hil_sample_from_messages
+from links.signing import loose_permissions, read_key
 from tools.run_folder import TimeSeriesLog
 from tools.stack.component import ComponentContext
-from tools.stack.gcs_link import GroundToolLink
+from tools.stack.gcs_link import GroundToolLink, signing_report
 from tools.stack.mavlink_udp import MavlinkUdp, link_counters
 
 COMPONENT_ID = mavlink.MAV_COMP_ID_AUTOPILOT1
@@ -164,9 +166,16 @@ def run_firmware(ctx: ComponentContext) -> None:
     hil = MavlinkUdp(st.system_id, COMPONENT_ID, peer=(ctx.host, ctx.ports.hil), only_peer=True)
     receiver = HilReceiver(hil)
     ground = GroundLink(ctx, node)
+    key = None
+    if st.signing_key_file:  # checked by the command line: a bad file ends it with one line
+        key_file = Path(st.signing_key_file)
+        key = read_key(key_file)
+        ctx.log(f"MAVLink signing on the ground-tool links, key from {key_file}")
+        if loose_permissions(key_file):
+            ctx.log(f"warning: {key_file} is readable by others (chmod 600 it)")
     tools = GroundToolLink(
         node, ctx.host, (ctx.ports.gcs, ctx.ports.api), st.system_id, COMPONENT_ID,
-        ctx.out / "ground.tlog", ground.generation,
+        ctx.out / "ground.tlog", ground.generation, key,
     )  # fmt: skip
     ground.relay = tools.relay
     links = {
@@ -179,6 +188,7 @@ def run_firmware(ctx: ComponentContext) -> None:
         TimeSeriesLog(ctx.out / "flight.csv", FLIGHT_COLUMNS) as log,
         contextlib.closing(tools),
         link_counters(ctx, links),
+        signing_report(tools, ctx.log),
     ):
         ground.wait_for_supervisor(st.startup_timeout)
         sample = receiver.next(st.startup_timeout, announce=True)

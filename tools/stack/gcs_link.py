@@ -13,13 +13,20 @@ power-generation commands, each refusal with a STATUSTEXT saying why. The missio
 parameters (:mod:`links.param_server`, owners in :mod:`firmware_py.param_policy`) are pure objects:
 this link only passes them the messages and sends what they answer. Every other command is
 acknowledged UNSUPPORTED, so a tool does not wait for its timeout.
+
+With a signing key (``stack.signing_key_file``, :mod:`links.signing`) both links sign what they
+send and refuse every frame without a good signature: the refusals are counted in SYS_STATUS
+(``errors_comm`` with the other bad frames, ``errors_count1`` alone), reported by a STATUSTEXT at
+most every SIGNING_REPORT_PERIOD s, and logged at exit.
 """
 
 from __future__ import annotations
 
+import contextlib
 import math
 import struct
 import time
+from collections.abc import Callable, Iterator
 from pathlib import Path
 from typing import BinaryIO
 
@@ -46,6 +53,7 @@ from links.ground import (
 )
 from links.hil import HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG
 from links.param_server import PARAM_MESSAGES
+from links.signing import enable_signing, keep_timestamp_current, signing_counts
 from tools.stack.mavlink_udp import MavlinkUdp
 
 #: Default stream rates [Hz of simulated time] (PX4's GCS-link defaults, attitude a little faster).
@@ -99,6 +107,8 @@ MIN_INTERVAL_US, MAX_INTERVAL_US = 20_000, 1e9
 NAMED_VALUE_PERIOD_MS = 200
 #: The modes the tools can name (MAVLink standard-modes protocol: AVAILABLE_MODES, CURRENT_MODE).
 MODES = available_modes({int(p): p.name for p in Phase})
+#: Signing on: at most one STATUSTEXT about refused frames in this many s of wall time.
+SIGNING_REPORT_PERIOD = 5.0
 
 
 class TlogWriter:
@@ -133,11 +143,19 @@ def _euler_frd(q: tuple[float, float, float, float]) -> tuple[float, float, floa
 class GroundToolLink:
     def __init__(self, node: FlightNode, host: str, ports: tuple[int, int], system_id: int,
                  component_id: int, tlog: Path,
-                 generation: GenerationControl | None = None) -> None:  # fmt: skip
+                 generation: GenerationControl | None = None,
+                 signing_key: bytes | None = None) -> None:  # fmt: skip
         """``generation``: the vehicle's handle on the supervisor's power generation (None: the
-        generation item, and Mission mode with one, are refused)."""
+        generation item, and Mission mode with one, are refused). ``signing_key``: sign and
+        check every frame with this 32-byte key (None: no signing)."""
         self.node = node
         self.endpoints = [MavlinkUdp(system_id, component_id, peer=(host, port)) for port in ports]
+        self.signing = signing_key is not None
+        if signing_key is not None:
+            for link_id, ep in enumerate(self.endpoints):  # one link id per link (the spec)
+                enable_signing(ep.mav, signing_key, link_id, time.time())
+        self._refusals_reported = 0
+        self._refusals_due = 0.0  # wall time [s, monotonic] of the next possible report
         self.system_id = system_id
         self.component_id = component_id
         self.tlog = TlogWriter(tlog)
@@ -208,6 +226,40 @@ class GroundToolLink:
         for ep in self.endpoints:
             for m in ep.pending():
                 self._handle(ep, m)
+        if self.signing:
+            self._signing_upkeep()
+
+    # --- signing ----------------------------------------------------------------------------
+
+    def signing_refused(self) -> int:
+        """Frames refused for want of a good signature, on both links (0 without signing)."""
+        if not self.signing:
+            return 0
+        return sum(signing_counts(ep.mav).refused for ep in self.endpoints)
+
+    def signing_summary(self) -> str | None:
+        """One line for the exit log: each link's refusals (None without signing)."""
+        if not self.signing:
+            return None
+        parts = []
+        for name, ep in zip(("gcs", "api"), self.endpoints, strict=False):
+            c = signing_counts(ep.mav)
+            parts.append(f"{name} {c.unsigned} unsigned {c.bad_signature} bad signature")
+        return "signing: " + ", ".join(parts)
+
+    def _signing_upkeep(self) -> None:
+        """Keep the timestamps on the clock, and say (rate-limited) that frames were refused."""
+        for ep in self.endpoints:
+            keep_timestamp_current(ep.mav, time.time())
+        now = time.monotonic()
+        refused = self.signing_refused()
+        if refused > self._refusals_reported and now >= self._refusals_due:
+            self.status(
+                f"Signing: {refused - self._refusals_reported} unsigned/bad refused",
+                mavlink.MAV_SEVERITY_WARNING,
+            )
+            self._refusals_reported = refused
+            self._refusals_due = now + SIGNING_REPORT_PERIOD
 
     def custom_mode(self) -> int:
         """The mode the tools see: the supervisor's phase while a power generation runs, else
@@ -243,9 +295,11 @@ class GroundToolLink:
             return self.missions.mission_current()
         if name == "SYS_STATUS":
             # errors_comm: frames from the tools that did not parse (bad CRC, garbage)
+            # errors_count1: of those, the frames refused for want of a good signature
             errors = min(65535, sum(ep.rejected for ep in self.endpoints))
+            unsigned = min(65535, self.signing_refused())
             return mav.sys_status_encode(
-                SENSORS, SENSORS, SENSORS, 0, 65535, -1, -1, 0, errors, 0, 0, 0, 0
+                SENSORS, SENSORS, SENSORS, 0, 65535, -1, -1, 0, errors, unsigned, 0, 0, 0
             )
         if name == "EXTENDED_SYS_STATE":
             return extended_sys_state(mav, tm.mode, landed)
@@ -354,6 +408,11 @@ class GroundToolLink:
         elif kind in PARAM_MESSAGES and self.param_server is not None:
             if replies := self.param_server.handle(m):
                 self._broadcast(*replies)  # every tool sees the new value
+        elif kind == "SETUP_SIGNING" and m.target_system == self.system_id:
+            # the key comes from the vehicle's key file only: a tool cannot set or remove it
+            ep.send(ep.mav.statustext_encode(
+                mavlink.MAV_SEVERITY_WARNING, b"Signing: key set by stack.signing_key_file only"
+            ))  # fmt: skip
         elif kind == "PING" and m.target_system == 0:
             ep.send(ep.mav.ping_encode(m.time_usec, m.seq, m.get_srcSystem(), m.get_srcComponent()))
         elif kind == "COMMAND_LONG" and self._for_us(m):
@@ -463,6 +522,16 @@ class GroundToolLink:
         self.tlog.close()
         for ep in self.endpoints:
             ep.close()
+
+
+@contextlib.contextmanager
+def signing_report(link: GroundToolLink, log: Callable[[str], None]) -> Iterator[None]:
+    """On the way out (also when stopped), log what signing refused on each link."""
+    try:
+        yield
+    finally:
+        if line := link.signing_summary():
+            log(line)
 
 
 def _max_speed(node: FlightNode) -> float:
