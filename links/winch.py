@@ -4,14 +4,18 @@ reads it).
 
 Each record is a fixed little-endian ``struct`` layout led by a version byte and a record type,
 so a payload of the wrong version, size or type is refused (:class:`RecordError`) instead of being
-misread. Times are the simulated time in microseconds. Key expressions: ``<prefix>/<KEYS[name]>``
+misread. So is a record with a field that is not a number (NaN, infinite) or out of its range: a
+negative time, an unknown winch mode, or a value beyond the record's LIMITS, which lie far outside
+anything this system reaches (they catch corrupted or forged records, not a controller's limits).
+Times are the simulated time in microseconds. Key expressions: ``<prefix>/<KEYS[name]>``
 with the prefix from ``stack.key_prefix`` (docs/links.md).
 """
 
 from __future__ import annotations
 
+import math
 import struct
-from dataclasses import astuple, dataclass
+from dataclasses import astuple, dataclass, fields
 from typing import ClassVar
 
 from groundstation.supervisor import WinchMode
@@ -29,6 +33,10 @@ KEYS = {
 }
 
 
+#: field -> (lowest, highest) value
+Limits = dict[str, tuple[float, float]]
+
+
 class RecordError(ValueError):
     """A payload that is not a record of the expected kind and version."""
 
@@ -36,6 +44,8 @@ class RecordError(ValueError):
 class Record:
     TYPE: ClassVar[int]
     FORMAT: ClassVar[str]
+    #: field -> (lowest, highest) value a genuine record can hold (every float must be finite)
+    LIMITS: ClassVar[Limits] = {}
     _struct: ClassVar[struct.Struct]
 
     def __init_subclass__(cls) -> None:
@@ -56,7 +66,18 @@ class Record:
             raise RecordError(f"{cls.__name__}: version {version}, expected {VERSION}")
         if kind != cls.TYPE:
             raise RecordError(f"{cls.__name__}: record type {kind}, expected {cls.TYPE}")
-        return cls._build(values)
+        if not all(math.isfinite(v) for v in values if isinstance(v, float)):
+            raise RecordError(f"{cls.__name__}: a field is not a number (NaN or infinite)")
+        if values[0] < 0:
+            raise RecordError(f"{cls.__name__}: time {values[0]} us is negative")
+        rec = cls._build(values)
+        for f in fields(rec):  # type: ignore[arg-type]
+            lo, hi = cls.LIMITS.get(f.name, (-math.inf, math.inf))
+            value = getattr(rec, f.name)
+            for v in value if isinstance(value, tuple) else (value,):
+                if not lo <= v <= hi:
+                    raise RecordError(f"{cls.__name__}: {f.name} {v:g} outside [{lo:g}, {hi:g}]")
+        return rec
 
     @classmethod
     def _build(cls, values: list):
@@ -69,6 +90,12 @@ class DriveState(Record):
 
     TYPE = 1
     FORMAT = "qddd"
+    # 1e5 rad: 16 km of tether on a 0.159 m drum; 1e4 rad/s: 1.6 km/s of reel speed
+    LIMITS: ClassVar[Limits] = {
+        "drum_angle": (-1e5, 1e5),
+        "drum_speed": (-1e4, 1e4),
+        "tether_force": (-1e3, 1e6),
+    }
     time_usec: int
     drum_angle: float
     drum_speed: float
@@ -82,6 +109,9 @@ class DriveCommand(Record):
 
     TYPE = 2
     FORMAT = "qd"
+    LIMITS: ClassVar[Limits] = {
+        "torque": (-1e5, 1e5)
+    }  # the drive applies at most winch.max_torque (300 N m)
     time_usec: int
     torque: float
 
@@ -92,6 +122,11 @@ class WinchReport(Record):
 
     TYPE = 3
     FORMAT = "qdddB"
+    LIMITS: ClassVar[Limits] = {
+        "tether_length": (-1e4, 1e5),
+        "reel_speed": (-1e4, 1e4),
+        "tether_force": (-1e3, 1e6),
+    }
     time_usec: int
     tether_length: float
     reel_speed: float
@@ -113,6 +148,7 @@ class WinchSetpoint(Record):
 
     TYPE = 4
     FORMAT = "qB6d"
+    LIMITS: ClassVar[Limits] = {"position": (-1e5, 1e5), "velocity": (-1e4, 1e4)}  # m, m/s in F
     time_usec: int
     mode: int
     position: tuple[float, float, float]
@@ -135,6 +171,7 @@ class Anemometer(Record):
 
     TYPE = 5
     FORMAT = "qd"
+    LIMITS: ClassVar[Limits] = {"wind_speed": (0.0, 200.0)}  # m/s, the horizontal speed
     time_usec: int
     wind_speed: float
 

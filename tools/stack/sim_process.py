@@ -21,7 +21,7 @@ from sim.simulator import PLANT_COLUMNS, Simulator
 from tools.run_folder import TimeSeriesLog
 from tools.stack.component import ComponentContext
 from tools.stack.mavlink_udp import MavlinkUdp, link_counters
-from tools.stack.zenoh_link import Inbox, Outbox, session_config
+from tools.stack.zenoh_link import ZenohLinks, session_config
 
 COMPONENT_ID = mavlink.MAV_COMP_ID_USER1  # the simulator's MAVLink component id
 
@@ -67,12 +67,13 @@ def run_sim(ctx: ComponentContext) -> None:
         zenoh.open(cfg) as session,
         TimeSeriesLog(ctx.out / "plant.csv", PLANT_COLUMNS) as log,
         link_counters(ctx, {"hil": hil}),
+        ZenohLinks(ctx, session) as z,
     ):
         _token = session.liveliness().declare_token(f"{st.key_prefix}/sim/alive")
-        drive_out = Outbox(session, st.key_prefix, DriveState)
-        truth_out = Outbox(session, st.key_prefix, Truth)
-        wind_out = Outbox(session, st.key_prefix, Anemometer)
-        torque_in = Inbox(session, st.key_prefix, DriveCommand)
+        drive_out = z.outbox(DriveState)
+        truth_out = z.outbox(Truth)
+        wind_out = z.outbox(Anemometer)
+        torque_in = z.inbox(DriveCommand)
         _wait_for_flight_software(hil, st.startup_timeout)
         for out in (drive_out, truth_out, wind_out):
             out.wait_subscribed(st.startup_timeout)

@@ -28,7 +28,7 @@ from tools.missions.mission import (
 from tools.run_folder import TimeSeriesLog, write_json
 from tools.stack.component import ComponentContext
 from tools.stack.mavlink_udp import MavlinkUdp
-from tools.stack.zenoh_link import Inbox, Outbox, session_config
+from tools.stack.zenoh_link import ZenohLinks, session_config
 
 SYSTEM_ID = 255  # a ground station's MAVLink ids
 COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER
@@ -88,12 +88,13 @@ def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:
         with (
             zenoh.open(cfg) as session,
             TimeSeriesLog(ctx.out / "mission.csv", MISSION_COLUMNS) as log,
+            ZenohLinks(ctx, session) as z,
         ):
             _token = session.liveliness().declare_token(f"{st.key_prefix}/supervisor/alive")
-            report_in = Inbox(session, st.key_prefix, WinchReport)
-            wind_in = Inbox(session, st.key_prefix, Anemometer)
-            truth_in = Inbox(session, st.key_prefix, Truth)
-            setpoint_out = Outbox(session, st.key_prefix, WinchSetpoint)
+            report_in = z.inbox(WinchReport)
+            wind_in = z.inbox(Anemometer)
+            truth_in = z.inbox(Truth)
+            setpoint_out = z.outbox(WinchSetpoint)
             setpoint_out.wait_subscribed(st.startup_timeout)
             timeout = st.startup_timeout
             announce = True

@@ -10,7 +10,7 @@ import zenoh
 from groundstation.winch_node import WinchNode
 from links.winch import DriveCommand, DriveState, WinchReport, WinchSetpoint
 from tools.stack.component import ComponentContext
-from tools.stack.zenoh_link import Inbox, Outbox, session_config
+from tools.stack.zenoh_link import ZenohLinks, session_config
 
 
 def run_winch(ctx: ComponentContext) -> None:
@@ -18,12 +18,12 @@ def run_winch(ctx: ComponentContext) -> None:
     st = params.stack
     node = WinchNode(params)
     cfg = session_config(ctx.host, ctx.ports.zenoh, is_hub=False)
-    with zenoh.open(cfg) as session:
+    with zenoh.open(cfg) as session, ZenohLinks(ctx, session) as z:
         _token = session.liveliness().declare_token(f"{st.key_prefix}/winch/alive")
-        drive_in = Inbox(session, st.key_prefix, DriveState)
-        setpoint_in = Inbox(session, st.key_prefix, WinchSetpoint)
-        torque_out = Outbox(session, st.key_prefix, DriveCommand)
-        report_out = Outbox(session, st.key_prefix, WinchReport)
+        drive_in = z.inbox(DriveState)
+        setpoint_in = z.inbox(WinchSetpoint)
+        torque_out = z.outbox(DriveCommand)
+        report_out = z.outbox(WinchReport)
         for out in (torque_out, report_out):
             out.wait_subscribed(st.startup_timeout)
         ctx.log("drive and supervisor connected")

@@ -1,15 +1,27 @@
 """Zenoh for the stack: an isolated loopback session (peer mode, multicast scouting off, explicit
 endpoints; docs/links.md) and typed inboxes that decode records and wait for the one of a given
-time stamp, as lockstep needs."""
+time stamp, as lockstep needs.
+
+An inbox refuses and counts every payload that is not a valid record (links/winch.py: wrong
+size, version or type, a field NaN, infinite or out of range): nothing it refuses reaches a
+component. Publishers apply the Zenoh faults (``faults.zenoh_loss`` and ``zenoh_delay``,
+links/message_faults.py). :class:`ZenohLinks` makes a process's inboxes and outboxes and logs
+their counts when the process ends ("zenoh: KEY N rejected M lost").
+"""
 
 from __future__ import annotations
 
+import collections
+import dataclasses
 import json
 import queue
+import threading
 import time
+from types import TracebackType
 
 import zenoh
 
+from links.message_faults import MessageFaults, lost_marker, lost_time
 from links.winch import KEYS, Record, RecordError
 from tools.stack.errors import LinkTimeoutError
 
@@ -33,11 +45,19 @@ def key(prefix: str, record: type[Record]) -> str:
 
 class Inbox:
     """Records of one type from one key, queued by a callback subscriber (a blocking ``get`` in the
-    main thread stays interruptible by signals)."""
+    main thread stays interruptible by signals). ``holds_lost``: a LOST marker (lockstep with
+    Zenoh loss) gives the last record received, stamped with the marker's time; otherwise a
+    marker is refused like any other bad payload."""
 
-    def __init__(self, session: zenoh.Session, prefix: str, record: type[Record]) -> None:
+    def __init__(
+        self, session: zenoh.Session, prefix: str, record: type[Record], holds_lost: bool = False
+    ) -> None:
         self.record = record
-        self.rejected = 0
+        self.key = KEYS[record.__name__]
+        self.rejected = 0  # payloads that are not a valid record
+        self.lost = 0  # LOST markers held over
+        self.holds_lost = holds_lost
+        self._last: Record | None = None
         self._queue: queue.Queue = queue.Queue()
         self._sub = session.declare_subscriber(key(prefix, record), self._on_sample)
 
@@ -45,11 +65,18 @@ class Inbox:
         self._queue.put(sample.payload.to_bytes())
 
     def _decode(self, data: bytes):
+        if self.holds_lost and (t := lost_time(self.record, data)) is not None:
+            self.lost += 1
+            if self._last is None:  # nothing to hold (the first record is never lost)
+                return None
+            return dataclasses.replace(self._last, time_usec=t)  # type: ignore[type-var]
         try:
-            return self.record.unpack(data)
+            rec = self.record.unpack(data)
         except RecordError:
             self.rejected += 1
             return None
+        self._last = rec
+        return rec
 
     def latest(self):
         """The newest record queued, or None (older ones are dropped)."""
@@ -91,20 +118,92 @@ class Inbox:
                 )
 
 
-class Outbox:
-    """A publisher of one record type (lossless: BLOCK, express)."""
+class DelayLine:
+    """Publishes each payload ``delay`` s of wall time after it was handed over, in order, from a
+    thread of its own (the process's loop may be waiting for an answer to it meanwhile)."""
 
-    def __init__(self, session: zenoh.Session, prefix: str, record: type[Record]) -> None:
+    def __init__(self, pub: zenoh.Publisher, delay: float) -> None:
+        self._pub = pub
+        self._delay = delay
+        self._queue: collections.deque[tuple[float, bytes]] = collections.deque()
+        self._wake = threading.Condition()
+        self._stopped = False
+        self._thread = threading.Thread(target=self._run, name="zenoh-delay", daemon=True)
+        self._thread.start()
+
+    def put(self, payload: bytes) -> None:
+        with self._wake:
+            self._queue.append((time.monotonic() + self._delay, payload))
+            self._wake.notify()
+
+    def _run(self) -> None:
+        while True:
+            with self._wake:
+                while not self._stopped and not self._queue:
+                    self._wake.wait()
+                if self._stopped:
+                    return
+                due, payload = self._queue[0]
+                left = due - time.monotonic()
+                if left > 0:
+                    self._wake.wait(left)
+                    continue
+                self._queue.popleft()
+            try:
+                self._pub.put(payload)
+            except zenoh.ZError:  # the session is closing
+                return
+
+    def stop(self) -> None:
+        """Stop publishing (what is still delayed is lost, as on a link that goes down)."""
+        with self._wake:
+            self._stopped = True
+            self._wake.notify()
+        self._thread.join(1.0)
+
+
+class Outbox:
+    """A publisher of one record type (lossless: BLOCK, express). ``faults``: lose or delay its
+    messages (``lockstep``: a lost record is sent as a LOST marker; ``wall_delay``: the delay in
+    s of wall time)."""
+
+    def __init__(
+        self,
+        session: zenoh.Session,
+        prefix: str,
+        record: type[Record],
+        faults: MessageFaults | None = None,
+        lockstep: bool = True,
+        wall_delay: float = 0.0,
+    ) -> None:
         self.record = record
+        self.key = KEYS[record.__name__]
+        self.faults = faults if faults is not None and faults.active else None
+        self.lockstep = lockstep
+        self.lost = 0  # messages the fault model dropped
         self._pub = session.declare_publisher(
             key(prefix, record),
             congestion_control=zenoh.CongestionControl.BLOCK,
             priority=zenoh.Priority.REAL_TIME,
             express=True,
         )
+        self._delayed = DelayLine(self._pub, wall_delay) if wall_delay > 0 else None
 
     def put(self, rec: Record) -> None:
-        self._pub.put(rec.pack())
+        payload = rec.pack()
+        if self.faults is not None and self.faults.fate().lost:
+            self.lost += 1
+            if not self.lockstep:
+                return
+            payload = lost_marker(self.record, rec.time_usec)  # the content is lost, not the sync
+        if self._delayed is not None:
+            self._delayed.put(payload)
+        else:
+            self._pub.put(payload)
+
+    def close(self) -> None:
+        if self._delayed is not None:
+            self._delayed.stop()
 
     def wait_subscribed(self, timeout: float) -> None:
         """Block until a subscriber matches (a put before that is lost)."""
@@ -115,3 +214,56 @@ class Outbox:
                     f"nobody subscribed to {self.record.__name__} in {timeout:g} s"
                 )
             time.sleep(0.02)
+
+
+class ZenohLinks:
+    """A process's inboxes and outboxes on one session, with the run's Zenoh faults, and their
+    counts in the process log when it ends (also when stopped)::
+
+        with zenoh.open(cfg) as session, ZenohLinks(ctx, session) as z:
+            torque_in = z.inbox(DriveCommand)
+            drive_out = z.outbox(DriveState)
+    """
+
+    def __init__(self, ctx, session: zenoh.Session) -> None:
+        self.ctx = ctx
+        self.session = session
+        self.inboxes: list[Inbox] = []
+        self.outboxes: list[Outbox] = []
+        f = ctx.params.faults
+        self._loss, self._delay, self._seed = f.zenoh_loss, f.zenoh_delay, f.seed
+
+    @property
+    def _prefix(self) -> str:
+        return self.ctx.params.stack.key_prefix
+
+    def inbox(self, record: type[Record]) -> Inbox:
+        lockstep = not self.ctx.realtime
+        box = Inbox(self.session, self._prefix, record, holds_lost=lockstep and self._loss > 0)
+        self.inboxes.append(box)
+        return box
+
+    def outbox(self, record: type[Record]) -> Outbox:
+        # real time: the delay is simulated time, so the wall waits delay / speed
+        wall = self._delay if not self.ctx.realtime else self._delay / self.ctx.speed
+        faults = MessageFaults(self._loss, self._delay, self._seed, record.TYPE)
+        box = Outbox(self.session, self._prefix, record, faults, not self.ctx.realtime, wall)
+        self.outboxes.append(box)
+        return box
+
+    def __enter__(self) -> ZenohLinks:
+        return self
+
+    def __exit__(
+        self,
+        exc_type: type[BaseException] | None,
+        exc: BaseException | None,
+        tb: TracebackType | None,
+    ) -> None:
+        for out in self.outboxes:
+            out.close()
+        for box in self.inboxes:
+            self.ctx.log(f"zenoh: {box.key} {box.rejected} rejected {box.lost} lost")
+        for out in self.outboxes:
+            if out.faults is not None:
+                self.ctx.log(f"zenoh: {out.key} {out.lost} dropped by the loss fault")
