@@ -6,6 +6,7 @@ from __future__ import annotations
 
 import json
 import math
+import time
 
 import numpy as np
 import pytest
@@ -111,3 +112,18 @@ def test_without_the_loss_fault_a_lost_marker_is_refused(session):
     out.put(DriveState(16000, 1.0, 0.0, 100.0))
     assert inbox.next(5.0).time_usec == 16000
     assert inbox.rejected == 1 and inbox.lost == 0
+
+
+def test_a_delayed_outbox_delivers_every_record_late_and_in_order(session):
+    prefix = "test/delay"
+    inbox = Inbox(session, prefix, DriveState)
+    out = Outbox(session, prefix, DriveState, MessageFaults(0.0, 0.1, 1, 1), wall_delay=0.1)
+    out.wait_subscribed(5.0)
+    sent = time.monotonic()
+    for k in range(20):
+        out.put(DriveState(k, float(k), 0.0, 0.0))
+    assert inbox.latest() is None  # nothing yet
+    got = [inbox.next(5.0).time_usec for _ in range(20)]
+    late = time.monotonic() - sent
+    out.close()
+    assert got == list(range(20)) and 0.1 <= late < 1.0
