@@ -3,12 +3,15 @@
 fields, negative times, unknown modes, stray LOST markers), from a peer that joins the stack's
 Zenoh hub. Nothing crashes, every payload is refused and counted at its receiver ("zenoh: KEY N
 rejected" in the logs, equal to what was sent), and the stack still works afterwards: it takes
-off, and the winch reels out as it climbs."""
+off, and the winch reels out as it climbs. Meanwhile every TCP and UDP socket of its processes is
+bound to loopback (the default ``stack.host``)."""
 
 from __future__ import annotations
 
+import os
 import re
 import time
+from pathlib import Path
 
 import zenoh
 from pymavlink.dialects.v20 import common as mavlink
@@ -43,12 +46,55 @@ def stack_prefix(session: zenoh.Session, timeout: float = 20.0) -> str:
     raise AssertionError("no stack on the Zenoh hub")
 
 
+#: Loopback in /proc/net/{tcp,udp}[6] (little-endian hex): 127.0.0.1, ::1, ::ffff:127.0.0.1.
+LOOPBACK_HEX = ("0100007F", "00000000000000000000000001000000", "0000000000000000FFFF00000100007F")
+
+
+def child_pids(pid: int) -> list[int]:
+    """The processes whose parent is ``pid`` (the launcher's components)."""
+    found = []
+    for entry in Path("/proc").iterdir():
+        if entry.name.isdigit():
+            try:
+                stat = (entry / "stat").read_text()
+            except OSError:
+                continue
+            if int(stat.rsplit(")", 1)[1].split()[1]) == pid:
+                found.append(int(entry.name))
+    return found
+
+
+def bound_addresses(pids: list[int]) -> list[tuple[str, str]]:
+    """(protocol, local address in hex) of every TCP and UDP socket the processes hold."""
+    inodes = set()
+    for pid in pids:
+        for fd in Path(f"/proc/{pid}/fd").iterdir():
+            try:
+                target = os.readlink(fd)
+            except OSError:
+                continue
+            if target.startswith("socket:["):
+                inodes.add(target[8:-1])
+    found = []
+    for proto in ("tcp", "udp", "tcp6", "udp6"):
+        for line in Path(f"/proc/net/{proto}").read_text().splitlines()[1:]:
+            fields = line.split()
+            if fields[9] in inodes:
+                found.append((proto, fields[1].split(":")[0]))
+    return found
+
+
 def tether_length(gcs) -> float:
     return receive(gcs, "NAMED_VALUE_FLOAT", 10.0, where=lambda m: m.name == "TETHER_L").value
 
 
 def test_bad_zenoh_payloads_are_refused_counted_and_the_stack_still_flies(awe_stack):
     gcs = awe_stack.client
+    pids = child_pids(awe_stack.proc.pid)
+    assert len(pids) == 4, pids
+    sockets = bound_addresses(pids)
+    assert len(sockets) >= 10, sockets  # 5 MAVLink endpoints, 4 Zenoh listeners, their links
+    assert all(address in LOOPBACK_HEX for _, address in sockets), sockets
     cfg = session_config("127.0.0.1", awe_stack.ports.zenoh, is_hub=False)
     with zenoh.open(cfg) as session:
         prefix = stack_prefix(session)
@@ -57,6 +103,10 @@ def test_bad_zenoh_payloads_are_refused_counted_and_the_stack_still_flies(awe_st
                 f"{prefix}/{KEYS[record.__name__]}",
                 congestion_control=zenoh.CongestionControl.BLOCK,  # every payload is delivered
             )
+            deadline = time.monotonic() + 20.0  # until the peers' direct links are up (gossip)
+            while not pub.matching_status.matching and time.monotonic() < deadline:
+                time.sleep(0.05)
+            assert pub.matching_status.matching, f"no subscriber on {record.__name__}"
             for i, data in enumerate(bad_payloads(record, 5, PAYLOADS)):
                 pub.put(data)
                 if i % 100 == 99:
