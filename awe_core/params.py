@@ -585,6 +585,25 @@ class Stack:
     startup_timeout: float = spec(
         120.0, "s", "longest wait for the other components to come up", gt=0
     )
+
+    def check(self) -> None:
+        if self.zenoh_protocol == "tls" and not self.zenoh_config_file:
+            raise ConfigError(
+                "stack.zenoh_protocol: tls needs stack.zenoh_config_file (the certificates)"
+            )
+
+    zenoh_protocol: str = spec(
+        "tcp",
+        "-",
+        "transport of the Zenoh links: tcp, or tls (certificates in stack.zenoh_config_file)",
+        choices=("tcp", "tls"),
+    )
+    zenoh_config_file: str = spec(
+        "",
+        "-",
+        "Zenoh config file (JSON5) the stack's own settings go over: TLS certificates, "
+        "access_control (docs/links.md; empty: none)",
+    )
     signing_key_file: str = spec(
         "",
         "-",

@@ -225,18 +225,28 @@ def _check_stack_args(args: argparse.Namespace, params: Params) -> None:
         raise ConfigError(f"--instance: {exc}") from None
     if args.speed <= 0:
         raise ConfigError("--speed: must be > 0")
-    _check_signing_key(params)
+    _check_stack_files(params)
 
 
-def _check_signing_key(params: Params) -> None:
-    """A signing key file that cannot be used ends the command with one line."""
+def _check_stack_files(params: Params) -> None:
+    """A signing key or Zenoh config file that cannot be used ends the command with one line."""
     from links.signing import SigningKeyError, read_key
 
-    if params.stack.signing_key_file:
+    st = params.stack
+    if st.signing_key_file:
         try:
-            read_key(Path(params.stack.signing_key_file))
+            read_key(Path(st.signing_key_file))
         except SigningKeyError as exc:
             raise ConfigError(f"stack.signing_key_file: {exc}") from None
+    if st.zenoh_config_file:
+        import zenoh
+
+        try:
+            zenoh.Config.from_file(st.zenoh_config_file)
+        except zenoh.ZError as exc:
+            # zenoh's message, without the source location it appends
+            first = (str(exc).splitlines() or ["unreadable"])[0].split(" at /")[0]
+            raise ConfigError(f"stack.zenoh_config_file: {first}") from None
 
 
 def _cmd_keygen(args: argparse.Namespace, params: Params) -> int:

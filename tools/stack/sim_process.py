@@ -62,7 +62,7 @@ def run_sim(ctx: ComponentContext) -> None:
     st = params.stack
     sim = Simulator(params)
     hil = MavlinkUdp(st.system_id, COMPONENT_ID, bind=(ctx.host, ctx.ports.hil), only_peer=True)
-    cfg = session_config(ctx.host, ctx.ports.zenoh, is_hub=False)
+    cfg = session_config(ctx.host, ctx.ports.zenoh, False, st.zenoh_protocol, st.zenoh_config_file)
     with (
         zenoh.open(cfg) as session,
         TimeSeriesLog(ctx.out / "plant.csv", PLANT_COLUMNS) as log,

@@ -82,7 +82,7 @@ def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:
     st = ctx.params.stack
     ground = MavlinkUdp(SYSTEM_ID, COMPONENT_ID, peer=(ctx.host, ctx.ports.ground), only_peer=True)
     assembler = TelemetryAssembler()
-    cfg = session_config(ctx.host, ctx.ports.zenoh, is_hub=True)
+    cfg = session_config(ctx.host, ctx.ports.zenoh, True, st.zenoh_protocol, st.zenoh_config_file)
     transport = "realtime" if ctx.realtime else "lockstep"
     try:
         with (

@@ -17,7 +17,7 @@ def run_winch(ctx: ComponentContext) -> None:
     params, s = ctx.params, ctx.schedule
     st = params.stack
     node = WinchNode(params)
-    cfg = session_config(ctx.host, ctx.ports.zenoh, is_hub=False)
+    cfg = session_config(ctx.host, ctx.ports.zenoh, False, st.zenoh_protocol, st.zenoh_config_file)
     with zenoh.open(cfg) as session, ZenohLinks(ctx, session) as z:
         _token = session.liveliness().declare_token(f"{st.key_prefix}/winch/alive")
         drive_in = z.inbox(DriveState)

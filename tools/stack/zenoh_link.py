@@ -26,14 +26,19 @@ from links.winch import KEYS, Record, RecordError
 from tools.stack.errors import LinkTimeoutError
 
 
-def session_config(host: str, hub_port: int, is_hub: bool) -> zenoh.Config:
+def session_config(
+    host: str, hub_port: int, is_hub: bool, protocol: str = "tcp", config_file: str = ""
+) -> zenoh.Config:
     """The hub listens on ``hub_port``; every other peer listens on an ephemeral loopback port
-    (so gossip can link peers directly) and connects to the hub."""
-    cfg = zenoh.Config()
+    (so gossip can link peers directly) and connects to the hub. ``protocol``: ``tcp`` or
+    ``tls``; ``config_file``: a Zenoh config file (JSON5: TLS certificates, access control) that
+    these settings go over."""
+    cfg = zenoh.Config.from_file(config_file) if config_file else zenoh.Config()
     cfg.insert_json5("mode", json.dumps("peer"))
     cfg.insert_json5("scouting/multicast/enabled", "false")
-    hub = f"tcp/{host}:{hub_port}"
-    cfg.insert_json5("listen/endpoints", json.dumps([hub] if is_hub else [f"tcp/{host}:0"]))
+    hub = f"{protocol}/{host}:{hub_port}"
+    own = [hub] if is_hub else [f"{protocol}/{host}:0"]
+    cfg.insert_json5("listen/endpoints", json.dumps(own))
     cfg.insert_json5("connect/endpoints", json.dumps([] if is_hub else [hub]))
     cfg.insert_json5("transport/link/tx/lease", "1000")  # a frozen peer is noticed within ~1 s
     return cfg
