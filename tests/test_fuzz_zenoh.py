@@ -1,13 +1,14 @@
 """Bad Zenoh payloads into a running stack (``awe-sitl up``): 2000 on each of the six keys
 (tools/stack/zenoh_fuzzing.py: random bytes, wrong size, version or type, NaN and out-of-range
-fields, negative times, unknown modes, stray LOST markers), from a peer that joins the stack's
-Zenoh hub. Nothing crashes, every payload is refused and counted at its receiver ("zenoh: KEY N
+fields, negative times, unknown modes, stray LOST markers), from a client of the stack's Zenoh
+hub. Nothing crashes, every payload is refused and counted at its receiver ("zenoh: KEY N
 rejected" in the logs, equal to what was sent), and the stack still works afterwards: it takes
 off, and the winch reels out as it climbs. Meanwhile every TCP and UDP socket of its processes is
 bound to loopback (the default ``stack.host``)."""
 
 from __future__ import annotations
 
+import json
 import os
 import re
 import time
@@ -19,7 +20,6 @@ from pymavlink.dialects.v20 import common as mavlink
 from links.winch import KEYS
 from tools.stack.testing import command, receive, stop_launcher
 from tools.stack.zenoh_fuzzing import SAMPLES, bad_payloads
-from tools.stack.zenoh_link import session_config
 
 PAYLOADS = 2000
 #: Which process subscribes to which key (docs/links.md).
@@ -84,6 +84,16 @@ def bound_addresses(pids: list[int]) -> list[tuple[str, str]]:
     return found
 
 
+def client_of(hub_port: int) -> zenoh.Config:
+    """A Zenoh client of the stack's hub: the hub routes what it publishes to the other peers
+    (as a peer, it would depend on gossip links to each of them)."""
+    cfg = zenoh.Config()
+    cfg.insert_json5("mode", json.dumps("client"))
+    cfg.insert_json5("scouting/multicast/enabled", "false")
+    cfg.insert_json5("connect/endpoints", json.dumps([f"tcp/127.0.0.1:{hub_port}"]))
+    return cfg
+
+
 def tether_length(gcs) -> float:
     return receive(gcs, "NAMED_VALUE_FLOAT", 10.0, where=lambda m: m.name == "TETHER_L").value
 
@@ -95,15 +105,14 @@ def test_bad_zenoh_payloads_are_refused_counted_and_the_stack_still_flies(awe_st
     sockets = bound_addresses(pids)
     assert len(sockets) >= 10, sockets  # 5 MAVLink endpoints, 4 Zenoh listeners, their links
     assert all(address in LOOPBACK_HEX for _, address in sockets), sockets
-    cfg = session_config("127.0.0.1", awe_stack.ports.zenoh, is_hub=False)
-    with zenoh.open(cfg) as session:
+    with zenoh.open(client_of(awe_stack.ports.zenoh)) as session:
         prefix = stack_prefix(session)
         for record in SAMPLES:
             pub = session.declare_publisher(
                 f"{prefix}/{KEYS[record.__name__]}",
                 congestion_control=zenoh.CongestionControl.BLOCK,  # every payload is delivered
             )
-            deadline = time.monotonic() + 20.0  # until the peers' direct links are up (gossip)
+            deadline = time.monotonic() + 30.0  # until the hub has routed the subscriptions
             while not pub.matching_status.matching and time.monotonic() < deadline:
                 time.sleep(0.05)
             assert pub.matching_status.matching, f"no subscriber on {record.__name__}"
