@@ -270,5 +270,5 @@ class ZenohLinks:
         for box in self.inboxes:
             self.ctx.log(f"zenoh: {box.key} {box.rejected} rejected {box.lost} lost")
         for out in self.outboxes:
-            if out.faults is not None:
+            if out.faults is not None and out.faults.loss > 0:
                 self.ctx.log(f"zenoh: {out.key} {out.lost} dropped by the loss fault")
