@@ -107,14 +107,19 @@ def test_bad_zenoh_payloads_are_refused_counted_and_the_stack_still_flies(awe_st
     assert all(address in LOOPBACK_HEX for _, address in sockets), sockets
     with zenoh.open(client_of(awe_stack.ports.zenoh)) as session:
         prefix = stack_prefix(session)
-        for record in SAMPLES:
-            pub = session.declare_publisher(
+        pubs = {
+            record: session.declare_publisher(
                 f"{prefix}/{KEYS[record.__name__]}",
                 congestion_control=zenoh.CongestionControl.BLOCK,  # every payload is delivered
             )
-            deadline = time.monotonic() + 30.0  # until the hub has routed the subscriptions
-            while not pub.matching_status.matching and time.monotonic() < deadline:
-                time.sleep(0.05)
+            for record in SAMPLES
+        }
+        deadline = time.monotonic() + 30.0  # until the hub has routed the subscriptions
+        while time.monotonic() < deadline:
+            if all(pub.matching_status.matching for pub in pubs.values()):
+                break
+            time.sleep(0.05)
+        for record, pub in pubs.items():
             assert pub.matching_status.matching, f"no subscriber on {record.__name__}"
             for i, data in enumerate(bad_payloads(record, 5, PAYLOADS)):
                 pub.put(data)

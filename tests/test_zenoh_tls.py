@@ -84,7 +84,7 @@ def test_mutual_tls_lets_the_stack_s_peers_in_and_nobody_else(tmp_path: Path):
                                   (f"tcp/127.0.0.1:{port}", None)):  # fmt: skip
             with stranger(endpoint, root_ca) as intruder:
                 pub = intruder.declare_publisher(key(prefix, DriveState))
-                time.sleep(1.5)  # longer than the certified peer took to match
+                time.sleep(1.0)  # the certified peer matched within 0.03 s here
                 assert not pub.matching_status.matching, endpoint
                 pub.put(DriveState(16000, 9.0, 9.0, 9.0).pack())
         time.sleep(0.3)
