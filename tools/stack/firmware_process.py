@@ -9,6 +9,11 @@ TIMESYNC, and only then steps (the commands act one step after the mission insta
 too, so the supervisor's work overlaps the next HIL round trip).
 Real time: its own scheduler ticks at the fixed rate on the newest sample; the loop period is
 measured and written to flight_timing.csv.
+
+Lost datagrams (docs/links.md, "Lockstep over a lossy link"): while it waits for the supervisor's
+answer it sends the bundle again (RESEND_FIRST, backing off); a HIL sample it has already answered
+gets its actuator controls again; the supervisor's numbered commands are executed once each, in
+order, and every copy is acknowledged (:mod:`links.command_sequence`).
 """
 
 from __future__ import annotations
@@ -23,12 +28,13 @@ from pymavlink.dialects.v20 import common as mavlink
 from firmware_py.flight_node import FLIGHT_COLUMNS, FlightNode
 from firmware_py.flight_software import FlightSoftware
 from firmware_py.generation import SupervisorGeneration
+from links.command_sequence import CommandReceiver, sequence_of
 from links.ground import AWE_FLIGHT_COMMAND, command_from_params, telemetry_messages
 from links.hil import HilSample, actuator_message, hil_sample_from_messages
 from tools.run_folder import TimeSeriesLog
 from tools.stack.component import ComponentContext
 from tools.stack.gcs_link import GroundToolLink
-from tools.stack.mavlink_udp import MavlinkUdp, link_counters
+from tools.stack.mavlink_udp import MavlinkUdp, link_counters, link_faults
 
 COMPONENT_ID = mavlink.MAV_COMP_ID_AUTOPILOT1
 #: The supervisor's operator messages, passed on to the ground tools as the vehicle's own.
@@ -40,11 +46,20 @@ SPIN_WINDOW = 0.001
 
 
 class HilReceiver:
-    """Pairs HIL_STATE_QUATERNION and HIL_SENSOR of the same time stamp into samples."""
+    """Pairs HIL_STATE_QUATERNION and HIL_SENSOR of the same time stamp into samples, newer than
+    the last one taken. In lockstep a repeat of the last one (the simulator did not get the
+    answer) gets the last answer again."""
 
     def __init__(self, hil: MavlinkUdp) -> None:
         self.hil = hil
         self._state = None
+        self.last_time = -1  # time stamp of the last sample taken [us]
+        self.last_answer = b""  # the datagram that answered it (lockstep)
+        self.answer_repeats = True
+
+    def answer(self, datagram: bytes) -> None:
+        """Remember the datagram that answered the last sample."""
+        self.last_answer = datagram
 
     def feed(self, msgs: list) -> HilSample | None:
         sample = None
@@ -57,7 +72,13 @@ class HilReceiver:
                 and self._state is not None
                 and self._state.time_usec == m.time_usec
             ):
-                sample = hil_sample_from_messages(self._state, m)
+                if m.time_usec > self.last_time:
+                    sample = hil_sample_from_messages(self._state, m)
+                elif m.time_usec == self.last_time and self.answer_repeats:
+                    self.hil.send_datagram(self.last_answer)  # our answer was lost
+        if sample is not None:
+            self.last_time = sample.time_usec
+            self.last_answer = b""
         return sample
 
     def next(self, timeout: float, announce: bool) -> HilSample:
@@ -74,6 +95,7 @@ class HilReceiver:
         return self.hil.wait_for(self.feed, timeout, "HIL sample from the simulator", hello)
 
     def newest(self) -> HilSample | None:
+        self.answer_repeats = False  # real time: every tick answers anyway
         return self.feed(self.hil.pending())
 
 
@@ -88,8 +110,11 @@ class GroundLink:
             COMPONENT_ID,
             bind=(ctx.host, ctx.ports.ground),
             only_peer=True,
+            faults_out=link_faults(ctx.params.faults, "ground", "supervisor/firmware"),
         )
         self.commands = 0
+        self.sequence = CommandReceiver()
+        self._bundle = b""  # the last telemetry bundle (sent again while its answer is awaited)
         self.relay: Callable[[mavlink.MAVLink_message], None] | None = None
         # the operator's power-generation requests go to the supervisor with the telemetry
         self.generation: SupervisorGeneration | None = None
@@ -108,7 +133,9 @@ class GroundLink:
         tm = self.node.ground_telemetry()
         if self.generation is not None:
             tm = dataclasses.replace(tm, operator=self.generation.take_outbox())
-        self.udp.send(*telemetry_messages(mav, tm), mav.timesync_encode(0, time_usec * 1000))
+        self._bundle = self.udp.send(
+            *telemetry_messages(mav, tm), mav.timesync_encode(0, time_usec * 1000)
+        )
 
     def handle(self, msgs: list, time_usec: int | None = None) -> bool:
         """Handle ground messages; True when one is the supervisor's answer for ``time_usec``."""
@@ -132,19 +159,27 @@ class GroundLink:
         sysid = self.ctx.params.stack.system_id
         if m.target_system not in (0, sysid) or m.target_component not in (0, COMPONENT_ID):
             return
+        seq = None
         if m.command != AWE_FLIGHT_COMMAND:
             result = mavlink.MAV_RESULT_UNSUPPORTED
         else:
             params = [m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7]
-            try:
-                result = self.node.command(command_from_params(params))
-            except ValueError as exc:
-                self.ctx.log(f"command refused: {exc}")
-                result = mavlink.MAV_RESULT_DENIED
-        self.commands += 1
+            seq = sequence_of(params)
+            repeat = self.sequence.check(seq)
+            if repeat is not None:  # executed before: acknowledge again only
+                result = repeat
+            else:
+                try:
+                    result = self.node.command(command_from_params(params))
+                except ValueError as exc:
+                    self.ctx.log(f"command refused: {exc}")
+                    result = mavlink.MAV_RESULT_DENIED
+                self.sequence.done(seq, result)
+                self.commands += 1
+        # result_param2 = the command's sequence number (0: unnumbered)
         self.udp.send(
             self.udp.mav.command_ack_encode(
-                m.command, result, 0, 0, m.get_srcSystem(), m.get_srcComponent()
+                m.command, result, 0, seq or 0, m.get_srcSystem(), m.get_srcComponent()
             )
         )
 
@@ -154,6 +189,7 @@ class GroundLink:
             lambda msgs: True if self.handle(msgs, time_usec) else None,
             timeout,
             f"supervisor answer for t = {time_usec} us",
+            resend=self._bundle,
         )
 
 
@@ -161,12 +197,15 @@ def run_firmware(ctx: ComponentContext) -> None:
     params, s = ctx.params, ctx.schedule
     st = params.stack
     node = FlightNode(params)
-    hil = MavlinkUdp(st.system_id, COMPONENT_ID, peer=(ctx.host, ctx.ports.hil), only_peer=True)
+    hil = MavlinkUdp(
+        st.system_id, COMPONENT_ID, peer=(ctx.host, ctx.ports.hil), only_peer=True,
+        faults_out=link_faults(params.faults, "hil", "hil/firmware"),
+    )  # fmt: skip
     receiver = HilReceiver(hil)
     ground = GroundLink(ctx, node)
     tools = GroundToolLink(
         node, ctx.host, (ctx.ports.gcs, ctx.ports.api), st.system_id, COMPONENT_ID,
-        ctx.out / "ground.tlog", ground.generation,
+        ctx.out / "ground.tlog", ground.generation, params.faults,
     )  # fmt: skip
     ground.relay = tools.relay
     links = {
@@ -197,7 +236,7 @@ def run_firmware(ctx: ComponentContext) -> None:
             if k % s.mission == 0:
                 ground.send_telemetry(sample.time_usec)
                 asked = sample.time_usec
-            hil.send(actuator_message(hil.mav, node.step(), lockstep=True))
+            receiver.answer(hil.send(actuator_message(hil.mav, node.step(), lockstep=True)))
             tools.update(sample.time_usec)  # while the simulator integrates
             if k % s.log == 0:
                 log.write(node.log_row())

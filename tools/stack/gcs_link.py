@@ -26,6 +26,7 @@ from typing import BinaryIO
 from pymavlink.dialects.v20 import common as mavlink
 from pymavlink.dialects.v20 import development
 
+from awe_core.params import Faults
 from awe_core.rotor_geometry import RPM_TO_RAD_S
 from firmware_py.commander import Commander
 from firmware_py.flight_node import FlightNode
@@ -46,7 +47,7 @@ from links.ground import (
 )
 from links.hil import HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG
 from links.param_server import PARAM_MESSAGES
-from tools.stack.mavlink_udp import MavlinkUdp
+from tools.stack.mavlink_udp import MavlinkUdp, link_faults
 
 #: Default stream rates [Hz of simulated time] (PX4's GCS-link defaults, attitude a little faster).
 DEFAULT_RATES = {
@@ -133,11 +134,20 @@ def _euler_frd(q: tuple[float, float, float, float]) -> tuple[float, float, floa
 class GroundToolLink:
     def __init__(self, node: FlightNode, host: str, ports: tuple[int, int], system_id: int,
                  component_id: int, tlog: Path,
-                 generation: GenerationControl | None = None) -> None:  # fmt: skip
+                 generation: GenerationControl | None = None,
+                 faults: Faults | None = None) -> None:  # fmt: skip
         """``generation``: the vehicle's handle on the supervisor's power generation (None: the
-        generation item, and Mission mode with one, are refused)."""
+        generation item, and Mission mode with one, are refused); ``faults``: the injected
+        ground-link faults, on both directions of each link (the tools' end is not ours)."""
         self.node = node
-        self.endpoints = [MavlinkUdp(system_id, component_id, peer=(host, port)) for port in ports]
+        self.endpoints = [
+            MavlinkUdp(
+                system_id, component_id, peer=(host, port),
+                faults_out=None if faults is None else link_faults(faults, "ground", f"{n}/vehicle"),
+                faults_in=None if faults is None else link_faults(faults, "ground", f"{n}/tools"),
+            )
+            for n, port in zip(("gcs", "api"), ports, strict=True)
+        ]  # fmt: skip
         self.system_id = system_id
         self.component_id = component_id
         self.tlog = TlogWriter(tlog)

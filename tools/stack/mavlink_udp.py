@@ -1,16 +1,24 @@
 """One MAVLink 2 endpoint on one UDP socket. pymavlink encodes and parses every message; this class
-only moves the bytes and remembers the peer (a server endpoint answers whoever wrote first)."""
+only moves the bytes and remembers the peer (a server endpoint answers whoever wrote first).
+
+Injected link faults (:mod:`links.packet_faults`) apply to the datagrams it sends, and, for a link
+whose other end is not ours (a ground tool), to the datagrams it receives. Delayed and held-back
+datagrams go out (or come in) on the next send, receive or pending call once they are due; a
+receive wakes up for them."""
 
 from __future__ import annotations
 
 import contextlib
 import socket
 import time
+from collections import deque
 from collections.abc import Callable, Iterator
 from typing import TypeVar
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from awe_core.params import Faults
+from links.packet_faults import FaultLevels, PacketFaults, stream_seed
 from tools.stack.errors import LinkTimeoutError
 
 T = TypeVar("T")
@@ -18,6 +26,25 @@ ANNOUNCE_PERIOD = 0.5  # s between announcements while waiting for a peer
 #: Receive buffer [bytes]. The kernel counts each datagram's overhead (~2 kB for a small one), so
 #: the default 208 kB holds only about a hundred: a reader busy for a second would lose datagrams.
 RECEIVE_BUFFER = 4 << 20
+#: Lockstep: a waiter that has no answer this long after its request sends the request again
+#: [s], then after twice as long, up to RESEND_MAX (plus twice the link's injected delay). A lost
+#: datagram then costs a few ms, not stack.lockstep_timeout; an answer that was only slow gets a
+#: duplicate request, which the peer answers again and the waiter ignores.
+RESEND_FIRST = 0.005
+RESEND_MAX = 0.2
+
+Address = tuple[str, int]
+
+
+def link_faults(
+    faults: Faults, link: str, name: str
+) -> PacketFaults[bytes] | PacketFaults[tuple[bytes, Address]] | None:
+    """The fault model of one direction of a link (``link``: "ground" or "hil"; ``name``: the
+    direction, e.g. "supervisor/firmware", which seeds it), or None when its faults are off."""
+    levels = FaultLevels.of(faults, link)
+    if not levels.active:
+        return None
+    return PacketFaults(levels, stream_seed(faults.seed, name))
 
 
 def enlarge_receive_buffer(sock: socket.socket) -> None:
@@ -33,10 +60,14 @@ class MavlinkUdp:
         bind: tuple[str, int] = ("127.0.0.1", 0),
         peer: tuple[str, int] | None = None,
         only_peer: bool = False,
+        faults_out: PacketFaults[bytes] | None = None,
+        faults_in: PacketFaults[tuple[bytes, Address]] | None = None,
+        clock: Callable[[], float] = time.monotonic,
     ) -> None:
         """``bind``: local address (port 0: any); ``peer``: where to send (None: learn it from the
         first datagram received); ``only_peer``: drop datagrams from any other address (a link
-        between two components: nobody else may write into it)."""
+        between two components: nobody else may write into it); ``faults_out`` / ``faults_in``:
+        injected faults of what it sends / receives (None: none); ``clock``: their time [s]."""
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         enlarge_receive_buffer(self.sock)
         self.sock.bind(bind)
@@ -49,31 +80,92 @@ class MavlinkUdp:
         # see every frame sent / received (a .tlog writer)
         self.tap_sent: Callable[[bytes], None] | None = None
         self.tap_received: Callable[[bytes], None] | None = None
+        self.faults_out = faults_out
+        self.faults_in = faults_in
+        self._clock = clock
+        self._inbox: deque[tuple[bytes, Address]] = deque()  # received, through faults_in
+        self.resent = 0  # lockstep requests sent again (wait_for's resend)
+        delay = 0.0 if faults_out is None else faults_out.levels.delay
+        self.resend_after = RESEND_FIRST + 2 * delay  # s, the first resend of a wait
+        self.resend_max = RESEND_MAX + 2 * delay  # s, the longest between resends
 
     @property
     def port(self) -> int:
         return self.sock.getsockname()[1]
 
-    def send(self, *msgs: mavlink.MAVLink_message) -> None:
-        """Send the messages in one datagram (no-op while the peer is unknown)."""
+    def send(self, *msgs: mavlink.MAVLink_message) -> bytes:
+        """Send the messages in one datagram (no-op while the peer is unknown); the datagram,
+        for :meth:`send_datagram` to send again."""
         if self.peer is None:
-            return
+            return b""
         frames = []
         for m in msgs:
             frames.append(m.pack(self.mav))
             self.mav.seq = (self.mav.seq + 1) % 256
             if self.tap_sent is not None:
                 self.tap_sent(frames[-1])
-        self.sock.sendto(b"".join(frames), self.peer)
+        data = b"".join(frames)
+        self.send_datagram(data)
+        return data
+
+    def send_datagram(self, data: bytes) -> None:
+        """Send one datagram as it is (through the injected faults)."""
+        if self.peer is None or not data:
+            return
+        if self.faults_out is None:
+            self.sock.sendto(data, self.peer)
+            return
+        for d in self.faults_out.submit(data, self._clock()):
+            self.sock.sendto(d, self.peer)
+
+    def _flush(self) -> None:
+        """Send the delayed datagrams that are due, and take in the received ones that are."""
+        if self.faults_out is not None and self.peer is not None:
+            for d in self.faults_out.due(self._clock()):
+                self.sock.sendto(d, self.peer)
+        if self.faults_in is not None:
+            self._inbox.extend(self.faults_in.due(self._clock()))
+
+    def _next_wakeup(self) -> float | None:
+        times = [f.next_due() for f in (self.faults_out, self.faults_in) if f is not None]
+        times = [t for t in times if t is not None]
+        return min(times) if times else None
+
+    def _read(self, timeout: float | None) -> tuple[bytes, Address] | None:
+        """The next datagram delivered (None on timeout); ``timeout`` None blocks, 0 polls.
+        Meanwhile delayed datagrams go out when they are due."""
+        if self.faults_out is None and self.faults_in is None:
+            self.sock.settimeout(timeout)
+            try:
+                return self.sock.recvfrom(65535)
+            except (TimeoutError, BlockingIOError):
+                return None
+        end = None if timeout is None else self._clock() + timeout
+        while True:
+            self._flush()
+            if self._inbox:
+                return self._inbox.popleft()
+            now = self._clock()
+            wait = None if end is None else max(0.0, end - now)
+            wake = self._next_wakeup()
+            if wake is not None:
+                wait = max(0.0, wake - now) if wait is None else min(wait, max(0.0, wake - now))
+            self.sock.settimeout(wait)
+            try:
+                got = self.sock.recvfrom(65535)
+            except (TimeoutError, BlockingIOError):
+                if end is not None and self._clock() >= end:
+                    self._flush()
+                    return self._inbox.popleft() if self._inbox else None
+                continue
+            if self.faults_in is None:
+                return got
+            self._inbox.extend(self.faults_in.submit(got, self._clock()))
 
     def recv(self, timeout: float | None) -> list[mavlink.MAVLink_message]:
         """The messages of the next datagram ([] on timeout); ``timeout`` None blocks, 0 polls."""
-        self.sock.settimeout(timeout)
-        try:
-            data, addr = self.sock.recvfrom(65535)
-        except (TimeoutError, BlockingIOError):
-            return []
-        return self._parse(data, addr)
+        got = self._read(timeout)
+        return [] if got is None else self._parse(*got)
 
     def _parse(self, data: bytes, addr: tuple[str, int]) -> list[mavlink.MAVLink_message]:
         """The good messages of one datagram (the rest counted as rejected)."""
@@ -99,8 +191,15 @@ class MavlinkUdp:
         """The messages of every datagram already queued (at most ``max_datagrams``, so that a
         flood cannot hold a fixed-rate loop); never waits. Unlike looping on ``recv(0.0)``, a
         datagram of garbage does not end the draining early."""
-        self.sock.setblocking(False)
         msgs: list[mavlink.MAVLink_message] = []
+        if self.faults_out is not None or self.faults_in is not None:
+            for _ in range(max_datagrams):
+                got = self._read(0.0)
+                if got is None:
+                    break
+                msgs += self._parse(*got)
+            return msgs
+        self.sock.setblocking(False)
         for _ in range(max_datagrams):
             try:
                 data, addr = self.sock.recvfrom(65535)
@@ -127,11 +226,16 @@ class MavlinkUdp:
         timeout: float,
         what: str,
         announce: mavlink.MAVLink_message | None = None,
+        resend: bytes | None = None,
     ) -> T:
         """Receive until ``accept(messages)`` returns something; meanwhile send ``announce`` every
-        ANNOUNCE_PERIOD s (so the peer learns this address). LinkTimeoutError after ``timeout``."""
+        ANNOUNCE_PERIOD s (so the peer learns this address), and the datagram ``resend`` (the
+        request this waits on) again after ``resend_after`` s, backing off to RESEND_MAX.
+        LinkTimeoutError after ``timeout``."""
         deadline = time.monotonic() + timeout
         next_announce = 0.0
+        period = self.resend_after
+        next_resend = time.monotonic() + period
         while True:
             now = time.monotonic()
             if now > deadline:
@@ -139,7 +243,15 @@ class MavlinkUdp:
             if announce is not None and now >= next_announce:
                 self.send(announce)
                 next_announce = now + ANNOUNCE_PERIOD
-            got = accept(self.recv(min(ANNOUNCE_PERIOD, deadline - now)))
+            wait = min(ANNOUNCE_PERIOD, deadline - now)
+            if resend:
+                if now >= next_resend:
+                    self.send_datagram(resend)
+                    self.resent += 1
+                    period = min(2 * period, self.resend_max)
+                    next_resend = now + period
+                wait = min(wait, max(0.0, next_resend - now))
+            got = accept(self.recv(wait))
             if got is not None:
                 return got
 
@@ -150,7 +262,8 @@ class MavlinkUdp:
 @contextlib.contextmanager
 def link_counters(ctx, links: dict[str, MavlinkUdp]) -> Iterator[None]:
     """On the way out (also when stopped), log what each link refused: frames that did not parse
-    or did not check, and datagrams from strangers."""
+    or did not check, and datagrams from strangers; then the lockstep requests each sent again
+    and, one line per faulted direction, what the injected faults did."""
     try:
         yield
     finally:
@@ -158,3 +271,8 @@ def link_counters(ctx, links: dict[str, MavlinkUdp]) -> Iterator[None]:
             f"{n} {u.rejected} rejected {u.foreign} foreign" for n, u in links.items()
         )
         ctx.log(f"links: {counts}")
+        ctx.log("links resent: " + ", ".join(f"{n} {u.resent}" for n, u in links.items()))
+        for n, u in links.items():
+            for direction, f in (("out", u.faults_out), ("in", u.faults_in)):
+                if f is not None:
+                    ctx.log(f"link faults: {n} {direction}: {f.counts.line()}")

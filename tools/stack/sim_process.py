@@ -5,7 +5,8 @@ HIL_ACTUATOR_CONTROLS); the winch drive on Zenoh
 
 Lockstep: after sending what a step's instants need, it waits for the actuator controls and the
 torque of the same time stamp, then integrates. Real time: it paces to the wall clock and holds the
-newest inputs that arrived.
+newest inputs that arrived. A lockstep wait sends the HIL sample again when its answer does not
+come (a lost datagram, docs/links.md "Lockstep over a lossy link").
 """
 
 from __future__ import annotations
@@ -20,7 +21,7 @@ from links.winch import Anemometer, DriveCommand, DriveState, Truth
 from sim.simulator import PLANT_COLUMNS, Simulator
 from tools.run_folder import TimeSeriesLog
 from tools.stack.component import ComponentContext
-from tools.stack.mavlink_udp import MavlinkUdp, link_counters
+from tools.stack.mavlink_udp import MavlinkUdp, link_counters, link_faults
 from tools.stack.zenoh_link import Inbox, Outbox, session_config
 
 COMPONENT_ID = mavlink.MAV_COMP_ID_USER1  # the simulator's MAVLink component id
@@ -30,14 +31,20 @@ def _wait_for_flight_software(hil: MavlinkUdp, timeout: float) -> None:
     hil.wait_for(lambda msgs: hil.peer, timeout, "flight software on the HIL port")
 
 
-def _actuators_at(hil: MavlinkUdp, time_usec: int, timeout: float) -> ActuatorControls:
+def _actuators_at(
+    hil: MavlinkUdp, time_usec: int, timeout: float, sample: bytes
+) -> ActuatorControls:
+    """The actuator controls answering the sample of ``time_usec`` (the datagram ``sample``, sent
+    again while they do not come)."""
+
     def controls(msgs: list) -> ActuatorControls | None:
         for m in msgs:
             if m.get_type() == "HIL_ACTUATOR_CONTROLS" and m.time_usec == time_usec:
                 return _checked(hil, m)
         return None
 
-    return hil.wait_for(controls, timeout, f"HIL_ACTUATOR_CONTROLS for t = {time_usec} us")
+    what = f"HIL_ACTUATOR_CONTROLS for t = {time_usec} us"
+    return hil.wait_for(controls, timeout, what, resend=sample)
 
 
 def _newest_actuators(hil: MavlinkUdp):
@@ -61,7 +68,10 @@ def run_sim(ctx: ComponentContext) -> None:
     params, s = ctx.params, ctx.schedule
     st = params.stack
     sim = Simulator(params)
-    hil = MavlinkUdp(st.system_id, COMPONENT_ID, bind=(ctx.host, ctx.ports.hil), only_peer=True)
+    hil = MavlinkUdp(
+        st.system_id, COMPONENT_ID, bind=(ctx.host, ctx.ports.hil), only_peer=True,
+        faults_out=link_faults(params.faults, "hil", "hil/sim"),
+    )  # fmt: skip
     cfg = session_config(ctx.host, ctx.ports.zenoh, is_hub=False)
     with (
         zenoh.open(cfg) as session,
@@ -87,7 +97,7 @@ def run_sim(ctx: ComponentContext) -> None:
             # the HIL sample first: the flight software's round trip is the longest
             if fsw_tick:
                 sample = sim.hil_sample()
-                hil.send(*hil_messages(hil.mav, sample))
+                sent = hil.send(*hil_messages(hil.mav, sample))
                 if k % gps_period == 0:
                     hil.send(gps_message(hil.mav, sample))
             if winch_tick:
@@ -107,7 +117,7 @@ def run_sim(ctx: ComponentContext) -> None:
                     sim.apply_torque(torque)
             else:
                 if fsw_tick:
-                    sim.apply_actuators(_actuators_at(hil, t_us, timeout))
+                    sim.apply_actuators(_actuators_at(hil, t_us, timeout, sent))
                 if winch_tick:
                     sim.apply_torque(torque_in.at(t_us, timeout))
                 timeout = st.lockstep_timeout

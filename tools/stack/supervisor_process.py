@@ -7,6 +7,11 @@ the ground truth of the same time stamp, updates the mission, sends its commands
 bundle's TIMESYNC (in lockstep the flight software waits for that answer) and publishes the winch
 set-point. When the mission is done it writes summary.json and exits 0; the launcher then stops
 the others.
+
+Over a lossy link (docs/links.md, "Lockstep over a lossy link"): a bundle it has already answered
+(the flight software did not get the answer and sent it again) gets the same answer again; its
+commands are numbered and repeated at every mission instant until acknowledged
+(:mod:`links.command_sequence`).
 """
 
 from __future__ import annotations
@@ -16,6 +21,7 @@ import time
 import zenoh
 from pymavlink.dialects.v20 import common as mavlink
 
+from links.command_sequence import CommandSender, numbered_params
 from links.ground import AWE_FLIGHT_COMMAND, DroneTelemetry, TelemetryAssembler
 from links.winch import Anemometer, Truth, WinchReport, WinchSetpoint
 from tools.missions.mission import (
@@ -27,7 +33,7 @@ from tools.missions.mission import (
 )
 from tools.run_folder import TimeSeriesLog, write_json
 from tools.stack.component import ComponentContext
-from tools.stack.mavlink_udp import MavlinkUdp
+from tools.stack.mavlink_udp import MavlinkUdp, link_counters, link_faults
 from tools.stack.zenoh_link import Inbox, Outbox, session_config
 
 SYSTEM_ID = 255  # a ground station's MAVLink ids
@@ -35,10 +41,14 @@ COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER
 
 
 def _next_telemetry(
-    ground: MavlinkUdp, assembler: TelemetryAssembler, timeout: float, announce: bool
+    ground: MavlinkUdp,
+    assembler: TelemetryAssembler,
+    timeout: float,
+    announce: bool,
+    sender: CommandSender,
 ) -> DroneTelemetry:
     """The next telemetry bundle; with ``announce``, heartbeats tell the flight software where the
-    supervisor is."""
+    supervisor is. The acknowledgements of our commands that arrive meanwhile go to ``sender``."""
     hello = None
     if announce:
         hello = ground.mav.heartbeat_encode(
@@ -48,6 +58,9 @@ def _next_telemetry(
     def bundle(msgs: list) -> DroneTelemetry | None:
         done = None
         for m in msgs:
+            if m.get_type() == "COMMAND_ACK" and m.command == AWE_FLIGHT_COMMAND:
+                sender.on_ack(m.result_param2, m.result)
+                continue
             done = assembler.add(m) or done
         return done
 
@@ -80,14 +93,19 @@ def _operator_messages(mav, tm: DroneTelemetry, winch: WinchReport, out: Mission
 
 def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:
     st = ctx.params.stack
-    ground = MavlinkUdp(SYSTEM_ID, COMPONENT_ID, peer=(ctx.host, ctx.ports.ground), only_peer=True)
+    ground = MavlinkUdp(
+        SYSTEM_ID, COMPONENT_ID, peer=(ctx.host, ctx.ports.ground), only_peer=True,
+        faults_out=link_faults(ctx.params.faults, "ground", "supervisor/supervisor"),
+    )  # fmt: skip
     assembler = TelemetryAssembler()
+    sender = CommandSender()
     cfg = session_config(ctx.host, ctx.ports.zenoh, is_hub=True)
     transport = "realtime" if ctx.realtime else "lockstep"
     try:
         with (
             zenoh.open(cfg) as session,
             TimeSeriesLog(ctx.out / "mission.csv", MISSION_COLUMNS) as log,
+            link_counters(ctx, {"supervisor": ground}),
         ):
             _token = session.liveliness().declare_token(f"{st.key_prefix}/supervisor/alive")
             report_in = Inbox(session, st.key_prefix, WinchReport)
@@ -98,9 +116,16 @@ def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:
             timeout = st.startup_timeout
             announce = True
             latest: dict[str, object] = {}
+            answered = -1  # time stamp of the last bundle answered [us]
+            answer = b""  # the datagram that answered it
             while not mission.done:
-                tm = _next_telemetry(ground, assembler, timeout, announce)
+                tm = _next_telemetry(ground, assembler, timeout, announce, sender)
                 announce = False
+                if tm.time_usec <= answered:  # a repeat, or a late copy of an old bundle
+                    if tm.time_usec == answered:
+                        ground.send_datagram(answer)
+                    assembler.refused.clear()  # answered with the first copy
+                    continue
                 if ctx.realtime:
                     for name, inbox in (("r", report_in), ("w", wind_in), ("t", truth_in)):
                         latest[name] = inbox.latest() or latest.get(name) or inbox.next(timeout)
@@ -124,10 +149,14 @@ def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:
                         )
                     )
                 assembler.refused.clear()
-                for cmd in out.commands:
+                # the new commands, after the ones not yet acknowledged, in one datagram
+                if numbered := sender.to_send(out.commands):
                     ground.send(
-                        ground.mav.command_long_encode(
-                            st.system_id, 1, AWE_FLIGHT_COMMAND, 0, *cmd.params()
+                        *(
+                            ground.mav.command_long_encode(
+                                st.system_id, 1, AWE_FLIGHT_COMMAND, 0, *numbered_params(cmd, seq)
+                            )
+                            for seq, cmd in numbered
                         )
                     )
                 # for the operator: the vehicle relays these to the ground tools
@@ -136,11 +165,19 @@ def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:
                 if mission.done:
                     break
                 # the answer: tc1 = our clock (never 0), ts1 = the request's stamp
-                ground.send(ground.mav.timesync_encode(time.monotonic_ns(), tm.time_usec * 1000))
+                answer = ground.send(
+                    ground.mav.timesync_encode(time.monotonic_ns(), tm.time_usec * 1000)
+                )
+                answered = tm.time_usec
                 if out.winch is not None:
                     setpoint_out.put(out.winch)
                 timeout = st.lockstep_timeout
     finally:
         summary = mission.summary()
         summary["transport"] = transport
+        summary["commands"] = {
+            "sent": sender.sent,
+            "repeated": sender.repeats,
+            "unacknowledged": sender.unacknowledged,
+        }
         write_json(ctx.out / "summary.json", summary)
