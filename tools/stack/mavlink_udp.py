@@ -30,7 +30,7 @@ RECEIVE_BUFFER = 4 << 20
 #: [s], then after twice as long, up to RESEND_MAX (plus twice the link's injected delay). A lost
 #: datagram then costs a few ms, not stack.lockstep_timeout; an answer that was only slow gets a
 #: duplicate request, which the peer answers again and the waiter ignores.
-RESEND_FIRST = 0.005
+RESEND_FIRST = 0.002
 RESEND_MAX = 0.2
 
 Address = tuple[str, int]

@@ -19,6 +19,7 @@ its processes with it, when the test ends, whether the test passed or failed.
 
 from __future__ import annotations
 
+import contextlib
 import os
 import random
 import signal
@@ -91,21 +92,29 @@ class StackUnderTest:
     client: object  # pymavlink connection on the ground-station port
 
 
-@pytest.fixture
-def awe_stack(tmp_path: Path) -> Iterator[StackUnderTest]:
-    """``awe-sitl up`` on a free instance and a pymavlink client that has its first HEARTBEAT."""
+@contextlib.contextmanager
+def stack_up(out: Path, *options: str) -> Iterator[StackUnderTest]:
+    """``awe-sitl up [options]`` on a free instance with its run folder in ``out``, and a
+    pymavlink client that has its first HEARTBEAT; every process is stopped on the way out."""
     instance = free_instance()
     ports = ports_for(instance)
     client = mavlink_client(ports.gcs)  # listening before the vehicle starts sending
     speed = os.environ.get("AWE_SITL_TEST_SPEED", "3")
     argv = [sys.executable, "-m", "tools.cli", "up", "--speed", speed, "--instance",
-            str(instance), "--out", str(tmp_path), "--quiet"]  # fmt: skip
+            str(instance), "--out", str(out), "--quiet", *options]  # fmt: skip
     proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
         if client.wait_heartbeat(timeout=STARTUP_TIMEOUT) is None:
             err = proc.stderr.read().decode() if proc.poll() is not None else ""
             raise AssertionError(f"no HEARTBEAT from the stack in {STARTUP_TIMEOUT:g} s {err}")
-        yield StackUnderTest(instance, ports, tmp_path, proc, client)
+        yield StackUnderTest(instance, ports, out, proc, client)
     finally:
         stop_launcher(proc)
         client.close()
+
+
+@pytest.fixture
+def awe_stack(tmp_path: Path) -> Iterator[StackUnderTest]:
+    """``awe-sitl up`` on a free instance and a pymavlink client that has its first HEARTBEAT."""
+    with stack_up(tmp_path) as stack:
+        yield stack
