@@ -71,6 +71,10 @@ def test_pumping_mission_completes_with_20_percent_loss_on_the_supervisor_link(t
     assert got["completed"], got["failure"]
     assert [p["name"] for p in got["phases"]] == lossless_phases()
     assert got["commands"]["sent"] > 0 and got["commands"]["unacknowledged"] == 0
+    # the vehicle executed each command once, whatever copies arrived
+    firmware_log = (out / "logs" / "firmware.log").read_text()
+    executed = re.search(r"supervisor commands: (\d+) executed", firmware_log)
+    assert executed is not None and int(executed[1]) == got["commands"]["sent"], firmware_log
     # both directions of the supervisor link dropped a fifth of their datagrams
     for name in ("firmware", "supervisor"):
         log = (out / "logs" / f"{name}.log").read_text()

@@ -21,7 +21,7 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -193,6 +193,19 @@ class GroundLink:
         )
 
 
+@contextlib.contextmanager
+def _command_counters(ctx: ComponentContext, sequence: CommandReceiver) -> Iterator[None]:
+    """On the way out, log how many supervisor commands were executed and how many copies were
+    only acknowledged again (a lossy link, docs/links.md)."""
+    try:
+        yield
+    finally:
+        ctx.log(
+            f"supervisor commands: {sequence.executed} executed, "
+            f"{sequence.repeats} repeats acknowledged only"
+        )
+
+
 def run_firmware(ctx: ComponentContext) -> None:
     params, s = ctx.params, ctx.schedule
     st = params.stack
@@ -218,6 +231,7 @@ def run_firmware(ctx: ComponentContext) -> None:
         TimeSeriesLog(ctx.out / "flight.csv", FLIGHT_COLUMNS) as log,
         contextlib.closing(tools),
         link_counters(ctx, links),
+        _command_counters(ctx, ground.sequence),
     ):
         ground.wait_for_supervisor(st.startup_timeout)
         sample = receiver.next(st.startup_timeout, announce=True)
