@@ -1,7 +1,8 @@
-"""Reliable, in-order delivery of the supervisor's flight commands over a lossy link: each
-``AWE_FLIGHT_COMMAND`` carries a sequence number, the sender repeats every command until the
-vehicle acknowledges that number, and the vehicle executes each number once and in order
-(docs/links.md, "Commands over a lossy link").
+"""Reliable, in-order delivery of commands over a lossy link: each command carries a sequence
+number, the sender repeats every command until the receiver acknowledges that number, and the
+receiver executes each number once and in order (docs/links.md, "Commands over a lossy link").
+The supervisor sends its ``AWE_FLIGHT_COMMAND``s to the vehicle this way, and the vehicle the
+operator's power-generation requests to the supervisor.
 
 The number travels in COMMAND_LONG param7 (no action uses it; NaN: an unnumbered command, executed
 every time it arrives, as a script's), and comes back in COMMAND_ACK.result_param2. The sender
@@ -12,13 +13,21 @@ executed, before). Pure: the processes move the messages.
 
 from __future__ import annotations
 
-import math
 from collections import OrderedDict
 from dataclasses import dataclass
+from typing import Any, Protocol
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from links.ground import DroneCommand
+from links.ground import sequence_number
+
+
+class Command(Protocol):
+    """A command that codes itself as COMMAND_LONG param1..param7 (links.ground.DroneCommand,
+    links.ground.OperatorRequest)."""
+
+    def params(self) -> list[float]: ...
+
 
 #: COMMAND_LONG param index (0-based) of the sequence number.
 SEQUENCE_PARAM = 6
@@ -26,7 +35,7 @@ SEQUENCE_PARAM = 6
 REMEMBERED = 256
 
 
-def numbered_params(command: DroneCommand, seq: int) -> list[float]:
+def numbered_params(command: Command, seq: int) -> list[float]:
     """COMMAND_LONG param1..param7 of ``command`` with its sequence number in param7."""
     params = command.params()
     params[SEQUENCE_PARAM] = float(seq)
@@ -35,26 +44,23 @@ def numbered_params(command: DroneCommand, seq: int) -> list[float]:
 
 def sequence_of(params: list[float] | tuple[float, ...]) -> int | None:
     """The sequence number of a command's params (None: unnumbered or not a valid number)."""
-    p = params[SEQUENCE_PARAM]
-    if not math.isfinite(p) or p != int(p) or not 1 <= p < 2**24:  # float32 integers are exact
-        return None
-    return int(p)
+    return sequence_number(params[SEQUENCE_PARAM])
 
 
 @dataclass
 class CommandSender:
-    """The supervisor's side: numbers its commands and repeats the unacknowledged ones."""
+    """The sending side: numbers its commands and repeats the unacknowledged ones."""
 
     next_seq: int = 1
     sent: int = 0  # commands issued
     repeats: int = 0  # transmissions after the first
 
     def __post_init__(self) -> None:
-        self._pending: OrderedDict[int, DroneCommand] = OrderedDict()
+        self._pending: OrderedDict[int, Any] = OrderedDict()
         self._transmitted: set[int] = set()
         self.results: dict[int, int] = {}  # seq -> MAV_RESULT of the acknowledged commands
 
-    def to_send(self, new: list[DroneCommand]) -> list[tuple[int, DroneCommand]]:
+    def to_send(self, new: list[Any]) -> list[tuple[int, Any]]:
         """Number the commands ``new`` of this instant; every command to transmit now (the
         unacknowledged ones first, then the new ones), with its number."""
         for cmd in new:
@@ -66,11 +72,13 @@ class CommandSender:
         self._transmitted.update(seq for seq, _ in out)
         return out
 
-    def on_ack(self, seq: int, result: int) -> None:
-        """The vehicle acknowledged command ``seq``."""
-        if self._pending.pop(seq, None) is not None:
-            self.results[seq] = result
-            self._transmitted.discard(seq)
+    def on_ack(self, seq: int, result: int) -> bool:
+        """The receiver acknowledged command ``seq``; False if it was not waiting (a copy)."""
+        if self._pending.pop(seq, None) is None:
+            return False
+        self.results[seq] = result
+        self._transmitted.discard(seq)
+        return True
 
     @property
     def unacknowledged(self) -> int:
@@ -79,7 +87,7 @@ class CommandSender:
 
 @dataclass
 class CommandReceiver:
-    """The vehicle's side: executes each numbered command once and in order."""
+    """The receiving side: executes each numbered command once and in order."""
 
     last_executed: int = 0
     executed: int = 0

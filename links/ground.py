@@ -201,6 +201,13 @@ class OperatorRequest:
         return OperatorRequest(command, cycles, strategy)
 
 
+def sequence_number(param7: float) -> int | None:
+    """A command's sequence number from its param7 (links.command_sequence; None: unnumbered)."""
+    if not math.isfinite(param7) or param7 != int(param7) or not 1 <= param7 < 2**24:
+        return None  # float32 holds the integers below 2**24 exactly
+    return int(param7)
+
+
 #: Most pumping cycles one request may ask for (a sanity bound on param1).
 MAX_CYCLES = 1000
 
@@ -322,17 +329,23 @@ class TelemetryAssembler:
     def __init__(self) -> None:
         self._parts: dict[str, object] = {}
         self._operator: list[OperatorRequest] = []
-        self.refused: list[tuple[int, str]] = []  # operator requests that did not decode
+        self._numbers: list[int | None] = []
+        #: the sequence numbers (links.command_sequence) of the last bundle's operator requests
+        self.operator_numbers: tuple[int | None, ...] = ()
+        #: operator requests that did not decode: (command, reason, sequence number)
+        self.refused: list[tuple[int, str, int | None]] = []
 
     def add(self, msg) -> DroneTelemetry | None:
         """Feed one message; returns the telemetry when ``msg`` ends a complete bundle."""
         kind = msg.get_type()
         if kind == "COMMAND_LONG":
+            params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6)
+            number = sequence_number(msg.param7)
             try:
-                params = (msg.param1, msg.param2, msg.param3, msg.param4, msg.param5, msg.param6)
                 self._operator.append(OperatorRequest.from_params(msg.command, params))
+                self._numbers.append(number)
             except ValueError as exc:
-                self.refused.append((msg.command, str(exc)))
+                self.refused.append((msg.command, str(exc), number))
             return None
         if kind != "TIMESYNC":
             self._parts[kind] = msg
@@ -344,6 +357,7 @@ class TelemetryAssembler:
         hb, pos, hud, ext = (p[k] for k in needed)
         wp = p.get("MISSION_CURRENT")
         operator, self._operator = tuple(self._operator), []
+        self.operator_numbers, self._numbers = tuple(self._numbers), []
         return DroneTelemetry(
             time_usec=msg.ts1 // 1000,
             position=(pos.x, -pos.y, -pos.z),

@@ -13,8 +13,11 @@ import subprocess
 import sys
 import time
 
+from pymavlink.dialects.v20 import common as mavlink
+
 from groundstation.supervisor import Phase, ReentryStrategy, forward_transition
-from tools.stack.testing import free_instance, stack_up
+from links.ground import AWE_START_GENERATION, phase_custom_mode
+from tools.stack.testing import free_instance, receive, stack_up
 
 #: A short one-cycle mission (about 100 s simulated): start point 150 m out, a 15 m traction,
 #: the rotation reentry, a quicker hover back and descent.
@@ -94,9 +97,23 @@ def _ask(conn, send, kind: str, where, tries: int = 10, wait: float = 0.3) -> in
     raise AssertionError(f"no {kind} after {tries} tries")
 
 
-def test_up_answers_ping_and_parameter_reads_through_20_percent_loss(tmp_path):
+def test_up_starts_a_generation_and_answers_pings_and_parameter_reads_through_20_percent_loss(
+    tmp_path,
+):
+    """... and a power generation asked for through the lossy link reaches the supervisor (its
+    request is repeated in the telemetry bundles until the supervisor answers it)."""
     with stack_up(tmp_path, "--fault", f"ground_loss={LOSS}") as stack:
         gcs = stack.client
+        arm = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
+        _ask(gcs, lambda: gcs.mav.command_long_send(1, 1, arm, 0, 1, 0, 0, 0, 0, 0, 0),
+             "COMMAND_ACK", lambda m: m.command == arm and m.result == 0)  # fmt: skip
+        # a lost ACK makes the next try DENIED (already running): either answer will do
+        _ask(gcs, lambda: gcs.mav.command_long_send(1, 1, AWE_START_GENERATION, 0, 1, 0, 0, 0,
+                                                    0, 0, 0),
+             "COMMAND_ACK", lambda m: m.command == AWE_START_GENERATION)  # fmt: skip
+        # the supervisor flies it: the vehicle shows its phase as the mode
+        phases = {phase_custom_mode(p) for p in (Phase.TAKEOFF, Phase.HOVER_TO_START)}
+        receive(gcs, "HEARTBEAT", 60, where=lambda m: m.custom_mode in phases)
         tries = []
         for i in range(15):
             stamp = 1_000_000 + i

@@ -28,7 +28,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from firmware_py.flight_node import FLIGHT_COLUMNS, FlightNode
 from firmware_py.flight_software import FlightSoftware
 from firmware_py.generation import SupervisorGeneration
-from links.command_sequence import CommandReceiver, sequence_of
+from links.command_sequence import CommandReceiver, CommandSender, numbered_params, sequence_of
 from links.ground import AWE_FLIGHT_COMMAND, command_from_params, telemetry_messages
 from links.hil import HilSample, actuator_message, hil_sample_from_messages
 from tools.run_folder import TimeSeriesLog
@@ -113,7 +113,8 @@ class GroundLink:
             faults_out=link_faults(ctx.params.faults, "ground", "supervisor/firmware"),
         )
         self.commands = 0
-        self.sequence = CommandReceiver()
+        self.sequence = CommandReceiver()  # the supervisor's commands, each executed once
+        self.requests = CommandSender()  # the operator's requests, repeated until answered
         self._bundle = b""  # the last telemetry bundle (sent again while its answer is awaited)
         self.relay: Callable[[mavlink.MAVLink_message], None] | None = None
         # the operator's power-generation requests go to the supervisor with the telemetry
@@ -131,10 +132,16 @@ class GroundLink:
     def send_telemetry(self, time_usec: int) -> None:
         mav = self.udp.mav
         tm = self.node.ground_telemetry()
-        if self.generation is not None:
-            tm = dataclasses.replace(tm, operator=self.generation.take_outbox())
+        new = [] if self.generation is None else list(self.generation.take_outbox())
+        # the operator's requests, numbered, until the supervisor answers them
+        requests = [
+            mav.command_long_encode(0, 0, r.command, 0, *numbered_params(r, seq))
+            for seq, r in self.requests.to_send(new)
+        ]
         self._bundle = self.udp.send(
-            *telemetry_messages(mav, tm), mav.timesync_encode(0, time_usec * 1000)
+            *telemetry_messages(mav, dataclasses.replace(tm, operator=())),
+            *requests,
+            mav.timesync_encode(0, time_usec * 1000),
         )
 
     def handle(self, msgs: list, time_usec: int | None = None) -> bool:
@@ -145,7 +152,9 @@ class GroundLink:
             if kind == "COMMAND_LONG":
                 self._command(m)
             elif kind == "COMMAND_ACK" and self.generation is not None:
-                self.generation.on_ack(m.command, m.result)
+                # numbered: the first answer to a request counts, copies do not
+                if m.result_param2 == 0 or self.requests.on_ack(m.result_param2, m.result):
+                    self.generation.on_ack(m.command, m.result)
             elif kind in RELAYED:
                 if kind == "NAMED_VALUE_FLOAT" and self.generation is not None:
                     self.generation.on_report(m.name, m.value)

@@ -16,12 +16,13 @@ commands are numbered and repeated at every mission instant until acknowledged
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import zenoh
 from pymavlink.dialects.v20 import common as mavlink
 
-from links.command_sequence import CommandSender, numbered_params
+from links.command_sequence import CommandReceiver, CommandSender, numbered_params
 from links.ground import AWE_FLIGHT_COMMAND, DroneTelemetry, TelemetryAssembler
 from links.winch import Anemometer, Truth, WinchReport, WinchSetpoint
 from tools.missions.mission import (
@@ -67,9 +68,17 @@ def _next_telemetry(
     return ground.wait_for(bundle, timeout, "telemetry from the flight software", hello)
 
 
-def _operator_messages(mav, tm: DroneTelemetry, winch: WinchReport, out: MissionOutput) -> list:
+def _operator_messages(
+    mav,
+    tm: DroneTelemetry,
+    winch: WinchReport,
+    out: MissionOutput,
+    numbers: tuple[int | None, ...],
+    requests: CommandReceiver,
+) -> list:
     """Tether and winch telemetry and the generation's phase and cycle (NAMED_VALUE_FLOAT), the
-    mission's events (STATUSTEXT) and its answers to the operator's requests (COMMAND_ACK)."""
+    mission's events (STATUSTEXT) and its answers to the operator's requests (COMMAND_ACK, with
+    the request's sequence number ``numbers`` in result_param2; ``requests`` remembers them)."""
     ms = tm.time_usec // 1000
     values = (
         (b"AWE_PHASE", -1.0 if out.phase is None else float(out.phase)),  # < 0: no generation
@@ -86,8 +95,9 @@ def _operator_messages(mav, tm: DroneTelemetry, winch: WinchReport, out: Mission
     ]
     # a job that does not take operator requests answers UNSUPPORTED
     answers = out.answers + [mavlink.MAV_RESULT_UNSUPPORTED] * (len(tm.operator) - len(out.answers))
-    for request, result in zip(tm.operator, answers, strict=True):
-        msgs.append(mav.command_ack_encode(request.command, result, 0, 0, 0, 0))
+    for request, result, seq in zip(tm.operator, answers, numbers, strict=True):
+        requests.done(seq, result)
+        msgs.append(mav.command_ack_encode(request.command, result, 0, seq or 0, 0, 0))
     return msgs
 
 
@@ -98,7 +108,8 @@ def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:
         faults_out=link_faults(ctx.params.faults, "ground", "supervisor/supervisor"),
     )  # fmt: skip
     assembler = TelemetryAssembler()
-    sender = CommandSender()
+    sender = CommandSender()  # our commands to the vehicle, repeated until acknowledged
+    requests = CommandReceiver()  # the operator's requests, each handled once
     cfg = session_config(ctx.host, ctx.ports.zenoh, is_hub=True)
     transport = "realtime" if ctx.realtime else "lockstep"
     try:
@@ -126,6 +137,18 @@ def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:
                         ground.send_datagram(answer)
                     assembler.refused.clear()  # answered with the first copy
                     continue
+                # the operator's requests not seen before go to the mission; a copy gets the
+                # answer the first one had
+                fresh, numbers = [], []
+                for request, seq in zip(tm.operator, assembler.operator_numbers, strict=True):
+                    if (result := requests.check(seq)) is None:
+                        fresh.append(request)
+                        numbers.append(seq)
+                    else:
+                        ground.send(
+                            ground.mav.command_ack_encode(request.command, result, 0, seq, 0, 0)
+                        )
+                tm = dataclasses.replace(tm, operator=tuple(fresh))
                 if ctx.realtime:
                     for name, inbox in (("r", report_in), ("w", wind_in), ("t", truth_in)):
                         latest[name] = inbox.latest() or latest.get(name) or inbox.next(timeout)
@@ -141,11 +164,11 @@ def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:
                     truth=TruthView(latest["t"]),  # type: ignore[arg-type]
                 )
                 out = mission.update(inputs)
-                for command, reason in assembler.refused:  # operator requests that did not decode
+                for command, reason, seq in assembler.refused:  # requests that did not decode
                     out.events.append(f"Refused: {reason}"[:50])
                     ground.send(
                         ground.mav.command_ack_encode(
-                            command, mavlink.MAV_RESULT_DENIED, 0, 0, 0, 0
+                            command, mavlink.MAV_RESULT_DENIED, 0, seq or 0, 0, 0
                         )
                     )
                 assembler.refused.clear()
@@ -160,7 +183,9 @@ def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:
                         )
                     )
                 # for the operator: the vehicle relays these to the ground tools
-                ground.send(*_operator_messages(ground.mav, tm, inputs.winch, out))
+                ground.send(
+                    *_operator_messages(ground.mav, tm, inputs.winch, out, tuple(numbers), requests)
+                )
                 log.write(mission.log_row())
                 if mission.done:
                     break
