@@ -586,6 +586,31 @@ class Stack:
         120.0, "s", "longest wait for the other components to come up", gt=0
     )
 
+    def check(self) -> None:
+        if self.zenoh_protocol == "tls" and not self.zenoh_config_file:
+            raise ConfigError(
+                "stack.zenoh_protocol: tls needs stack.zenoh_config_file (the certificates)"
+            )
+
+    zenoh_protocol: str = spec(
+        "tcp",
+        "-",
+        "transport of the Zenoh links: tcp, or tls (certificates in stack.zenoh_config_file)",
+        choices=("tcp", "tls"),
+    )
+    zenoh_config_file: str = spec(
+        "",
+        "-",
+        "Zenoh config file (JSON5) the stack's own settings go over: TLS certificates, "
+        "access_control (docs/links.md; empty: none)",
+    )
+    signing_key_file: str = spec(
+        "",
+        "-",
+        "MAVLink 2 signing of the ground-tool links: key file, a passphrase line (SHA-256, as "
+        "MAVProxy) or 32 raw bytes; made by awe-sitl keygen (empty: no signing)",
+    )
+
 
 @dataclass(frozen=True)
 class Steering:

@@ -10,13 +10,19 @@ too, so the supervisor's work overlaps the next HIL round trip).
 Real time: its own scheduler ticks at the fixed rate on the newest sample; the loop period is
 measured and written to flight_timing.csv.
 
+Lost datagrams (docs/links.md, "Lockstep over a lossy link"): while it waits for the supervisor's
+answer it sends the bundle again (RESEND_FIRST, backing off); a HIL sample it has already answered
+gets its actuator controls again; the supervisor's numbered commands are executed once each, in
+order, and every copy is acknowledged (:mod:`links.command_sequence`).
+
 Link failsafes (firmware_py/link_failsafe.py): in lockstep, an answer that does not come within
 failsafe.supervisor_timeout (wall clock) means the supervisor is lost (in real time: no message
 for that long, simulated). The loop then steps on without waiting, forgets the supervisor's
 address (a restarted supervisor is learned from its first datagram and re-joins lockstep), and
 the failsafe holds, transitions, lands and disarms. After that landing, with the supervisor still
-silent, the process exits 0: the launcher ends the run. The ground-tool link's silence is
-watched on the wall clock.
+silent, the process exits 0: the launcher ends the run. A supervisor whose mission ended says so
+(HEARTBEAT POWEROFF) and is then waited for as before. The ground-tool link's silence is watched
+on the wall clock.
 """
 
 from __future__ import annotations
@@ -24,7 +30,8 @@ from __future__ import annotations
 import contextlib
 import dataclasses
 import time
-from collections.abc import Callable
+from collections.abc import Callable, Iterator
+from pathlib import Path
 
 from pymavlink.dialects.v20 import common as mavlink
 
@@ -32,13 +39,15 @@ from firmware_py.flight_node import FLIGHT_COLUMNS, FlightNode
 from firmware_py.flight_software import FlightSoftware
 from firmware_py.generation import SupervisorGeneration
 from firmware_py.link_failsafe import LinkFailsafe, apply_actions, view_of
+from links.command_sequence import CommandReceiver, CommandSender, numbered_params, sequence_of
 from links.ground import AWE_FLIGHT_COMMAND, command_from_params, telemetry_messages
 from links.hil import HilSample, actuator_message, hil_sample_from_messages
+from links.signing import loose_permissions, read_key
 from tools.run_folder import TimeSeriesLog
 from tools.stack.component import ComponentContext
 from tools.stack.errors import LinkTimeoutError
-from tools.stack.gcs_link import GroundToolLink
-from tools.stack.mavlink_udp import MavlinkUdp, link_counters
+from tools.stack.gcs_link import GroundToolLink, signing_report
+from tools.stack.mavlink_udp import MavlinkUdp, link_counters, link_faults
 
 COMPONENT_ID = mavlink.MAV_COMP_ID_AUTOPILOT1
 #: The supervisor's operator messages, passed on to the ground tools as the vehicle's own.
@@ -50,11 +59,20 @@ SPIN_WINDOW = 0.001
 
 
 class HilReceiver:
-    """Pairs HIL_STATE_QUATERNION and HIL_SENSOR of the same time stamp into samples."""
+    """Pairs HIL_STATE_QUATERNION and HIL_SENSOR of the same time stamp into samples, newer than
+    the last one taken. In lockstep a repeat of the last one (the simulator did not get the
+    answer) gets the last answer again."""
 
     def __init__(self, hil: MavlinkUdp) -> None:
         self.hil = hil
         self._state = None
+        self.last_time = -1  # time stamp of the last sample taken [us]
+        self.last_answer = b""  # the datagram that answered it (lockstep)
+        self.answer_repeats = True
+
+    def answer(self, datagram: bytes) -> None:
+        """Remember the datagram that answered the last sample."""
+        self.last_answer = datagram
 
     def feed(self, msgs: list) -> HilSample | None:
         sample = None
@@ -67,7 +85,13 @@ class HilReceiver:
                 and self._state is not None
                 and self._state.time_usec == m.time_usec
             ):
-                sample = hil_sample_from_messages(self._state, m)
+                if m.time_usec > self.last_time:
+                    sample = hil_sample_from_messages(self._state, m)
+                elif m.time_usec == self.last_time and self.answer_repeats:
+                    self.hil.send_datagram(self.last_answer)  # our answer was lost
+        if sample is not None:
+            self.last_time = sample.time_usec
+            self.last_answer = b""
         return sample
 
     def next(self, timeout: float, announce: bool) -> HilSample:
@@ -84,6 +108,7 @@ class HilReceiver:
         return self.hil.wait_for(self.feed, timeout, "HIL sample from the simulator", hello)
 
     def newest(self) -> HilSample | None:
+        self.answer_repeats = False  # real time: every tick answers anyway
         return self.feed(self.hil.pending())
 
 
@@ -98,11 +123,15 @@ class GroundLink:
             COMPONENT_ID,
             bind=(ctx.host, ctx.ports.ground),
             only_peer=True,
+            faults_out=link_faults(ctx.params.faults, "ground", "supervisor/firmware"),
         )
         self.commands = 0
+        self.sequence = CommandReceiver()  # the supervisor's commands, each executed once
+        self.requests = CommandSender()  # the operator's requests, repeated until answered
+        self._bundle = b""  # the last telemetry bundle (sent again while its answer is awaited)
+        self.relay: Callable[[mavlink.MAVLink_message], None] | None = None
         self.heard = 0  # messages from the supervisor (its link's liveliness)
         self.ending = False  # the supervisor said its mission ended (HEARTBEAT POWEROFF)
-        self.relay: Callable[[mavlink.MAVLink_message], None] | None = None
         # True while a failsafe landing runs: the supervisor's flight commands are refused
         self.refuse_flight: Callable[[], bool] = lambda: False
         # the operator's power-generation requests go to the supervisor with the telemetry
@@ -120,9 +149,17 @@ class GroundLink:
     def send_telemetry(self, time_usec: int) -> None:
         mav = self.udp.mav
         tm = self.node.ground_telemetry()
-        if self.generation is not None:
-            tm = dataclasses.replace(tm, operator=self.generation.take_outbox())
-        self.udp.send(*telemetry_messages(mav, tm), mav.timesync_encode(0, time_usec * 1000))
+        new = [] if self.generation is None else list(self.generation.take_outbox())
+        # the operator's requests, numbered, until the supervisor answers them
+        requests = [
+            mav.command_long_encode(0, 0, r.command, 0, *numbered_params(r, seq))
+            for seq, r in self.requests.to_send(new)
+        ]
+        self._bundle = self.udp.send(
+            *telemetry_messages(mav, dataclasses.replace(tm, operator=())),
+            *requests,
+            mav.timesync_encode(0, time_usec * 1000),
+        )
 
     def handle(self, msgs: list, time_usec: int | None = None) -> bool:
         """Handle ground messages; True when one is the supervisor's answer for ``time_usec``."""
@@ -133,7 +170,9 @@ class GroundLink:
             if kind == "COMMAND_LONG":
                 self._command(m)
             elif kind == "COMMAND_ACK" and self.generation is not None:
-                self.generation.on_ack(m.command, m.result)
+                # numbered: the first answer to a request counts, copies do not
+                if m.result_param2 == 0 or self.requests.on_ack(m.result_param2, m.result):
+                    self.generation.on_ack(m.command, m.result)
             elif kind in RELAYED:
                 if kind == "NAMED_VALUE_FLOAT" and self.generation is not None:
                     self.generation.on_report(m.name, m.value)
@@ -149,21 +188,30 @@ class GroundLink:
         sysid = self.ctx.params.stack.system_id
         if m.target_system not in (0, sysid) or m.target_component not in (0, COMPONENT_ID):
             return
+        seq = None
         if m.command != AWE_FLIGHT_COMMAND:
             result = mavlink.MAV_RESULT_UNSUPPORTED
-        elif self.refuse_flight():
-            result = mavlink.MAV_RESULT_DENIED  # the failsafe landing goes on
         else:
             params = [m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7]
-            try:
-                result = self.node.command(command_from_params(params))
-            except ValueError as exc:
-                self.ctx.log(f"command refused: {exc}")
+            seq = sequence_of(params)
+            repeat = self.sequence.check(seq)
+            if repeat is not None:  # executed before: acknowledge again only
+                result = repeat
+            elif self.refuse_flight():  # the failsafe landing goes on
                 result = mavlink.MAV_RESULT_DENIED
-        self.commands += 1
+                self.sequence.done(seq, result)
+            else:
+                try:
+                    result = self.node.command(command_from_params(params))
+                except ValueError as exc:
+                    self.ctx.log(f"command refused: {exc}")
+                    result = mavlink.MAV_RESULT_DENIED
+                self.sequence.done(seq, result)
+                self.commands += 1
+        # result_param2 = the command's sequence number (0: unnumbered)
         self.udp.send(
             self.udp.mav.command_ack_encode(
-                m.command, result, 0, 0, m.get_srcSystem(), m.get_srcComponent()
+                m.command, result, 0, seq or 0, m.get_srcSystem(), m.get_srcComponent()
             )
         )
 
@@ -177,6 +225,20 @@ class GroundLink:
             lambda msgs: True if self.handle(msgs, time_usec) else None,
             timeout,
             f"supervisor answer for t = {time_usec} us",
+            resend=self._bundle,
+        )
+
+
+@contextlib.contextmanager
+def _command_counters(ctx: ComponentContext, sequence: CommandReceiver) -> Iterator[None]:
+    """On the way out, log how many supervisor commands were executed and how many copies were
+    only acknowledged again (a lossy link, docs/links.md)."""
+    try:
+        yield
+    finally:
+        ctx.log(
+            f"supervisor commands: {sequence.executed} executed, "
+            f"{sequence.repeats} repeats acknowledged only"
         )
 
 
@@ -231,12 +293,22 @@ def run_firmware(ctx: ComponentContext) -> None:
     params, s = ctx.params, ctx.schedule
     st = params.stack
     node = FlightNode(params)
-    hil = MavlinkUdp(st.system_id, COMPONENT_ID, peer=(ctx.host, ctx.ports.hil), only_peer=True)
+    hil = MavlinkUdp(
+        st.system_id, COMPONENT_ID, peer=(ctx.host, ctx.ports.hil), only_peer=True,
+        faults_out=link_faults(params.faults, "hil", "hil/firmware"),
+    )  # fmt: skip
     receiver = HilReceiver(hil)
     ground = GroundLink(ctx, node)
+    key = None
+    if st.signing_key_file:  # checked by the command line: a bad file ends it with one line
+        key_file = Path(st.signing_key_file)
+        key = read_key(key_file)
+        ctx.log(f"MAVLink signing on the ground-tool links, key from {key_file}")
+        if loose_permissions(key_file):
+            ctx.log(f"warning: {key_file} is readable by others (chmod 600 it)")
     tools = GroundToolLink(
         node, ctx.host, (ctx.ports.gcs, ctx.ports.api), st.system_id, COMPONENT_ID,
-        ctx.out / "ground.tlog", ground.generation,
+        ctx.out / "ground.tlog", ground.generation, key, params.faults,
     )  # fmt: skip
     ground.relay = tools.relay
     failsafes = Failsafes(ctx, node, ground, tools)
@@ -250,6 +322,8 @@ def run_firmware(ctx: ComponentContext) -> None:
         TimeSeriesLog(ctx.out / "flight.csv", FLIGHT_COLUMNS) as log,
         contextlib.closing(tools),
         link_counters(ctx, links),
+        signing_report(tools, ctx.log),
+        _command_counters(ctx, ground.sequence),
     ):
         ground.wait_for_supervisor(st.startup_timeout)
         sample = receiver.next(st.startup_timeout, announce=True)
@@ -285,7 +359,7 @@ def run_firmware(ctx: ComponentContext) -> None:
             if k % s.mission == 0 and ground.udp.peer is not None:
                 ground.send_telemetry(sample.time_usec)
                 asked = sample.time_usec
-            hil.send(actuator_message(hil.mav, node.step(), lockstep=True))
+            receiver.answer(hil.send(actuator_message(hil.mav, node.step(), lockstep=True)))
             tools.update(sample.time_usec)  # while the simulator integrates
             if k % s.log == 0:
                 log.write(node.log_row())

@@ -20,7 +20,7 @@ from links.winch import DriveCommand, DriveState, WinchReport, WinchSetpoint
 from tools.stack.component import ComponentContext
 from tools.stack.kill_fault import kill_if_due
 from tools.stack.liveliness import Liveliness, record_at, token_key
-from tools.stack.zenoh_link import Inbox, Outbox, session_config
+from tools.stack.zenoh_link import ZenohLinks, session_config
 
 
 def run_winch(ctx: ComponentContext) -> None:
@@ -28,12 +28,12 @@ def run_winch(ctx: ComponentContext) -> None:
     st = params.stack
     kill_time = params.faults.kill_winch_time
     node = WinchNode(params)
-    cfg = session_config(ctx.host, ctx.ports.zenoh, is_hub=False)
-    with zenoh.open(cfg) as session:
-        drive_in = Inbox(session, st.key_prefix, DriveState)
-        setpoint_in = Inbox(session, st.key_prefix, WinchSetpoint)
-        torque_out = Outbox(session, st.key_prefix, DriveCommand)
-        report_out = Outbox(session, st.key_prefix, WinchReport)
+    cfg = session_config(ctx.host, ctx.ports.zenoh, False, st.zenoh_protocol, st.zenoh_config_file)
+    with zenoh.open(cfg) as session, ZenohLinks(ctx, session) as z:
+        drive_in = z.inbox(DriveState)
+        setpoint_in = z.inbox(WinchSetpoint)
+        torque_out = z.outbox(DriveCommand)
+        report_out = z.outbox(WinchReport)
         supervisor = Liveliness(session, st.key_prefix, "supervisor")
         for out in (torque_out, report_out):
             out.wait_subscribed(st.startup_timeout)
