@@ -46,6 +46,9 @@ from tools.stack.mavlink_udp import MavlinkUdp, link_counters, link_faults
 from tools.stack.zenoh_link import ZenohLinks, session_config
 
 SYSTEM_ID = 255  # a ground station's MAVLink ids
+#: The goodbye HEARTBEAT goes out this many times, one datagram each: over a lossy link
+#: (faults.ground_loss = 0.2) all three are lost once in 125 runs.
+GOODBYES = 3
 COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER
 
 
@@ -225,7 +228,8 @@ def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:
                 )
                 log.write(mission.log_row())
                 if mission.done:  # goodbye: the flight software must not take it for a crash
-                    ground.send(_heartbeat(ground, mavlink.MAV_STATE_POWEROFF))
+                    for _ in range(GOODBYES):
+                        ground.send(_heartbeat(ground, mavlink.MAV_STATE_POWEROFF))
                     break
                 # the answer: tc1 = our clock (never 0), ts1 = the request's stamp
                 answer = ground.send(
