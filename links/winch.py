@@ -139,7 +139,7 @@ class Anemometer(Record):
     wind_speed: float
 
 
-N_TRUTH = 20 + 26  # plant state + diagnostics (sim.plant.N_STATE, N_DIAG; checked in tests)
+N_TRUTH = 20 + 27  # plant state + diagnostics (sim.plant.N_STATE, N_DIAG; checked in tests)
 
 
 @dataclass(frozen=True, slots=True)

@@ -33,7 +33,7 @@ from sim.propellers import hover_trim_speeds, si_coefficients
 from sim.tether import equivalent_drag_coefficient, tether_tension
 from sim.vec import add, cross, dot, quat_dcm, scale, to_body, to_frame
 from sim.winch import applied_torque, drum_acceleration
-from sim.wind import turbulence_modes, wind_velocity
+from sim.wind import gust_speed, turbulence_modes, wind_velocity
 
 Array = NDArray[np.float64]
 
@@ -71,6 +71,7 @@ DIAGNOSTICS = (
     "ground_normal",  # N
     "tether_cd",  # equivalent tether drag coefficient
     "rotor_power",  # W, shaft power the motors give the rotors: sum of (c w^2 + J_p w') w
+    "tether_intact",  # 1 while the tether holds, 0 after faults.tether_break_time (or disabled)
 )
 N_DIAG = len(DIAGNOSTICS)
 D = {name: i for i, name in enumerate(DIAGNOSTICS)}
@@ -131,6 +132,11 @@ class PlantConstants(NamedTuple):
     ground_damping: float
     friction: float
     slip_speed: float
+    # injected faults (faults.*): the 1-cosine gust and the tether break (times < 0: never)
+    gust_amplitude: float
+    gust_start: float
+    gust_duration: float
+    tether_break_time: float
 
 
 def plant_constants(params: Params, tables: AeroTables) -> PlantConstants:
@@ -205,6 +211,10 @@ def plant_constants(params: Params, tables: AeroTables) -> PlantConstants:
         ground_damping=g.damping,
         friction=g.friction,
         slip_speed=g.slip_speed,
+        gust_amplitude=params.faults.gust_amplitude,
+        gust_start=params.faults.gust_start,
+        gust_duration=params.faults.gust_duration,
+        tether_break_time=params.faults.tether_break_time,
     )
 
 
@@ -288,6 +298,10 @@ def unpack_constants(s: Array, cL: Array, cD: Array, cS: Array, modes: Array) ->
         s[109],
         s[110],
         s[111],  # ground stiffness, damping, friction, slip speed
+        s[112],
+        s[113],
+        s[114],  # gust amplitude, start, duration
+        s[115],  # tether break time
     )
 
 
@@ -421,9 +435,17 @@ def derivative(x: Array, u: Array, t: float, C: PlantConstants, dx: Array, diag:
         C.sigma,
         C.modes,
     )
+    wind = (
+        wind[0] + gust_speed(t, C.gust_amplitude, C.gust_start, C.gust_duration),
+        wind[1],
+        wind[2],
+    )
     length = C.initial_length + C.drum_radius * x[DRUM_ANGLE]
+    # a broken tether (weak link at the attachment point) leaves the drone and the drum free: no
+    # force on either and no tether drag on the drone
+    intact = C.tether_on > 0.0 and not (0.0 <= C.tether_break_time <= t)
     extra_cd = 0.0
-    if C.tether_on > 0.0:
+    if intact:
         extra_cd = equivalent_drag_coefficient(
             C.tether_cd, C.tether_diameter, max(length, 0.0), C.surface, C.drag_factor
         )
@@ -465,7 +487,7 @@ def derivative(x: Array, u: Array, t: float, C: PlantConstants, dx: Array, diag:
     distance = 0.0
     elongation = 0.0
     drum_speed = x[DRUM_SPEED]
-    if C.tether_on > 0.0:
+    if intact:
         r_att = (C.attachment[0], C.attachment[1], C.attachment[2])
         pa = add(pos, to_frame(H, r_att))
         distance = math.sqrt(dot(pa, pa))
@@ -552,6 +574,7 @@ def derivative(x: Array, u: Array, t: float, C: PlantConstants, dx: Array, diag:
     diag[23] = normal
     diag[24] = extra_cd
     diag[25] = rotor_power
+    diag[26] = 1.0 if intact else 0.0
 
 
 @njit(cache=True, error_model="numpy")

@@ -36,7 +36,7 @@ from sim.plant import (
     Plant,
     initial_state,
 )
-from sim.wind import turbulence_modes, wind_velocity
+from sim.wind import gust_speed, turbulence_modes, wind_velocity
 
 #: Columns of the plant's log rows (F frame; angles in rad; rotor speeds in rpm).
 PLANT_COLUMNS = (
@@ -80,6 +80,7 @@ PLANT_COLUMNS = (
     "wind_y",
     "wind_z",
     "elongation",
+    "tether_intact",
 )
 
 
@@ -155,6 +156,8 @@ class Simulator:
             w.turbulence_intensity * w.speed,
             self._modes,
         )
+        f = self.params.faults  # the gust front reaches the mast at the same instant as the drone
+        wx += gust_speed(self.t, f.gust_amplitude, f.gust_start, f.gust_duration)
         return Anemometer(self.time_usec, math.hypot(wx, wy))
 
     def truth(self) -> Truth:
@@ -219,4 +222,5 @@ class Simulator:
             d[D["wind_y"]],
             d[D["wind_z"]],
             d[D["elongation"]],
+            d[D["tether_intact"]],
         ]

@@ -1,8 +1,12 @@
-"""Wind in F: mean speed along x_F with optional power-law shear and seeded frozen turbulence.
+"""Wind in F: mean speed along x_F with optional power-law shear, seeded frozen turbulence and an
+injected 1-cosine gust (faults.gust_*).
 
 Turbulence is a sum of random Fourier modes with a von Karman spectrum, advected with the mean wind
 (Taylor's frozen-turbulence hypothesis). It is a smooth, deterministic function of position and time,
 so the RK4 integrator sees a continuous field and a run is reproducible from its seed.
+
+The gust is a function of time only (a gust front that arrives everywhere at once, so the ground
+station's anemometer sees it at the same instant as the drone), added along x_F.
 """
 
 from __future__ import annotations
@@ -69,3 +73,13 @@ def wind_velocity(
             wy += LATERAL_RATIO * a * math.cos(arg + modes[i, 4])
             wz += VERTICAL_RATIO * a * math.cos(arg + modes[i, 5])
     return wx, wy, wz
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def gust_speed(t: float, amplitude: float, start: float, duration: float) -> float:
+    """1-cosine gust along x_F [m/s] at time t [s]: A/2 (1 - cos(2 pi (t - t0)/T)) for
+    t0 <= t <= t0 + T, zero outside (and when t0 < 0: no gust). Peak A at t0 + T/2; continuous with
+    a continuous slope at both ends, so RK4 sees a smooth input."""
+    if start < 0.0 or t < start or t > start + duration:
+        return 0.0
+    return 0.5 * amplitude * (1.0 - math.cos(2.0 * math.pi * (t - start) / duration))

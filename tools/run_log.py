@@ -98,6 +98,7 @@ SCHEMA: tuple[LogColumn, ...] = (
     _c("wind_y", "m/s", _P, "wind velocity at the drone in F"),
     _c("wind_z", "m/s", _P, "wind velocity at the drone in F"),
     _c("elongation", "-", _P, "relative tether elongation (d - L) / L"),
+    _c("tether_intact", "-", _P, "1 while the tether holds, 0 once broken (faults)", _I),
     _c("mode", "-", _F, "flight mode (firmware_py.modes.FlightMode)", _I),
     _c("x_ref", "m", _F, "position set-point in F (hover; NaN x, y in free flight)"),
     _c("y_ref", "m", _F, "position set-point in F"),
