@@ -14,7 +14,8 @@ Built after Makani's flight planner (notes/awe-references.md §1.2-1.3, §1.8):
   :class:`Gate`; the mask of gates satisfied *now* and the mask the next forward transition needs are
   output every update, so that a stuck transition explains itself in the log
   (:attr:`SupervisorOutput.missing`).
-* Aborts towards landing (land request, wind outside the cut-in/cut-out window) need no gates.
+* Aborts towards landing (land request, wind outside the cut-in/cut-out window, tether break) need
+  no gates.
 * One step per update at most; :attr:`SupervisorOutput.first_entry` tells the controllers to
   re-initialise (bumpless hand-over happens in them, not here).
 
@@ -32,6 +33,7 @@ from enum import IntEnum, IntFlag, StrEnum
 from typing import NamedTuple
 
 from awe_core.params import Params
+from groundstation.tether_break import TetherBreakDetector
 
 Vec3 = tuple[float, float, float]
 
@@ -125,6 +127,7 @@ class WinchMode(IntEnum):
     LOW_FORCE = 0  # L_ref = |p| + Delta L (slack tether)
     GENERATION = 1  # T = k lambda'^2, reel-out under force
     REENTRY_SPEED = 2  # taut-tether reentry: speed control on a negative reel-speed reference
+    BRAKE = 3  # tether broken: the drum is held still (speed control on 0, inside the force limits)
 
 
 class DroneRequest(IntEnum):
@@ -379,6 +382,19 @@ _WINCH: dict[Phase, WinchMode] = {
 }
 
 
+#: Phases in which the tether must pull, so that a long slack there is a tether break
+#: (groundstation.tether_break). The transitions into traction begin slack and are watched only
+#: once the tether has pulled in them. REENTRY is not watched, even for the taut-tether
+#: strategies: their reentries go slack for 38 s (rotation) and 63 s (climb-descend) below 20 N
+#: in normal flights (docs/reliability.md).
+TAUT_TETHER_PHASES: frozenset[Phase] = frozenset(
+    {Phase.TRANSITION_TO_GENERATION, Phase.TRACTION, Phase.TRANSITION_TO_TRACTION}
+)
+SLACK_START_PHASES: frozenset[Phase] = frozenset(
+    {Phase.TRANSITION_TO_GENERATION, Phase.TRANSITION_TO_TRACTION}
+)
+
+
 def drone_request(phase: Phase, strategy: ReentryStrategy) -> DroneRequest:
     """The drone request of ``phase`` (REENTRY: by strategy)."""
     if phase is Phase.REENTRY:
@@ -498,6 +514,7 @@ class Supervisor:
         self._phase_start = 0.0
         self._log: list[PhaseRecord] = []
         self._abort_reason: str | None = None
+        self._tether_break = TetherBreakDetector(params.failsafe, TAUT_MIN_FORCE)
 
     # --- read-only state ------------------------------------------------------------------------
 
@@ -529,6 +546,11 @@ class Supervisor:
     def abort_reason(self) -> str | None:
         """Why the mission was aborted (None: not aborted)."""
         return self._abort_reason
+
+    @property
+    def tether_broken(self) -> bool:
+        """A tether break was detected (latched): the winch brakes for the rest of the mission."""
+        return self._tether_break.broken
 
     @property
     def phase_log(self) -> tuple[PhaseRecord, ...]:
@@ -577,6 +599,7 @@ class Supervisor:
 
         gates = evaluate_gates(inputs, self.params, self._land_latched)
         entered = first_update
+        self._watch_tether(inputs, events)
 
         reason = self._abort_cause(inputs, t)
         target = abort_target(self._phase, inputs, self.params) if reason is not None else None
@@ -597,7 +620,9 @@ class Supervisor:
             required=upcoming.required if upcoming is not None else Gate.NONE,
             drone_request=drone_request(self._phase, self.strategy),
             target=target_position(self._phase, self.params),
-            winch_mode=winch_mode(self._phase, self.strategy),
+            winch_mode=WinchMode.BRAKE
+            if self.tether_broken
+            else winch_mode(self._phase, self.strategy),
             cycle=self._cycle,
             events=tuple(events),
             next_phase=upcoming.target if upcoming is not None else None,
@@ -611,6 +636,8 @@ class Supervisor:
         """Why the mission should head for the ground now (None: no reason)."""
         if self._land_latched:
             return "land requested"
+        if self.tether_broken:
+            return "tether break"
         if self._wind_out_since is not None and t - self._wind_out_since >= WIND_ABORT_TIME:
             s = self.params.supervisor
             return (
@@ -618,6 +645,23 @@ class Supervisor:
                 f"{s.cut_out_wind:g}] m/s for {t - self._wind_out_since:.1f} s"
             )
         return None
+
+    def _watch_tether(self, inputs: SupervisorInputs, events: list[str]) -> None:
+        """Feed the tether-break detector; an event at the update that detects a break."""
+        was_broken = self.tether_broken
+        phase = self._phase
+        self._tether_break.update(
+            inputs.t,
+            phase,
+            phase in TAUT_TETHER_PHASES,
+            phase in SLACK_START_PHASES,
+            inputs.tether_force,
+        )
+        if self.tether_broken and not was_broken:
+            events.append(
+                f"tether break: {inputs.tether_force:.0f} N for "
+                f"{self.params.failsafe.tether_break_time:g} s in {phase.name}"
+            )
 
     def _enter(
         self, new: Phase, t: float, events: list[str], *, forward: bool, note: str | None = None

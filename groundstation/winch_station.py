@@ -1,8 +1,9 @@
 """The winch controller as one object: the three laws of the paper and the mode that selects one.
 
-Low force (slack tether while hovering and in free-flight reentry), generation (traction) and
-taut-tether reentry (speed control). The supervisor sets the mode; every change re-initialises the
-law that takes over, so a hand-over starts from the current measurement.
+Low force (slack tether while hovering and in free-flight reentry), generation (traction),
+taut-tether reentry (speed control) and brake (after a tether break: the drum is held still, no
+reeling at speed with nothing on it). The supervisor sets the mode; every change re-initialises
+the law that takes over, so a hand-over starts from the current measurement.
 """
 
 from __future__ import annotations
@@ -32,12 +33,16 @@ class WinchStation:
         self.low_force = LowForceController(params.low_force, params.winch)
         self.generation = GenerationController(params)
         self.reentry = ReentryController(params)
+        # speed control on 0 m/s with no reel-in allowance: the drum stops and stays; the upper
+        # force limit still yields if the tether pulls after all (a false break detection)
+        self.brake = ReentryController(params, speed_reference=0.0, max_reel_in_speed=0.0)
         self.mode = WinchMode.LOW_FORCE
 
     def set_mode(self, mode: WinchMode) -> None:
         if mode != self.mode:
             self.generation.reset()
             self.reentry.reset()
+            self.brake.reset()
             self.mode = mode
 
     def update(self, m: WinchMeasurement) -> float:
@@ -46,6 +51,8 @@ class WinchStation:
             return self.generation.update(m.tether_force, m.reel_speed)
         if self.mode == WinchMode.REENTRY_SPEED:
             return self.reentry.update(m.tether_force, m.reel_speed)
+        if self.mode == WinchMode.BRAKE:
+            return self.brake.update(m.tether_force, m.reel_speed)
         return self.low_force.update(
             m.tether_length, m.reel_speed, m.drone_position, m.drone_velocity
         )

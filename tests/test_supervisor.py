@@ -658,7 +658,7 @@ def test_gate_and_phase_values_are_append_only():
         "WIND_IN_WINDOW",
         "LAND_NOT_REQUESTED",
     ]
-    assert [w.value for w in WinchMode] == [0, 1, 2]
+    assert [w.value for w in WinchMode] == [0, 1, 2, 3]
     assert DroneRequest.STAY_ON_PAD == 0 and DroneRequest.LANDING_GLIDE == 12
     assert set(DRONE_CONTROLLER) == set(DroneRequest)
 

@@ -378,6 +378,7 @@ class PumpingMission:
             "job": self.name,
             "strategy": self.params.supervisor.strategy,
             "completed": self.failure is None and self.done,
+            "abort_reason": self.supervisor.abort_reason,
             "failure": self.failure if self.failure or self.done else "stopped before the end",
             "phases": [
                 {"name": r.phase.name, "start_s": r.start, "end_s": r.end}

@@ -1,0 +1,177 @@
+"""Tether-break failsafe on synthetic states (groundstation/tether_break.py, the supervisor's
+"tether break" cause and the winch's brake mode; docs/supervisor.md, "Tether break")."""
+
+from __future__ import annotations
+
+import math
+
+import pytest
+
+from awe_core.params import load_params
+from groundstation.supervisor import (
+    TAUT_MIN_FORCE,
+    Phase,
+    Supervisor,
+    SupervisorInputs,
+    WinchMode,
+    start_point,
+)
+from groundstation.tether_break import TetherBreakDetector
+from groundstation.winch_station import WinchMeasurement, WinchStation
+
+PARAMS = load_params()
+BREAK_FORCE = PARAMS.failsafe.tether_break_force
+BREAK_TIME = PARAMS.failsafe.tether_break_time
+DT = 1.0 / PARAMS.supervisor.rate_hz
+
+
+def detector() -> TetherBreakDetector:
+    return TetherBreakDetector(PARAMS.failsafe, TAUT_MIN_FORCE)
+
+
+def feed(d: TetherBreakDetector, t0: float, duration: float, force: float, **kw) -> float:
+    """Updates every DT from t0 for ``duration`` [s] at ``force``; the next time."""
+    kw = {"phase": "TRACTION", "watched": True, "starts_slack": False} | kw
+    n = round(duration / DT)
+    for k in range(n):
+        d.update(t0 + k * DT, kw["phase"], kw["watched"], kw["starts_slack"], force)
+    return t0 + n * DT
+
+
+def test_a_force_below_the_break_force_for_the_break_time_is_a_break():
+    d = detector()
+    t = feed(d, 0.0, 5.0, 300.0)
+    t = feed(d, t, BREAK_TIME, 0.0)  # the last update is BREAK_TIME - DT after the first
+    assert not d.broken
+    assert d.update(t, "TRACTION", True, False, 0.0) and d.broken
+    assert d.update(t + 1.0, "LANDING", False, False, 500.0)  # latched
+
+
+def test_a_shorter_slack_or_a_force_at_the_threshold_is_no_break():
+    d = detector()
+    t = 0.0
+    for _ in range(5):  # slack moments just shorter than the break time, the timer restarts
+        t = feed(d, t, BREAK_TIME - DT, 0.0)
+        t = feed(d, t, DT, 200.0)
+    t = feed(d, t, 3 * BREAK_TIME, BREAK_FORCE)  # not below it
+    assert not d.broken
+
+
+def test_unwatched_phases_and_a_slack_start_are_no_break():
+    d = detector()
+    t = feed(d, 0.0, 3 * BREAK_TIME, 0.0, phase="REENTRY", watched=False)
+    # a transition starts slack: no break until it has pulled once
+    t = feed(d, t, 3 * BREAK_TIME, 0.0, phase="TRANSITION", starts_slack=True)
+    assert not d.broken
+    t = feed(d, t, DT, TAUT_MIN_FORCE, phase="TRANSITION", starts_slack=True)
+    feed(d, t, BREAK_TIME + DT, 0.0, phase="TRANSITION", starts_slack=True)
+    assert d.broken
+
+
+def test_a_phase_change_restarts_the_timer():
+    d = detector()
+    t = feed(d, 0.0, BREAK_TIME - DT, 0.0, phase="A")
+    feed(d, t, BREAK_TIME - DT, 0.0, phase="B")
+    assert not d.broken
+
+
+TRACTION = {
+    "position": (250.0, 40.0, 130.0),
+    "velocity": (3.0, 25.0, 5.0),
+    "airspeed": 30.0,
+    "armed": True,
+    "landed": False,
+    "hovering": False,
+    "in_tethered_flight": True,
+    "tether_length": 300.0,
+    "tether_force": 300.0,
+    "reel_speed": 2.0,
+    "wind_speed": 7.0,
+}
+
+
+def in_traction(strategy: str = "free-flight") -> tuple[Supervisor, float]:
+    """A supervisor flown into TRACTION by its gates (synthetic states, 1 s apart)."""
+    params = load_params(overrides=[f"supervisor.strategy={strategy}"])
+    sup = Supervisor(params, Phase.TAKEOFF)
+    hover = TRACTION | {"hovering": True, "in_tethered_flight": False, "tether_force": 0.0}
+    start = start_point(params)
+    at_start = math.dist(start, (0.0, 0.0, 0.0)) + params.low_force.extra_length
+    steps = [
+        hover | {"position": (0.0, 0.0, 30.0), "velocity": (0, 0, 0), "tether_length": 33.0},
+        hover | {"position": start, "velocity": (0, 0, 0), "tether_length": at_start},
+        TRACTION | {"hovering": True, "tether_length": 110.0},
+    ]
+    t = 0.0
+    for fields in steps:
+        sup.update(SupervisorInputs(t=t, **fields))
+        t += 1.0
+    assert sup.phase is Phase.TRACTION, sup.phase
+    return sup, t
+
+
+@pytest.mark.parametrize("strategy", ["free-flight", "rotation"])
+def test_the_supervisor_aborts_with_tether_break_and_brakes_the_winch(strategy):
+    sup, t = in_traction(strategy)
+    out = sup.update(SupervisorInputs(t=t, **TRACTION))
+    assert out.phase is Phase.TRACTION and out.winch_mode is WinchMode.GENERATION
+    broken = TRACTION | {"tether_force": 0.0}
+    t0 = t + DT
+    outs = [sup.update(SupervisorInputs(t=t0 + k * DT, **broken)) for k in range(round(3 / DT))]
+    first = next(i for i, o in enumerate(outs) if o.phase is not Phase.TRACTION)
+    assert first * DT == pytest.approx(BREAK_TIME)
+    hit = outs[first]
+    assert hit.phase is Phase.LANDING_GLIDE  # 130 m high: the landing glide first
+    assert any("abort: tether break" in e for e in hit.events), hit.events
+    assert sup.abort_reason == "tether break" and sup.tether_broken
+    assert all(o.winch_mode is WinchMode.BRAKE for o in outs[first:])
+    assert all(o.winch_mode is WinchMode.GENERATION for o in outs[:first])
+    # the landing goes on through its gates, the winch still braked
+    low = broken | {"position": (20.0, 0.0, 50.0), "velocity": (-20.0, 0.0, -2.0)}
+    out = sup.update(SupervisorInputs(t=t0 + 4.0, **low))
+    assert out.phase is Phase.TRANSITION_TO_HOVER and out.winch_mode is WinchMode.BRAKE
+
+
+def test_a_break_near_the_ground_goes_straight_to_the_transition_to_hover():
+    sup, t = in_traction()
+    low = TRACTION | {"position": (60.0, 0.0, 40.0), "tether_force": 0.0}
+    for k in range(round(BREAK_TIME / DT) + 1):
+        out = sup.update(SupervisorInputs(t=t + k * DT, **low))
+    assert out.phase is Phase.TRANSITION_TO_HOVER and sup.abort_reason == "tether break"
+
+
+def test_the_free_flight_reentry_flies_slack_without_a_break():
+    sup, t = in_traction()
+    end = TRACTION | {"tether_length": sup.params.supervisor.traction_end_length}
+    assert sup.update(SupervisorInputs(t=t, **end)).phase is Phase.REENTRY
+    slack = end | {"tether_force": 0.0, "in_tethered_flight": False}
+    for k in range(1, round(10 / DT)):
+        out = sup.update(SupervisorInputs(t=t + k * DT, **slack))
+    assert out.phase is Phase.REENTRY and not sup.tether_broken
+
+
+def brake_torques(force: float, reel_speed: float, n: int = 50) -> list[float]:
+    station = WinchStation(PARAMS)
+    station.set_mode(WinchMode.BRAKE)
+    m = WinchMeasurement(300.0, reel_speed, force, (250.0, 0.0, 130.0), (0.0, 0.0, 0.0))
+    return [station.update(m) for _ in range(n)]
+
+
+def test_the_brake_stops_the_drum_and_never_reels_in():
+    k_s = PARAMS.winch_control.reentry_speed_gain
+    # an empty drum paying out at 2 m/s: brake with the speed gain (beta_f lambda' aside)
+    torque = brake_torques(0.0, 2.0)[-1]
+    friction = PARAMS.winch.friction * 2.0 / PARAMS.winch.radius
+    assert torque == pytest.approx(k_s * 2.0 - friction)
+    # reeling in at 1 m/s: drive it back towards standstill (negative torque pays out)
+    assert brake_torques(0.0, -1.0)[-1] < 0.0
+    # at rest it holds: no torque on an empty drum
+    assert brake_torques(0.0, 0.0)[-1] == 0.0
+
+
+def test_the_brake_yields_above_max_force():
+    """A false detection with the drone still pulling: the brake holds at most max_force."""
+    wc, r = PARAMS.winch_control, PARAMS.winch.radius
+    torque = brake_torques(wc.max_force + 300.0, 0.0)[-1]
+    assert torque == pytest.approx(wc.max_force * r - wc.force_limit_gain * 300.0)
+    assert torque < (wc.max_force + 300.0) * r  # net torque pays out: the drum yields
