@@ -487,14 +487,14 @@ def derivative(x: Array, u: Array, t: float, C: PlantConstants, dx: Array, diag:
     distance = 0.0
     elongation = 0.0
     drum_speed = x[DRUM_SPEED]
-    if intact:
+    if C.tether_on > 0.0:  # the geometry is logged after a break too (d grows past L)
         r_att = (C.attachment[0], C.attachment[1], C.attachment[2])
         pa = add(pos, to_frame(H, r_att))
         distance = math.sqrt(dot(pa, pa))
-        if distance > 1e-9:
+        length_eff = max(length, MIN_TETHER_LENGTH)
+        elongation = distance / length_eff - 1.0
+        if intact and distance > 1e-9:
             va = add(vf, to_frame(H, cross(wb, r_att)))
-            length_eff = max(length, MIN_TETHER_LENGTH)
-            elongation = distance / length_eff - 1.0
             distance_rate = dot(pa, va) / distance
             elongation_rate = distance_rate / length_eff - distance * C.drum_radius * drum_speed / (
                 length_eff * length_eff

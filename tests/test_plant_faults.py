@@ -86,8 +86,9 @@ def test_a_broken_tether_pulls_neither_drone_nor_drum():
     w, J, beta = x[DRUM_SPEED], params.winch.inertia, params.winch.friction
     assert dx_after[DRUM_SPEED] == pytest.approx((-50.0 - beta * w) / J, rel=1e-12)
     assert dx_before[DRUM_SPEED] > dx_after[DRUM_SPEED]
-    # the tether length is still the drum's
+    # the tether length is still the drum's, and the geometry is still logged
     assert d_after[D["tether_length"]] == pytest.approx(62.0)
+    assert d_after[D["distance"]] == d_before[D["distance"]] > 62.0
 
 
 def test_a_free_drum_is_spun_by_the_machine_within_the_drive_limits():
