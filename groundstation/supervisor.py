@@ -514,7 +514,7 @@ class Supervisor:
         self._phase_start = 0.0
         self._log: list[PhaseRecord] = []
         self._abort_reason: str | None = None
-        self._tether_break = TetherBreakDetector(params.failsafe, TAUT_MIN_FORCE)
+        self._tether_break = TetherBreakDetector(params, TAUT_MIN_FORCE)
 
     # --- read-only state ------------------------------------------------------------------------
 
@@ -656,12 +656,15 @@ class Supervisor:
             phase in TAUT_TETHER_PHASES,
             phase in SLACK_START_PHASES,
             inputs.tether_force,
+            inputs.tether_length,
+            _norm(inputs.position),
         )
         if self.tether_broken and not was_broken:
-            events.append(
-                f"tether break: {inputs.tether_force:.0f} N for "
-                f"{self.params.failsafe.tether_break_time:g} s in {phase.name}"
-            )
+            if self._tether_break.cue == "slack":
+                cue = f"{inputs.tether_force:.0f} N for {self._tether_break.break_time:g} s"
+            else:
+                cue = f"drone {_norm(inputs.position):.0f} m out on {inputs.tether_length:.0f} m"
+            events.append(f"tether break: {cue} in {phase.name}")
 
     def _enter(
         self, new: Phase, t: float, events: list[str], *, forward: bool, note: str | None = None

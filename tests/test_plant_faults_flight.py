@@ -9,12 +9,16 @@ seconds after 67 s hit the traction; each test checks that from the supervisor's
 * a +8 m/s gust: the tether force stays below the breaking force (the margin; flown to the end of
   the traction only, to save test time);
 * a tether break during traction: the supervisor detects it, aborts with "tether break", brakes
-  the drum, and the drone flies back and lands on the pad, disarmed.
+  the drum, and the drone flies back and lands on the pad, disarmed;
+* a tether break in the transition to generation, before the tether first pulls: the overstretch
+  cue finds it and the drone lands (without it the drone flew off downwind in taut-tether flight,
+  1.1 km from the ground station after 135 s).
+
+The supervisor's two cues (slack force, overstretch) are tested one by one on synthetic states in
+tests/test_tether_break.py.
 """
 
 from __future__ import annotations
-
-import math
 
 import numpy as np
 
@@ -27,6 +31,7 @@ from tools.missions.pumping import PumpingMission
 SHORT = ("supervisor.cycles=1", "supervisor.traction_end_length=330")
 GUST_START, GUST_DURATION = 70.0, 8.0  # s: 2.8 s into the traction, over by its middle
 BREAK_TIME = 72.0  # s, 4.8 s into the traction
+EARLY_BREAK_TIME = 64.0  # s, 1 s into TRANSITION_TO_GENERATION (63.0-67.2 s), still slack
 
 
 class Flight:
@@ -95,12 +100,13 @@ def test_a_tether_break_in_traction_ends_with_the_drone_landed_on_the_pad():
     s, sup = f.summary, f.mission.supervisor
     assert f.phase_at(BREAK_TIME) is Phase.TRACTION
     assert s["abort_reason"] == "tether break" and sup.tether_broken
-    # detected from the winch's force alone, after failsafe.tether_break_time of slack
+    # detected by the overstretch cue (measured 1.2 s: the drone, released, flies out past the
+    # tether's reach), before the slack cue's failsafe.tether_break_time
     abort = next(r.start for r in sup.phase_log if r.start > BREAK_TIME)
     delay = abort - BREAK_TIME
-    assert math.isclose(delay, f.params.failsafe.tether_break_time, abs_tol=0.1), delay
+    assert 0.25 <= delay <= f.params.failsafe.tether_break_time + 0.05, delay
     assert np.all(f.force[f.t >= BREAK_TIME] == 0.0)
-    # landed and disarmed on the pad within a bound (measured: 111.5 s after the break, 0.06 m)
+    # landed and disarmed on the pad within a bound
     assert s["completed"] and s["landed"], s["failure"]
     assert s["touchdown_distance_m"] < 2.0 and s["touchdown_speed_m_s"] < 0.5
     assert f.t[-1] - BREAK_TIME < 150.0
@@ -112,3 +118,20 @@ def test_a_tether_break_in_traction_ends_with_the_drone_landed_on_the_pad():
     assert np.ptp(f.length[stopped]) < 0.05
     # and the winch did not reel the empty line in at speed in the 2 s before the abort either
     assert np.min(f.reel_speed[f.t >= BREAK_TIME]) > -1.0
+
+
+def test_a_tether_break_before_the_first_pull_is_found_and_the_drone_lands():
+    f = Flight(make_params(*SHORT, f"faults.tether_break_time={EARLY_BREAK_TIME}"))
+    s, sup = f.summary, f.mission.supervisor
+    assert f.phase_at(EARLY_BREAK_TIME) is Phase.TRANSITION_TO_GENERATION
+    assert s["abort_reason"] == "tether break" and sup.tether_broken
+    names = [r.phase for r in sup.phase_log]
+    assert Phase.TRACTION not in names  # it never pulled
+    abort = next(r.start for r in sup.phase_log if r.start > EARLY_BREAK_TIME)
+    assert abort - EARLY_BREAK_TIME < 6.0  # measured 4.7 s: d passes L (1 + eps_max) + 3 m
+    # landed and disarmed on the pad (measured: 160 s after the break, 0.06 m)
+    assert s["completed"] and s["landed"], s["failure"]
+    assert s["touchdown_distance_m"] < 2.0 and s["touchdown_speed_m_s"] < 0.5
+    assert f.t[-1] - EARLY_BREAK_TIME < 200.0
+    assert not f.loop.fsw.armed
+    assert np.max(np.abs(f.reel_speed[f.t >= abort + 1.0])) < 0.01

@@ -104,7 +104,7 @@ def exit_fields(phase: Phase, params: Params) -> dict[str, Any]:
             "velocity": (0.0, 20.0, 0.0),
             "hovering": True,
             "airspeed": s.tethered_min_airspeed + 2.0,
-            "tether_length": 105.0,
+            "tether_length": norm(start) + 5.0,  # taut: an intact tether reaches the drone
             "tether_force": 300.0,
             "reel_speed": 1.0,
         },

@@ -16,7 +16,7 @@ from groundstation.supervisor import (
     WinchMode,
     start_point,
 )
-from groundstation.tether_break import TetherBreakDetector
+from groundstation.tether_break import OVERSTRETCH_MARGIN, OVERSTRETCH_TIME, TetherBreakDetector
 from groundstation.winch_station import WinchMeasurement, WinchStation
 
 PARAMS = load_params()
@@ -26,7 +26,7 @@ DT = 1.0 / PARAMS.supervisor.rate_hz
 
 
 def detector() -> TetherBreakDetector:
-    return TetherBreakDetector(PARAMS.failsafe, TAUT_MIN_FORCE)
+    return TetherBreakDetector(PARAMS, TAUT_MIN_FORCE)
 
 
 def feed(d: TetherBreakDetector, t0: float, duration: float, force: float, **kw) -> float:
@@ -73,6 +73,36 @@ def test_a_phase_change_restarts_the_timer():
     t = feed(d, 0.0, BREAK_TIME - DT, 0.0, phase="A")
     feed(d, t, BREAK_TIME - DT, 0.0, phase="B")
     assert not d.broken
+
+
+def reach(length: float) -> float:
+    """An intact tether's reach for the drone's CG, written out: L (1 + eps_max) + |r_att|."""
+    lever = math.dist(PARAMS.drone.tether_attachment, (0.0, 0.0, 0.0))
+    return length * (1 + PARAMS.tether.max_elongation) + lever
+
+
+def overstretch(d: TetherBreakDetector, t0: float, duration: float, distance: float) -> float:
+    """Updates every DT in an unwatched phase, slack, 300 m of tether, the drone at ``distance``."""
+    n = round(duration / DT)
+    for k in range(n):
+        d.update(t0 + k * DT, "REENTRY", False, False, 0.0, 300.0, distance)
+    return t0 + n * DT
+
+
+def test_a_drone_beyond_the_reach_of_an_intact_tether_is_a_break_in_any_phase():
+    d = detector()
+    edge = reach(300.0) + OVERSTRETCH_MARGIN
+    t = overstretch(d, 0.0, 30.0, edge - 0.01)  # at the reach plus margin: intact
+    t = overstretch(d, t, DT, edge + 50.0)  # one wild sample is no break
+    t = overstretch(d, t, 10 * DT, edge - 0.01)
+    assert not d.broken
+    first = t
+    while not d.update(t, "REENTRY", False, False, 0.0, 300.0, edge + 0.01):
+        t += DT
+        assert t - first < 1.0
+    # at the first update OVERSTRETCH_TIME after the first sample beyond the reach
+    assert OVERSTRETCH_TIME - 1e-9 <= t - first < OVERSTRETCH_TIME + DT
+    assert d.cue == "overstretch"
 
 
 TRACTION = {
@@ -123,6 +153,7 @@ def test_the_supervisor_aborts_with_tether_break_and_brakes_the_winch(strategy):
     hit = outs[first]
     assert hit.phase is Phase.LANDING_GLIDE  # 130 m high: the landing glide first
     assert any("abort: tether break" in e for e in hit.events), hit.events
+    assert any("tether break: 0 N for 2 s in TRACTION" in e for e in hit.events), hit.events
     assert sup.abort_reason == "tether break" and sup.tether_broken
     assert all(o.winch_mode is WinchMode.BRAKE for o in outs[first:])
     assert all(o.winch_mode is WinchMode.GENERATION for o in outs[:first])
@@ -138,6 +169,38 @@ def test_a_break_near_the_ground_goes_straight_to_the_transition_to_hover():
     for k in range(round(BREAK_TIME / DT) + 1):
         out = sup.update(SupervisorInputs(t=t + k * DT, **low))
     assert out.phase is Phase.TRANSITION_TO_HOVER and sup.abort_reason == "tether break"
+
+
+def test_a_break_before_the_first_pull_is_found_by_the_overstretch():
+    params = load_params()
+    sup = Supervisor(params, Phase.TAKEOFF)
+    start = start_point(params)
+    at_start = math.dist(start, (0.0, 0.0, 0.0)) + params.low_force.extra_length
+    hover = TRACTION | {"hovering": True, "in_tethered_flight": False, "tether_force": 0.0}
+    sup.update(
+        SupervisorInputs(t=0.0, **hover | {"position": (0.0, 0.0, 30.0), "velocity": (0,) * 3})
+    )
+    sup.update(
+        SupervisorInputs(
+            t=1.0, **hover | {"position": start, "velocity": (0,) * 3, "tether_length": at_start}
+        )
+    )
+    assert sup.phase is Phase.TRANSITION_TO_GENERATION
+    # the drone speeds off with nothing on it, the generation winch holds the drum: d grows past L
+    t, outs = 1.0, []
+    for k in range(round(6 / DT)):
+        t += DT
+        far = start[0] + 10.0 * k * DT, start[1], start[2]
+        fields = hover | {"hovering": False, "position": far, "tether_length": at_start}
+        out = sup.update(SupervisorInputs(t=t, **fields))
+        outs.append((t, math.dist(far, (0.0, 0.0, 0.0)), out))
+        if out.phase is not Phase.TRANSITION_TO_GENERATION:
+            break
+    t_hit, _, out = outs[-1]
+    assert out.phase is Phase.TRANSITION_TO_HOVER and sup.abort_reason == "tether break"
+    assert any("out on" in e for e in out.events), out.events
+    first_far = next(t for t, d, _ in outs if d > reach(at_start) + OVERSTRETCH_MARGIN)
+    assert OVERSTRETCH_TIME - 1e-9 <= t_hit - first_far < OVERSTRETCH_TIME + DT
 
 
 def test_the_free_flight_reentry_flies_slack_without_a_break():
