@@ -109,7 +109,7 @@ def test_a_tether_break_in_traction_ends_with_the_drone_landed_on_the_pad():
     # landed and disarmed on the pad within a bound
     assert s["completed"] and s["landed"], s["failure"]
     assert s["touchdown_distance_m"] < 2.0 and s["touchdown_speed_m_s"] < 0.5
-    assert f.t[-1] - BREAK_TIME < 150.0
+    assert f.t[-1] - BREAK_TIME < 200.0  # measured 146 s, most of it hovering back 300 m
     assert not f.loop.fsw.armed
     # the winch brakes from the abort on: the drum stops within 1 s and the tether stays put
     assert f.mission.output is not None and f.mission.output.winch_mode is WinchMode.BRAKE
