@@ -7,15 +7,22 @@ the ground truth of the same time stamp, updates the mission, sends its commands
 bundle's TIMESYNC (in lockstep the flight software waits for that answer) and publishes the winch
 set-point. When the mission is done it writes summary.json and exits 0; the launcher then stops
 the others.
+
+Over a lossy link (docs/links.md, "Lockstep over a lossy link"): a bundle it has already answered
+(the flight software did not get the answer and sent it again) gets the same answer again; its
+commands are numbered and repeated at every mission instant until acknowledged
+(:mod:`links.command_sequence`).
 """
 
 from __future__ import annotations
 
+import dataclasses
 import time
 
 import zenoh
 from pymavlink.dialects.v20 import common as mavlink
 
+from links.command_sequence import CommandReceiver, CommandSender, numbered_params
 from links.ground import AWE_FLIGHT_COMMAND, DroneTelemetry, TelemetryAssembler
 from links.winch import Anemometer, Truth, WinchReport, WinchSetpoint
 from tools.missions.mission import (
@@ -27,18 +34,22 @@ from tools.missions.mission import (
 )
 from tools.run_folder import TimeSeriesLog, write_json
 from tools.stack.component import ComponentContext
-from tools.stack.mavlink_udp import MavlinkUdp
-from tools.stack.zenoh_link import Inbox, Outbox, session_config
+from tools.stack.mavlink_udp import MavlinkUdp, link_counters, link_faults
+from tools.stack.zenoh_link import ZenohLinks, session_config
 
 SYSTEM_ID = 255  # a ground station's MAVLink ids
 COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER
 
 
 def _next_telemetry(
-    ground: MavlinkUdp, assembler: TelemetryAssembler, timeout: float, announce: bool
+    ground: MavlinkUdp,
+    assembler: TelemetryAssembler,
+    timeout: float,
+    announce: bool,
+    sender: CommandSender,
 ) -> DroneTelemetry:
     """The next telemetry bundle; with ``announce``, heartbeats tell the flight software where the
-    supervisor is."""
+    supervisor is. The acknowledgements of our commands that arrive meanwhile go to ``sender``."""
     hello = None
     if announce:
         hello = ground.mav.heartbeat_encode(
@@ -48,15 +59,26 @@ def _next_telemetry(
     def bundle(msgs: list) -> DroneTelemetry | None:
         done = None
         for m in msgs:
+            if m.get_type() == "COMMAND_ACK" and m.command == AWE_FLIGHT_COMMAND:
+                sender.on_ack(m.result_param2, m.result)
+                continue
             done = assembler.add(m) or done
         return done
 
     return ground.wait_for(bundle, timeout, "telemetry from the flight software", hello)
 
 
-def _operator_messages(mav, tm: DroneTelemetry, winch: WinchReport, out: MissionOutput) -> list:
+def _operator_messages(
+    mav,
+    tm: DroneTelemetry,
+    winch: WinchReport,
+    out: MissionOutput,
+    numbers: tuple[int | None, ...],
+    requests: CommandReceiver,
+) -> list:
     """Tether and winch telemetry and the generation's phase and cycle (NAMED_VALUE_FLOAT), the
-    mission's events (STATUSTEXT) and its answers to the operator's requests (COMMAND_ACK)."""
+    mission's events (STATUSTEXT) and its answers to the operator's requests (COMMAND_ACK, with
+    the request's sequence number ``numbers`` in result_param2; ``requests`` remembers them)."""
     ms = tm.time_usec // 1000
     values = (
         (b"AWE_PHASE", -1.0 if out.phase is None else float(out.phase)),  # < 0: no generation
@@ -73,34 +95,61 @@ def _operator_messages(mav, tm: DroneTelemetry, winch: WinchReport, out: Mission
     ]
     # a job that does not take operator requests answers UNSUPPORTED
     answers = out.answers + [mavlink.MAV_RESULT_UNSUPPORTED] * (len(tm.operator) - len(out.answers))
-    for request, result in zip(tm.operator, answers, strict=True):
-        msgs.append(mav.command_ack_encode(request.command, result, 0, 0, 0, 0))
+    for request, result, seq in zip(tm.operator, answers, numbers, strict=True):
+        requests.done(seq, result)
+        msgs.append(mav.command_ack_encode(request.command, result, 0, seq or 0, 0, 0))
     return msgs
 
 
 def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:
     st = ctx.params.stack
-    ground = MavlinkUdp(SYSTEM_ID, COMPONENT_ID, peer=(ctx.host, ctx.ports.ground), only_peer=True)
+    ground = MavlinkUdp(
+        SYSTEM_ID, COMPONENT_ID, peer=(ctx.host, ctx.ports.ground), only_peer=True,
+        faults_out=link_faults(ctx.params.faults, "ground", "supervisor/supervisor"),
+    )  # fmt: skip
     assembler = TelemetryAssembler()
-    cfg = session_config(ctx.host, ctx.ports.zenoh, is_hub=True)
+    sender = CommandSender()  # our commands to the vehicle, repeated until acknowledged
+    requests = CommandReceiver()  # the operator's requests, each handled once
+    cfg = session_config(ctx.host, ctx.ports.zenoh, True, st.zenoh_protocol, st.zenoh_config_file)
     transport = "realtime" if ctx.realtime else "lockstep"
     try:
         with (
             zenoh.open(cfg) as session,
             TimeSeriesLog(ctx.out / "mission.csv", MISSION_COLUMNS) as log,
+            ZenohLinks(ctx, session) as z,
+            link_counters(ctx, {"supervisor": ground}),
         ):
             _token = session.liveliness().declare_token(f"{st.key_prefix}/supervisor/alive")
-            report_in = Inbox(session, st.key_prefix, WinchReport)
-            wind_in = Inbox(session, st.key_prefix, Anemometer)
-            truth_in = Inbox(session, st.key_prefix, Truth)
-            setpoint_out = Outbox(session, st.key_prefix, WinchSetpoint)
+            report_in = z.inbox(WinchReport)
+            wind_in = z.inbox(Anemometer)
+            truth_in = z.inbox(Truth)
+            setpoint_out = z.outbox(WinchSetpoint)
             setpoint_out.wait_subscribed(st.startup_timeout)
             timeout = st.startup_timeout
             announce = True
             latest: dict[str, object] = {}
+            answered = -1  # time stamp of the last bundle answered [us]
+            answer = b""  # the datagram that answered it
             while not mission.done:
-                tm = _next_telemetry(ground, assembler, timeout, announce)
+                tm = _next_telemetry(ground, assembler, timeout, announce, sender)
                 announce = False
+                if tm.time_usec <= answered:  # a repeat, or a late copy of an old bundle
+                    if tm.time_usec == answered:
+                        ground.send_datagram(answer)
+                    assembler.refused.clear()  # answered with the first copy
+                    continue
+                # the operator's requests not seen before go to the mission; a copy gets the
+                # answer the first one had
+                fresh, numbers = [], []
+                for request, seq in zip(tm.operator, assembler.operator_numbers, strict=True):
+                    if (result := requests.check(seq)) is None:
+                        fresh.append(request)
+                        numbers.append(seq)
+                    else:
+                        ground.send(
+                            ground.mav.command_ack_encode(request.command, result, 0, seq, 0, 0)
+                        )
+                tm = dataclasses.replace(tm, operator=tuple(fresh))
                 if ctx.realtime:
                     for name, inbox in (("r", report_in), ("w", wind_in), ("t", truth_in)):
                         latest[name] = inbox.latest() or latest.get(name) or inbox.next(timeout)
@@ -116,31 +165,45 @@ def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:
                     truth=TruthView(latest["t"]),  # type: ignore[arg-type]
                 )
                 out = mission.update(inputs)
-                for command, reason in assembler.refused:  # operator requests that did not decode
+                for command, reason, seq in assembler.refused:  # requests that did not decode
                     out.events.append(f"Refused: {reason}"[:50])
                     ground.send(
                         ground.mav.command_ack_encode(
-                            command, mavlink.MAV_RESULT_DENIED, 0, 0, 0, 0
+                            command, mavlink.MAV_RESULT_DENIED, 0, seq or 0, 0, 0
                         )
                     )
                 assembler.refused.clear()
-                for cmd in out.commands:
+                # the new commands, after the ones not yet acknowledged, in one datagram
+                if numbered := sender.to_send(out.commands):
                     ground.send(
-                        ground.mav.command_long_encode(
-                            st.system_id, 1, AWE_FLIGHT_COMMAND, 0, *cmd.params()
+                        *(
+                            ground.mav.command_long_encode(
+                                st.system_id, 1, AWE_FLIGHT_COMMAND, 0, *numbered_params(cmd, seq)
+                            )
+                            for seq, cmd in numbered
                         )
                     )
                 # for the operator: the vehicle relays these to the ground tools
-                ground.send(*_operator_messages(ground.mav, tm, inputs.winch, out))
+                ground.send(
+                    *_operator_messages(ground.mav, tm, inputs.winch, out, tuple(numbers), requests)
+                )
                 log.write(mission.log_row())
                 if mission.done:
                     break
                 # the answer: tc1 = our clock (never 0), ts1 = the request's stamp
-                ground.send(ground.mav.timesync_encode(time.monotonic_ns(), tm.time_usec * 1000))
+                answer = ground.send(
+                    ground.mav.timesync_encode(time.monotonic_ns(), tm.time_usec * 1000)
+                )
+                answered = tm.time_usec
                 if out.winch is not None:
                     setpoint_out.put(out.winch)
                 timeout = st.lockstep_timeout
     finally:
         summary = mission.summary()
         summary["transport"] = transport
+        summary["commands"] = {
+            "sent": sender.sent,
+            "repeated": sender.repeats,
+            "unacknowledged": sender.unacknowledged,
+        }
         write_json(ctx.out / "summary.json", summary)
