@@ -12,6 +12,7 @@ import numpy as np
 import pytest
 import zenoh
 
+from groundstation.supervisor import WinchMode
 from links.message_faults import MessageFaults, lost_marker, lost_time
 from links.winch import KEYS, DriveCommand, DriveState, RecordError, WinchReport, WinchSetpoint
 from tools.stack.zenoh_fuzzing import SAMPLES, bad_payloads
@@ -43,7 +44,7 @@ def test_a_nan_torque_or_an_unknown_mode_never_becomes_a_record():
         with pytest.raises(RecordError):
             DriveCommand.unpack(cmd[:10] + np.float64(bad).tobytes())
     sp = bytearray(WinchSetpoint(5, 1, (1.0, 2.0, 3.0), (0.0, 0.0, 0.0)).pack())
-    sp[10] = 3  # WinchMode has 0, 1, 2
+    sp[10] = max(WinchMode) + 1  # one past the last winch mode
     with pytest.raises(RecordError, match="not a winch mode"):
         WinchSetpoint.unpack(bytes(sp))
 

@@ -19,6 +19,7 @@ import numpy as np
 
 from links.message_faults import lost_marker
 from links.winch import (
+    N_TRUTH,
     VERSION,
     Anemometer,
     DriveCommand,
@@ -36,7 +37,7 @@ SAMPLES: dict[type[Record], Record] = {
     WinchReport: WinchReport(1_000_000, 60.0, 1.5, 400.0, 1),
     WinchSetpoint: WinchSetpoint(1_000_000, 1, (30.0, 0.0, 40.0), (0.0, 5.0, 0.0)),
     Anemometer: Anemometer(1_000_000, 7.0),
-    Truth: Truth(1_000_000, tuple(float(i) for i in range(46))),
+    Truth: Truth(1_000_000, tuple(float(i) for i in range(N_TRUTH))),
 }
 NOT_NUMBERS = (math.nan, math.inf, -math.inf)
 
