@@ -40,6 +40,15 @@ class Flight:
     def __init__(self, params: Params, max_time: float = 400.0) -> None:
         self.params = params
         self.mission = PumpingMission(params, progress=False, max_time=max_time)
+        self.events: list[str] = []  # what the operator is told (STATUSTEXT)
+        update = self.mission.update
+
+        def recorded(inputs):
+            out = update(inputs)
+            self.events += out.events
+            return out
+
+        self.mission.update = recorded  # type: ignore[method-assign]
         self.loop = ClosedLoop(params, mission=self.mission)
         rows = []
         while self.loop.tick():
@@ -100,6 +109,7 @@ def test_a_tether_break_in_traction_ends_with_the_drone_landed_on_the_pad():
     s, sup = f.summary, f.mission.supervisor
     assert f.phase_at(BREAK_TIME) is Phase.TRACTION
     assert s["abort_reason"] == "tether break" and sup.tether_broken
+    assert f.events.count("Tether break: landing") == 1
     # detected by the overstretch cue (measured 1.2 s: the drone, released, flies out past the
     # tether's reach), before the slack cue's failsafe.tether_break_time
     abort = next(r.start for r in sup.phase_log if r.start > BREAK_TIME)

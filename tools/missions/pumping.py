@@ -258,6 +258,8 @@ class PumpingMission:
             self.done = True
         winch = forward_drone_state(inputs.drone.time_usec, out.winch_mode, inputs.drone)
         events = operator_events
+        if any(e.startswith("tether break") for e in out.events):
+            events.append("Tether break: landing")  # the operator learns why (STATUSTEXT)
         if out.first_entry:
             events.append(f"Phase {out.phase.name} (cycle {out.cycle})")
         if self.failure is not None:
