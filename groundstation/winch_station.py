@@ -1,9 +1,10 @@
 """The winch controller as one object: the three laws of the paper and the mode that selects one.
 
-Low force (slack tether while hovering and in free-flight reentry), generation (traction) and
-taut-tether reentry (speed control). The supervisor sets the mode; every change re-initialises the
-law that takes over, so a hand-over starts from the current measurement. HOLD is the failsafe the
-winch process enters by itself when the supervisor is lost (awe_core/tension_hold.py).
+Low force (slack tether while hovering and in free-flight reentry), generation (traction),
+taut-tether reentry (speed control) and brake (after a tether break: the drum is held still, no
+reeling at speed with nothing on it). The supervisor sets the mode; every change re-initialises
+the law that takes over, so a hand-over starts from the current measurement. HOLD is the failsafe
+the winch process enters by itself when the supervisor is lost (awe_core/tension_hold.py).
 """
 
 from __future__ import annotations
@@ -34,6 +35,9 @@ class WinchStation:
         self.low_force = LowForceController(params.low_force, params.winch)
         self.generation = GenerationController(params)
         self.reentry = ReentryController(params)
+        # speed control on 0 m/s with no reel-in allowance: the drum stops and stays; the upper
+        # force limit still yields if the tether pulls after all (a false break detection)
+        self.brake = ReentryController(params, speed_reference=0.0, max_reel_in_speed=0.0)
         self.winch = params.winch
         self.failsafe = params.failsafe
         self.dt = 1.0 / params.winch_control.rate_hz
@@ -44,6 +48,7 @@ class WinchStation:
         if mode != self.mode:
             self.generation.reset()
             self.reentry.reset()
+            self.brake.reset()
             self.hold = None
             self.mode = mode
 
@@ -53,6 +58,8 @@ class WinchStation:
             return self.generation.update(m.tether_force, m.reel_speed)
         if self.mode == WinchMode.REENTRY_SPEED:
             return self.reentry.update(m.tether_force, m.reel_speed)
+        if self.mode == WinchMode.BRAKE:
+            return self.brake.update(m.tether_force, m.reel_speed)
         if self.mode == WinchMode.HOLD:
             if self.hold is None:  # its force chosen by the tether's state as the hold begins
                 self.hold = TensionHold(self.failsafe, self.winch, m.tether_force)

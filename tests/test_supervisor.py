@@ -104,7 +104,7 @@ def exit_fields(phase: Phase, params: Params) -> dict[str, Any]:
             "velocity": (0.0, 20.0, 0.0),
             "hovering": True,
             "airspeed": s.tethered_min_airspeed + 2.0,
-            "tether_length": 105.0,
+            "tether_length": norm(start) + 5.0,  # taut: an intact tether reaches the drone
             "tether_force": 300.0,
             "reel_speed": 1.0,
         },
@@ -658,7 +658,7 @@ def test_gate_and_phase_values_are_append_only():
         "WIND_IN_WINDOW",
         "LAND_NOT_REQUESTED",
     ]
-    assert [w.value for w in WinchMode] == [0, 1, 2, 3]  # 3: HOLD, the failsafe
+    assert [w.value for w in WinchMode] == [0, 1, 2, 3, 4]  # 3: BRAKE, 4: HOLD (failsafe)
     assert DroneRequest.STAY_ON_PAD == 0 and DroneRequest.LANDING_GLIDE == 12
     assert set(DRONE_CONTROLLER) == set(DroneRequest)
 

@@ -259,6 +259,8 @@ class PumpingMission:
             self.done = True
         winch = forward_drone_state(inputs.drone.time_usec, out.winch_mode, inputs.drone)
         events = operator_events
+        if any(e.startswith("tether break") for e in out.events):
+            events.append("Tether break: landing")  # the operator learns why (STATUSTEXT)
         if out.first_entry:
             events.append(f"Phase {out.phase.name} (cycle {out.cycle})")
         if self.failure is not None:
@@ -385,6 +387,7 @@ class PumpingMission:
             "job": self.name,
             "strategy": self.params.supervisor.strategy,
             "completed": self.failure is None and self.done,
+            "abort_reason": self.supervisor.abort_reason,
             "failure": self.failure if self.failure or self.done else "stopped before the end",
             # why the supervisor headed for the ground early (None: it flew the whole plan)
             "abort_reason": self.supervisor.abort_reason,
