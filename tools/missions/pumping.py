@@ -389,8 +389,6 @@ class PumpingMission:
             "completed": self.failure is None and self.done,
             "abort_reason": self.supervisor.abort_reason,
             "failure": self.failure if self.failure or self.done else "stopped before the end",
-            # why the supervisor headed for the ground early (None: it flew the whole plan)
-            "abort_reason": self.supervisor.abort_reason,
             "phases": [
                 {"name": r.phase.name, "start_s": r.start, "end_s": r.end}
                 for r in self.supervisor.phase_log
