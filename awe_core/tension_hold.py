@@ -25,7 +25,7 @@ from awe_core.params import Failsafe, Winch
 #: Time constant of the drum's braking to a standstill [s]. Gentle on purpose: a drum braked hard
 #: on a slack tether (a drone zooming up in its transition to hover) jerks it taut again; with
 #: 0.25 s the winch-lost test flight peaked at 906 N, with 2 s at the figure in
-#: docs/reliability_component-loss.md.
+#: docs/reliability.md.
 HOLD_TIME_CONSTANT = 2.0
 
 

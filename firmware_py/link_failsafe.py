@@ -1,5 +1,5 @@
 """The flight software's link failsafes, pure: link monitors with timeouts, and what the vehicle
-does when the supervisor or the ground tools fall silent (docs/reliability_component-loss.md).
+does when the supervisor or the ground tools fall silent (docs/reliability.md).
 
 Supervisor lost (no supervisor message for failsafe.supervisor_timeout, or the process gave up
 waiting for it in lockstep):

@@ -1,5 +1,5 @@
 """Components killed mid-flight (faults.kill_winch_time, faults.kill_supervisor_time) and the
-failsafes that land the drone (docs/reliability_component-loss.md).
+failsafes that land the drone (docs/reliability.md).
 
 One-cycle pumping missions with a short traction. The flights are deterministic: in the reference
 (the same overrides, no fault) TRACTION starts at 41.64 s, so the winch controller is killed
@@ -39,7 +39,7 @@ TRACTION_START = 41.64  # s, in the reference flight of MISSION
 KILL_WINCH = 45.0  # s: 3.4 s into traction
 LOCKSTEP_END = 49.0  # s: the lockstep run's --max-time, 4 s after the abort
 #: Bounds stated for the landings (simulated s after the kill); measured in
-#: docs/reliability_component-loss.md: winch 112 s, supervisor 41 s.
+#: docs/reliability.md: winch 112 s, supervisor 41 s.
 WINCH_LANDING_BOUND = 150.0
 SUPERVISOR_LANDING_BOUND = 60.0
 

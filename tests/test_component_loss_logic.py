@@ -1,4 +1,4 @@
-"""The pure pieces of the component-loss failsafes (docs/reliability_component-loss.md), without
+"""The pure pieces of the component-loss failsafes (docs/reliability.md), without
 processes: the flight software's link failsafe, the tension hold of the drive and of the winch
 controller, the drive's watchdog, the supervisor's winch-lost abort."""
 

@@ -1,7 +1,7 @@
 """Ground-link loss across processes: ``awe-sitl up`` with failsafe.ground_link_action = land. A
 pymavlink ground station arms and takes off, then falls silent (it only listens); after
 failsafe.ground_link_timeout of wall-clock silence the vehicle says so and lands on the spot
-(docs/reliability_component-loss.md)."""
+(docs/reliability.md)."""
 
 from __future__ import annotations
 

@@ -1,4 +1,4 @@
-"""Plant faults in whole flights, in-process (issue 8's done-means; docs/reliability_plant-faults.md).
+"""Plant faults in whole flights, in-process (issue 8's done-means; docs/reliability.md).
 
 One-cycle pumping missions (free-flight reentry) with a shorter traction (the tether reels out from
 about 283 m to supervisor.traction_end_length = 330 m): flights are deterministic, and a reference

@@ -1,5 +1,5 @@
 """The winch yields before the tether does, in every winch mode (issue 8; docs/winch.md, "Force
-limits"; docs/reliability_plant-faults.md).
+limits"; docs/reliability.md).
 
 A drone that pulls harder than the tether can hold: a quasi-steady kite F = a C_F (u - v)^2 on a
 point mass (drone.mass) at the end of an elastic tether (stiffness F_break / (eps_max L), slack
