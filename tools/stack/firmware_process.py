@@ -218,6 +218,7 @@ class GroundLink:
     def forget_supervisor(self) -> None:
         """The supervisor is lost: the next one to write (a restart, from a new port) is it."""
         self.udp.peer = None
+        self.sequence.last_executed = 0  # a restarted supervisor numbers its commands from 1
 
     def wait_answer(self, time_usec: int, timeout: float) -> None:
         """Handle the supervisor's commands until it has answered the bundle of ``time_usec``."""
