@@ -3,6 +3,7 @@ against one after the other in one process; prints the ratio (issue 7's target: 
 2-core machine). The machine is shared: run it when it is as quiet as you can get.
 
     python bench/sweep.py [--runs 6] [--max-time 60] [--workers 2]
+    python bench/sweep.py --wind 5:12:1 --strategy all --max-time 300   # the issue's sweep
 
 Both sides fly the same runs (grid: rotation reentry, winds 6, 7, 8, ... m/s) with scoring and
 without figures; the Dask side's time includes starting the cluster and the workers' imports,
@@ -27,7 +28,7 @@ import time
 from pathlib import Path
 
 from awe_core.params import load_params
-from tools.sweep import plan_runs
+from tools.sweep import parse_strategies, parse_values, plan_runs
 from tools.sweep_command import dask_client, run_sweep
 from tools.sweep_runner import fly_one
 
@@ -45,13 +46,24 @@ def main() -> None:
     parser.add_argument("--max-time", type=float, default=60.0, help="simulated s per mission")
     parser.add_argument("--workers", type=int, default=2)
     parser.add_argument(
+        "--wind",
+        help="the grid's winds, LO:HI:STEP or V,V,... (default: 6, 7, ... m/s, --runs of them)",
+    )
+    parser.add_argument(
+        "--strategy", default="rotation", help="with --wind: all or a list (default rotation)"
+    )
+    parser.add_argument(
         "--blas-threads-default",
         action="store_true",
         help="leave the sequential side's BLAS threads",
     )
     args = parser.parse_args()
-    params = load_params(overrides=OVERRIDES)
-    runs = plan_runs([6.0 + i for i in range(args.runs)], ["rotation"], base=params)
+    if args.wind:  # the default missions over a grid, as awe-sitl sweep flies them
+        params = load_params()
+        runs = plan_runs(parse_values(args.wind), parse_strategies(args.strategy), base=params)
+    else:
+        params = load_params(overrides=OVERRIDES)
+        runs = plan_runs([6.0 + i for i in range(args.runs)], ["rotation"], base=params)
     with tempfile.TemporaryDirectory() as tmp:
         fly_one(runs[0], params, f"{tmp}/warm", "pumping", 1.0)  # load the compiled kernels
         start = time.perf_counter()
@@ -63,7 +75,7 @@ def main() -> None:
         t_par = time.perf_counter() - start
     same = [r["duration_s"] for r in seq] == [r["duration_s"] for r in par]
     print(
-        f"{args.runs} missions of {args.max_time:g} s simulated: one after the other "
+        f"{len(runs)} missions of up to {args.max_time:g} s simulated: one after the other "
         f"{t_seq:.1f} s, Dask {args.workers} workers {t_par:.1f} s (incl. cluster start); "
         f"throughput ratio {t_seq / t_par:.2f}x (same flights: {same})"
     )

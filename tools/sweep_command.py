@@ -40,9 +40,23 @@ from tools.sweep_runner import fly_one
 Row = dict[str, Any]
 
 
+#: Worker settings of the embedded cluster. A mission is one long pure-Python task, and Dask's
+#: defaults sample it (the statistical profiler, every 10 ms) and wake its worker's event loop
+#: every 20 ms (tick) and 500 ms (system monitor), taking the GIL from it: measured, a mission took
+#: 19 % longer on a worker than in a plain process, and the same with these settings.
+QUIET_WORKERS = {
+    "distributed.worker.profile.enabled": False,
+    "distributed.admin.tick.interval": "1s",
+    "distributed.admin.system-monitor.interval": "5s",
+    "distributed.worker.memory.monitor-interval": "1s",
+}
+
+
 @contextlib.contextmanager
 def dask_client(scheduler: str | None, workers: int) -> Iterator[Any]:
-    """A Dask client on ``scheduler``, or on an embedded local cluster bound to loopback."""
+    """A Dask client on ``scheduler``, or on an embedded local cluster bound to loopback whose
+    workers run with :data:`QUIET_WORKERS`."""
+    import dask
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
@@ -50,6 +64,7 @@ def dask_client(scheduler: str | None, workers: int) -> Iterator[Any]:
             yield client
         return
     with (
+        dask.config.set(QUIET_WORKERS),
         LocalCluster(
             n_workers=workers,
             threads_per_worker=1,
