@@ -402,6 +402,20 @@ TAUT_TETHER_PHASES: frozenset[Phase] = frozenset(
 SLACK_START_PHASES: frozenset[Phase] = frozenset(
     {Phase.TRANSITION_TO_GENERATION, Phase.TRANSITION_TO_TRACTION}
 )
+#: Phases near the pad, in hover, where the overstretch cue does not watch: the low-force winch
+#: pays out behind the drone there, so a break cannot show, and a winch report older than the
+#: drone's position (real time, a loaded machine) put a drone flying out to the start point
+#: beyond its reach (seen in CI: "tether break" in HOVER_TO_START with the tether slack).
+HOVER_PHASES: frozenset[Phase] = frozenset(
+    {
+        Phase.IDLE,
+        Phase.TAKEOFF,
+        Phase.HOVER_TO_START,
+        Phase.HOVER_TO_PAD,
+        Phase.LANDING,
+        Phase.LANDED,
+    }
+)
 
 
 def drone_request(phase: Phase, strategy: ReentryStrategy) -> DroneRequest:
@@ -668,7 +682,7 @@ class Supervisor:
             phase in SLACK_START_PHASES,
             inputs.tether_force,
             inputs.tether_length,
-            _norm(inputs.position),
+            0.0 if phase in HOVER_PHASES else _norm(inputs.position),
         )
         if self.tether_broken and not was_broken:
             if self._tether_break.cue == "slack":

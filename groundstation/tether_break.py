@@ -9,8 +9,10 @@ Two cues, either one is a break:
   docs/reliability.md). Phases that begin with a slack tether (the transitions into traction)
   are watched only once the tether has pulled in them, so that the wait for the first pull is
   not taken for a break.
-* **overstretch**, in every phase: the drone's centre of gravity farther from the ground station
-  than an intact tether can reach, d > L (1 + tether.max_elongation) + |drone.tether_attachment|
+* **overstretch**, in every phase the caller watches (the supervisor leaves out the hover
+  phases near the pad, where the low-force winch pays out behind the drone): the drone's centre
+  of gravity farther from the ground station than an intact tether can reach,
+  d > L (1 + tether.max_elongation) + |drone.tether_attachment|
   + OVERSTRETCH_MARGIN, for OVERSTRETCH_TIME. An intact tether stretched past max_elongation
   would pull more than its breaking force, so this is physics, not tuning; it catches breaks
   where the force cannot (before the first pull, in the reentries), and sooner.

@@ -52,6 +52,11 @@ GOODBYES = 3
 COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER
 
 
+#: Real time: the winch controller is lost when its liveliness token has been gone, and no report
+#: has come, for this long [s, wall clock, counted while the supervisor runs].
+REALTIME_WINCH_SILENCE_S = 1.0
+
+
 def _heartbeat(ground: MavlinkUdp, state: int) -> mavlink.MAVLink_message:
     """The supervisor's HEARTBEAT: ACTIVE announces it, POWEROFF says that the mission ended."""
     return ground.mav.heartbeat_encode(
@@ -115,6 +120,18 @@ def _operator_messages(
     return msgs
 
 
+def _at_time(report: WinchReport, time_usec: int) -> WinchReport:
+    """Real time: the newest winch report brought to the telemetry's time stamp (the tether
+    length moved on at the reel speed). A report older than the drone's position it is compared
+    with (the tether-break cue's reach, docs/supervisor.md) would put a drone flying out beyond
+    its tether by its speed times the report's age: on a loaded machine a few metres."""
+    age = max(0.0, (time_usec - report.time_usec) * 1e-6)
+    if age == 0.0 or report.time_usec == 0:
+        return report
+    length = report.tether_length + report.reel_speed * age
+    return dataclasses.replace(report, time_usec=time_usec, tether_length=length)
+
+
 def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:
     st = ctx.params.stack
     ground = MavlinkUdp(
@@ -144,6 +161,7 @@ def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:
             announce = True
             kill_time = ctx.params.faults.kill_supervisor_time
             winch_lost = False
+            missing_since: float | None = None  # real time: token gone, no report, since [s]
             # before any report: the tether as it starts (a winch controller lost that early)
             report = WinchReport(0, ctx.params.tether.initial_length, 0.0, 0.0, WinchMode.LOW_FORCE)
             reported = False
@@ -173,12 +191,23 @@ def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:
                         )
                 tm = dataclasses.replace(tm, operator=tuple(fresh))
                 if ctx.realtime:
-                    winch_lost = winch_lost or winch.lost
                     for name, inbox in (("w", wind_in), ("t", truth_in)):
                         latest[name] = inbox.latest() or latest.get(name) or inbox.next(timeout)
                     new = report_in.latest()
                     if new is None and not reported and not winch_lost:
                         new = report_in.next(timeout)  # the first one: wait for it
+                    # a token gone for a moment (a process, or this one, the hub, starved past
+                    # its Zenoh lease on a loaded machine) is not a lost controller: it is lost
+                    # when no report comes either, for a while of our own running time
+                    now = time.monotonic()
+                    if new is not None or not winch.lost:
+                        missing_since = None
+                    elif missing_since is None:
+                        missing_since = now
+                    silent = (
+                        missing_since is not None and now - missing_since > REALTIME_WINCH_SILENCE_S
+                    )
+                    winch_lost = winch_lost or silent
                 elif winch_lost:
                     new = report_in.latest()
                 else:
@@ -197,7 +226,7 @@ def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:
                 inputs = MissionInputs(
                     t=tm.t,
                     drone=tm,
-                    winch=report,
+                    winch=_at_time(report, tm.time_usec) if ctx.realtime else report,
                     wind_speed=latest["w"].wind_speed,  # type: ignore[attr-defined]
                     truth=TruthView(latest["t"]),  # type: ignore[arg-type]
                     winch_lost=winch_lost,
