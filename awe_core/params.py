@@ -783,7 +783,11 @@ class Failsafe:
         20.0, "N", "taut-tether phases: tether force below this means slack or broken", ge=0
     )
     tether_break_time: float = spec(
-        2.0, "s", "taut-tether phases: force below tether_break_force this long is a break", gt=0
+        8.0,
+        "s",
+        "taut-tether phases: force below tether_break_force this long is a break (normal "
+        "tractions go slack up to 5.7 s at 9 m/s)",
+        gt=0,
     )
 
 

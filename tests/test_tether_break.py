@@ -147,19 +147,22 @@ def test_the_supervisor_aborts_with_tether_break_and_brakes_the_winch(strategy):
     assert out.phase is Phase.TRACTION and out.winch_mode is WinchMode.GENERATION
     broken = TRACTION | {"tether_force": 0.0}
     t0 = t + DT
-    outs = [sup.update(SupervisorInputs(t=t0 + k * DT, **broken)) for k in range(round(3 / DT))]
+    steps = round((BREAK_TIME + 1) / DT)
+    outs = [sup.update(SupervisorInputs(t=t0 + k * DT, **broken)) for k in range(steps)]
     first = next(i for i, o in enumerate(outs) if o.phase is not Phase.TRACTION)
     assert first * DT == pytest.approx(BREAK_TIME)
     hit = outs[first]
     assert hit.phase is Phase.LANDING_GLIDE  # 130 m high: the landing glide first
     assert any("abort: tether break" in e for e in hit.events), hit.events
-    assert any("tether break: 0 N for 2 s in TRACTION" in e for e in hit.events), hit.events
+    assert any(f"tether break: 0 N for {BREAK_TIME:g} s in TRACTION" in e for e in hit.events), (
+        hit.events
+    )
     assert sup.abort_reason == "tether break" and sup.tether_broken
     assert all(o.winch_mode is WinchMode.BRAKE for o in outs[first:])
     assert all(o.winch_mode is WinchMode.GENERATION for o in outs[:first])
     # the landing goes on through its gates, the winch still braked
     low = broken | {"position": (20.0, 0.0, 50.0), "velocity": (-20.0, 0.0, -2.0)}
-    out = sup.update(SupervisorInputs(t=t0 + 4.0, **low))
+    out = sup.update(SupervisorInputs(t=t0 + BREAK_TIME + 2.0, **low))
     assert out.phase is Phase.TRANSITION_TO_HOVER and out.winch_mode is WinchMode.BRAKE
 
 
