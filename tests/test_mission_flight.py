@@ -4,6 +4,7 @@ arms, switches to Mission mode and watches each item reached until the vehicle i
 
 from __future__ import annotations
 
+import contextlib
 import math
 import time
 
@@ -98,31 +99,41 @@ def test_a_ground_station_uploads_a_mission_and_the_vehicle_flies_it(awe_stack):
     assert hb.custom_mode != MISSION_MODE  # the mission is over
 
 
-def test_mavsdk_uploads_downloads_and_flies_a_raw_mission(awe_stack):
-    """MAVSDK-Python (4.x, sync API, mission_raw) on the API port: the same mission."""
+def until(test, timeout: float, what: str) -> None:
+    """Poll ``test`` every 0.2 s until it holds (AssertionError ``what`` after ``timeout`` s)."""
+    deadline = time.monotonic() + timeout
+    while not test():
+        assert time.monotonic() < deadline, what
+        time.sleep(0.2)
+
+
+@contextlib.contextmanager
+def mavsdk_drone(port: int):
+    """MAVSDK-Python (sync API) as a ground station on ``port``: the vehicle's mission_raw,
+    action and telemetry plugins, once it has found the autopilot."""
     from mavsdk import ComponentType, Configuration, Mavsdk
     from mavsdk.plugins.action import Action
-    from mavsdk.plugins.mission_raw import MissionItem, MissionRaw
+    from mavsdk.plugins.mission_raw import MissionRaw
     from mavsdk.plugins.telemetry import Telemetry
+
+    cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
+    with Mavsdk(cfg) as sdk:
+        sdk.add_any_connection(f"udpin://127.0.0.1:{port}")
+        drone = sdk.first_autopilot(timeout_s=30.0)
+        assert drone is not None, "MAVSDK found no autopilot"
+        yield MissionRaw(drone), Action(drone), Telemetry(drone)
+
+
+def test_mavsdk_uploads_downloads_and_flies_a_raw_mission(awe_stack):
+    """MAVSDK-Python (4.x, sync API, mission_raw) on the API port: the same mission."""
+    from mavsdk.plugins.mission_raw import MissionItem
 
     items = [
         MissionItem(m.seq, m.frame, m.command, int(m.seq == 0), m.autocontinue, m.param1,
                     m.param2, m.param3, m.param4, m.x, m.y, m.z, MISSION)
         for m in plan()
     ]  # fmt: skip
-    cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
-    with Mavsdk(cfg) as sdk:
-        sdk.add_any_connection(f"udpin://127.0.0.1:{awe_stack.ports.api}")
-        drone = sdk.first_autopilot(timeout_s=30.0)
-        assert drone is not None, "MAVSDK found no autopilot"
-        mission, action, telemetry = MissionRaw(drone), Action(drone), Telemetry(drone)
-
-        def until(test, timeout: float, what: str) -> None:
-            deadline = time.monotonic() + timeout
-            while not test():
-                assert time.monotonic() < deadline, what
-                time.sleep(0.2)
-
+    with mavsdk_drone(awe_stack.ports.api) as (mission, action, telemetry):
         mission.upload_mission(items)
         got = mission.download_mission()
         assert [fields(m) for m in got] == [fields(m) for m in items]
@@ -138,10 +149,7 @@ def test_mavsdk_flies_a_mission_with_power_generation_to_its_landing(awe_stack):
     """MAVSDK-Python mission_raw: take-off, one pumping cycle (AWE_START_GENERATION item, free
     flight reentry), land. The supervisor flies the cycle and its landing; the mission finishes
     with the drone disarmed on the pad."""
-    from mavsdk import ComponentType, Configuration, Mavsdk
-    from mavsdk.plugins.action import Action
-    from mavsdk.plugins.mission_raw import MissionItem, MissionRaw
-    from mavsdk.plugins.telemetry import Telemetry
+    from mavsdk.plugins.mission_raw import MissionItem
 
     from links.ground import AWE_START_GENERATION
 
@@ -151,19 +159,7 @@ def test_mavsdk_flies_a_mission_with_power_generation_to_its_landing(awe_stack):
         MissionItem(1, frame_mission, AWE_START_GENERATION, 0, 1, 1, 0, 0, 0, 0, 0, 0, MISSION),
         MissionItem(2, REL, mavlink.MAV_CMD_NAV_LAND, 0, 1, 0, 0, 0, NAN, 0, 0, 0.0, MISSION),
     ]
-    cfg = Configuration.create_with_component_type(ComponentType.GROUND_STATION)
-    with Mavsdk(cfg) as sdk:
-        sdk.add_any_connection(f"udpin://127.0.0.1:{awe_stack.ports.api}")
-        drone = sdk.first_autopilot(timeout_s=30.0)
-        assert drone is not None, "MAVSDK found no autopilot"
-        mission, action, telemetry = MissionRaw(drone), Action(drone), Telemetry(drone)
-
-        def until(test, timeout: float, what: str) -> None:
-            deadline = time.monotonic() + timeout
-            while not test():
-                assert time.monotonic() < deadline, what
-                time.sleep(0.2)
-
+    with mavsdk_drone(awe_stack.ports.api) as (mission, action, telemetry):
         mission.upload_mission(items)
         until(lambda: telemetry.health_all_ok(), 30, "MAVSDK never saw the vehicle healthy")
         action.arm()
