@@ -45,7 +45,7 @@ def rot_z(a: float) -> Array:
 
 def quat_to_dcm(q: ArrayLike) -> Array:
     """H_BF of the paper's eq. (rotation) for a unit quaternion [q1..q4], scalar first."""
-    q1, q2, q3, q4 = np.asarray(q, dtype=float).tolist()
+    q1, q2, q3, q4 = map(float, q)  # (cheaper than an array's .tolist() for a tuple)
     return 2.0 * np.array(
         [
             [q1 * q1 + q2 * q2 - 0.5, q2 * q3 + q1 * q4, q2 * q4 - q1 * q3],
@@ -121,7 +121,9 @@ def tether_frame(elevation: float, azimuth: float) -> Array:
     The paper prints a matrix whose rows are a permutation of these with mixed signs; this is the
     frame its text defines (docs/model.md, deviations).
     """
-    ce, se, ca, sa = np.cos(elevation), np.sin(elevation), np.cos(azimuth), np.sin(azimuth)
+    # math's cos and sin give numpy's values bit for bit, without a ufunc call each
+    ce, se = math.cos(elevation), math.sin(elevation)
+    ca, sa = math.cos(azimuth), math.sin(azimuth)
     return np.array([[ce * ca, ce * sa, se], [-se * ca, -se * sa, ce], [sa, -ca, 0.0]])
 
 
@@ -194,11 +196,18 @@ def tether_euler_to_dcm(angles: ArrayLike, elevation: float, azimuth: float) -> 
 
 def tether_euler_from_dcm(H_BF: ArrayLike, elevation: float, azimuth: float) -> Array:
     """(phi_L, theta_L, psi_L), paper eq. euler-tt with atan2, from H_BF at the given position."""
-    H = body_from_tether(H_BF, elevation, azimuth)
+    return tether_euler_from_frames(H_BF, tether_frame(elevation, azimuth))
+
+
+def tether_euler_from_frames(H_BF: ArrayLike, H_FL: Array) -> Array:
+    """:func:`tether_euler_from_dcm` with the tether frame H_FL = tether_frame(...) given (the
+    taut-tether controller has it already)."""
+    (h00, h01, h02), (_, _, h12), (_, _, h22) = (np.asarray(H_BF, dtype=float) @ H_FL.T).tolist()
+    # numpy's arctan2 and arcsin (not math's: they differ in the last bit), on plain floats
     return np.array(
         [
-            np.arctan2(-H[0, 1], H[0, 0]),
-            np.arcsin(np.clip(H[0, 2], -1.0, 1.0)),
-            np.arctan2(-H[1, 2], H[2, 2]),
+            np.arctan2(-h01, h00),
+            np.arcsin(min(max(h02, -1.0), 1.0)),
+            np.arctan2(-h12, h22),
         ]
     )

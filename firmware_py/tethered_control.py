@@ -30,7 +30,7 @@ from enum import IntEnum
 import numpy as np
 from numpy.typing import NDArray
 
-from awe_core.frames import tether_euler_from_dcm, tether_frame
+from awe_core.frames import tether_euler_from_frames, tether_frame
 from awe_core.params import Params
 from firmware_py.attitude import tether_body_rates, wrap_angle
 from firmware_py.gains import Gains
@@ -270,7 +270,7 @@ class TetheredController:
                 self.planner.turning = 0.0  # the loop is done: back to shortest turns
             elif err * turning < 0.0:
                 err += turning * 2.0 * math.pi  # go round the long way: downwards
-        angles = tether_euler_from_dcm(state.H, elevation, azimuth)
+        angles = tether_euler_from_frames(state.H, L)
         phi_l, theta_l, psi_l = angles.tolist()
         k = self.k
         # The nose leads the air-relative velocity by the side-slip whose side force turns the
@@ -279,7 +279,9 @@ class TetheredController:
         # tether, so the nose heading is the air velocity's angle plus the lead.
         air = state.H.T @ state.air_velocity  # velocity relative to the air, in F
         nu_air = velocity_angle(air, L)
-        lead = self.sideslip_for(err, nu, elevation, state.airspeed, math.hypot(*v.tolist()))
+        vx, vy, vz = v.tolist()
+        airspeed = state.airspeed
+        lead = self.sideslip_for(err, nu, elevation, airspeed, math.hypot(vx, vy, vz))
         psi_ref = math.pi / 2 - (nu_air + lead)
         self.lead, self.psi_ref = lead, psi_ref
         # heading rate: the reference's own rate (finite difference over one step) plus the
@@ -295,13 +297,15 @@ class TetheredController:
         rate_ref = tether_body_rates(angles, euler_rates)
         # rotation of the tether frame: azimuth rate about z_F, elevation rate about L_W
         r2 = x * x + y * y
-        d_az = (x * v[1] - y * v[0]) / r2 if r2 > 1e-6 else 0.0
-        d_el = (v[2] * horizontal - z * (x * v[0] + y * v[1]) / max(horizontal, 1e-6)) / (
-            r2 + z * z
+        d_az = (x * vy - y * vx) / r2 if r2 > 1e-6 else 0.0
+        d_el = (vz * horizontal - z * (x * vx + y * vy) / max(horizontal, 1e-6)) / (r2 + z * z)
+        lw0, lw1, lw2 = L[2].tolist()
+        # d_az z_F + d_el L_W, element by element as numpy would add them
+        omega_l = np.array(
+            [d_az * 0.0 + d_el * lw0, d_az * 0.0 + d_el * lw1, d_az * 1.0 + d_el * lw2]
         )
-        omega_l = d_az * np.array([0.0, 0.0, 1.0]) + d_el * L[2]
         rate_ref = rate_ref + state.H @ omega_l
-        return TetheredOutput(self.thrust_for(state.airspeed), rate_ref, angles, nu, nu_ref, target)
+        return TetheredOutput(self.thrust_for(airspeed), rate_ref, angles, nu, nu_ref, target)
 
     def thrust_for(self, airspeed: float) -> float:
         """Rotor thrust along the nose [N]: tethered.thrust, plus a speed floor that pushes when

@@ -25,7 +25,9 @@ from sim.plant import (
     MEAS_POS,
     MEAS_RATES,
     MEAS_VEL,
+    N_DIAG,
     N_INPUT,
+    N_MEAS,
     QUAT,
     ROTOR_CMD,
     ROTORS,
@@ -35,8 +37,37 @@ from sim.plant import (
     D,
     Plant,
     initial_state,
+    measure_packed,
+    rk4_steps_packed,
 )
 from sim.wind import gust_speed, turbulence_modes, wind_velocity
+
+#: Diagnostics in the log rows, by index (the row is built every log instant).
+_AERO_COLUMNS = [D[n] for n in ("airspeed", "alpha", "beta", "cL", "cD")]
+_TETHER_COLUMNS = [
+    D[n]
+    for n in (
+        "tether_length",
+        "distance",
+        "tether_force",
+        "reel_speed",
+        "winch_torque",
+        "winch_power",
+    )
+]
+_LAST_COLUMNS = [
+    D[n]
+    for n in (
+        "rotor_power",
+        "ground_normal",
+        "wind_x",
+        "wind_y",
+        "wind_z",
+        "elongation",
+        "tether_intact",
+    )
+]
+_AIRSPEED, _TETHER_FORCE = D["airspeed"], D["tether_force"]
 
 #: Columns of the plant's log rows (F frame; angles in rad; rotor speeds in rpm).
 PLANT_COLUMNS = (
@@ -93,8 +124,9 @@ class Simulator:
         self.u = np.zeros(N_INPUT)
         self.step_count = 0
         self._measured_at = -1
-        self._meas = np.zeros(0)
-        self._diag = np.zeros(len(DIAGNOSTICS))
+        # measurement buffers, refilled in place (every value is rewritten at each measurement)
+        self._meas = np.zeros(N_MEAS)
+        self._diag = np.zeros(N_DIAG)
         w = params.wind
         self._modes = turbulence_modes(w)
 
@@ -108,7 +140,8 @@ class Simulator:
 
     def _measure(self) -> None:
         if self._measured_at != self.step_count:
-            self._meas, self._diag = self.plant.measure(self.x, self.u, self.t)
+            # Plant.measure without its argument conversions and fresh output arrays
+            measure_packed(self.x, self.u, self.t, *self.plant.packed, self._meas, self._diag)
             self._measured_at = self.step_count
 
     def diagnostics(self) -> dict[str, float]:
@@ -128,7 +161,7 @@ class Simulator:
             m[MEAS_H],
             self.x[QUAT].tolist(),
             m[MEAS_RATES],
-            float(self._diag[D["airspeed"]]),
+            self._diag[_AIRSPEED].item(),
             self.params,
         )
 
@@ -138,7 +171,7 @@ class Simulator:
             self.time_usec,
             float(self.x[DRUM_ANGLE]),
             float(self.x[DRUM_SPEED]),
-            float(self._diag[D["tether_force"]]),
+            self._diag[_TETHER_FORCE].item(),
         )
 
     def anemometer(self) -> Anemometer:
@@ -180,47 +213,36 @@ class Simulator:
         n = to_step - self.step_count
         if n <= 0:
             return
-        self.x = self.plant.step(self.x, self.u, self.t, n)
+        # Plant.step without its argument conversions: a fresh state array, advanced in place
+        x = self.x.copy()
+        plant = self.plant
+        rk4_steps_packed(x, self.u, self.t, plant.dt, n, *plant.packed)
+        self.x = x
         self.step_count = to_step
-        if not math.isfinite(float(self.x.sum())):  # NaN and inf propagate into the sum
+        if not math.isfinite(sum(x.tolist())):  # NaN and inf propagate into the sum
             raise FloatingPointError(f"plant state not finite at t = {self.t:.3f} s")
 
     # --- the log ------------------------------------------------------------------------------
 
     def log_row(self) -> list[float]:
         self._measure()
-        m, d = self._meas, self._diag
-        H = m[MEAS_H].reshape(3, 3)
-        x, y, z = m[MEAS_POS].tolist()
+        m, d, xs = self._meas.tolist(), self._diag.tolist(), self.x.tolist()
+        H = self._meas[MEAS_H].reshape(3, 3)
+        x, y, z = m[MEAS_POS]
         return [
             self.t,
             x,
             y,
             z,
-            *m[MEAS_VEL].tolist(),
+            *m[MEAS_VEL],
             *hover_euler_from_dcm(H).tolist(),
             *flight_euler_from_dcm(H).tolist(),
-            *m[MEAS_RATES].tolist(),
-            *(self.x[ROTORS] / RPM_TO_RAD_S).tolist(),
-            d[D["airspeed"]],
-            d[D["alpha"]],
-            d[D["beta"]],
-            d[D["cL"]],
-            d[D["cD"]],
+            *m[MEAS_RATES],
+            *[w / RPM_TO_RAD_S for w in xs[ROTORS]],
+            *[d[i] for i in _AERO_COLUMNS],
             math.atan2(z, math.hypot(x, y)),
             math.atan2(y, x),
-            d[D["tether_length"]],
-            d[D["distance"]],
-            d[D["tether_force"]],
-            d[D["reel_speed"]],
-            d[D["winch_torque"]],
-            d[D["winch_power"]],
-            float(self.x[WINCH_ENERGY]),
-            d[D["rotor_power"]],
-            d[D["ground_normal"]],
-            d[D["wind_x"]],
-            d[D["wind_y"]],
-            d[D["wind_z"]],
-            d[D["elongation"]],
-            d[D["tether_intact"]],
+            *[d[i] for i in _TETHER_COLUMNS],
+            xs[WINCH_ENERGY],
+            *[d[i] for i in _LAST_COLUMNS],
         ]
