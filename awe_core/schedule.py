@@ -79,4 +79,6 @@ class Schedule:
 
     def next_event(self, step: int) -> int:
         """The first step after ``step`` at which a controller runs."""
-        return min((step // p + 1) * p for p in (self.fsw, self.winch))
+        fsw, winch = self.fsw, self.winch  # (written out: it runs at every controller instant)
+        a, b = (step // fsw + 1) * fsw, (step // winch + 1) * winch
+        return a if a <= b else b

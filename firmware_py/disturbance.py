@@ -22,16 +22,19 @@ class DisturbanceObserver:
         self.time_constant = time_constant
         self.motor_lag = motor_lag
         self.estimate = np.zeros(3)  # in F
-        self.estimate_body = np.zeros(3)
-        self._body = [0.0, 0.0, 0.0]
+        self._body = [0.0, 0.0, 0.0]  # the estimate in B
         self.thrust = 0.0  # model of the delivered thrust [N]
 
     def reset(self, thrust: float) -> None:
         """Forget the estimate (e.g. on the pad, where the ground reaction is no disturbance)."""
         self.thrust = thrust
         self.estimate = np.zeros(3)
-        self.estimate_body = np.zeros(3)
         self._body = [0.0, 0.0, 0.0]
+
+    @property
+    def estimate_body(self) -> Array:
+        """The estimate in B [m/s^2]."""
+        return np.array(self._body)
 
     def update(
         self, acceleration: ArrayLike, H: ArrayLike, thrust_command: float, dt: float
@@ -51,7 +54,6 @@ class DisturbanceObserver:
         k = min(1.0, dt / self.time_constant)
         eb = [e + k * (r - e) for e, r in zip(self._body, residual, strict=True)]
         self._body = eb
-        self.estimate_body = np.array(eb)
         self.estimate = np.array(
             [
                 h00 * eb[0] + h10 * eb[1] + h20 * eb[2],
