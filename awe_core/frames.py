@@ -46,11 +46,24 @@ def rot_z(a: float) -> Array:
 def quat_to_dcm(q: ArrayLike) -> Array:
     """H_BF of the paper's eq. (rotation) for a unit quaternion [q1..q4], scalar first."""
     q1, q2, q3, q4 = map(float, q)  # (cheaper than an array's .tolist() for a tuple)
-    return 2.0 * np.array(
+    # the factor 2 on plain floats (exact, as numpy's product), one array at the end
+    return np.array(
         [
-            [q1 * q1 + q2 * q2 - 0.5, q2 * q3 + q1 * q4, q2 * q4 - q1 * q3],
-            [q2 * q3 - q1 * q4, q1 * q1 + q3 * q3 - 0.5, q3 * q4 + q1 * q2],
-            [q2 * q4 + q1 * q3, q3 * q4 - q1 * q2, q1 * q1 + q4 * q4 - 0.5],
+            [
+                2.0 * (q1 * q1 + q2 * q2 - 0.5),
+                2.0 * (q2 * q3 + q1 * q4),
+                2.0 * (q2 * q4 - q1 * q3),
+            ],
+            [
+                2.0 * (q2 * q3 - q1 * q4),
+                2.0 * (q1 * q1 + q3 * q3 - 0.5),
+                2.0 * (q3 * q4 + q1 * q2),
+            ],
+            [
+                2.0 * (q2 * q4 + q1 * q3),
+                2.0 * (q3 * q4 - q1 * q2),
+                2.0 * (q1 * q1 + q4 * q4 - 0.5),
+            ],
         ]
     )
 

@@ -112,17 +112,26 @@ class ControlAllocator:
         mx, my, mz = np.asarray(moment, dtype=float).tolist()
         surfaces = [0.0, 0.0, 0.0]
         if dynamic_pressure > 0.0:
-            rest = []
-            for i, (mi, gain) in enumerate(zip((mx, my, mz), self._surface_gain, strict=True)):
-                authority = dynamic_pressure * gain
-                surfaces[i] = max(-1.0, min(1.0, mi / authority))
-                rest.append(mi - surfaces[i] * authority)
-            mx, my, mz = rest
+            # per axis: the surface takes what it can, the rest is left to the rotors
+            gx, gy, gz = self._surface_gain
+            ax, ay, az = dynamic_pressure * gx, dynamic_pressure * gy, dynamic_pressure * gz
+            sx = max(-1.0, min(1.0, mx / ax))
+            sy = max(-1.0, min(1.0, my / ay))
+            sz = max(-1.0, min(1.0, mz / az))
+            surfaces = [sx, sy, sz]
+            mx, my, mz = mx - sx * ax, my - sy * ay, mz - sz * az
         if rotor_yaw_filter is not None:
             mz = rotor_yaw_filter(mz)
-        m_tilt = [r[0] * mx + r[1] * my for r in self._per_moment]
-        m_yaw = [r[2] * mz for r in self._per_moment]
-        m = [a + b for a, b in zip(m_tilt, m_yaw, strict=True)]
+        # w^2 of each rotor per moment, unrolled for the four rotors (this runs every step)
+        (r00, r01, r02), (r10, r11, r12), (r20, r21, r22), (r30, r31, r32) = self._per_moment
+        m_tilt = [
+            r00 * mx + r01 * my,
+            r10 * mx + r11 * my,
+            r20 * mx + r21 * my,
+            r30 * mx + r31 * my,
+        ]
+        m_yaw = [r02 * mz, r12 * mz, r22 * mz, r32 * mz]
+        m = [m_tilt[0] + m_yaw[0], m_tilt[1] + m_yaw[1], m_tilt[2] + m_yaw[2], m_tilt[3] + m_yaw[3]]
         scale = 1.0
         lo, hi = self._thrust_interval(m)
         if not lo <= thrust <= hi:
@@ -143,8 +152,13 @@ class ControlAllocator:
                 lo, hi = self._thrust_interval(m)
         u1 = min(max(thrust, lo), hi)
         w2_max = self.w2_max
+        a0, a1, a2, a3 = self._per_thrust
+        m0, m1, m2, m3 = m
         w2s = [
-            min(max(u1 * a + mj, 0.0), w2_max) for a, mj in zip(self._per_thrust, m, strict=True)
+            min(max(u1 * a0 + m0, 0.0), w2_max),
+            min(max(u1 * a1 + m1, 0.0), w2_max),
+            min(max(u1 * a2 + m2, 0.0), w2_max),
+            min(max(u1 * a3 + m3, 0.0), w2_max),
         ]
         return Allocation(np.sqrt(np.array(w2s)), np.array(surfaces), u1, scale)
 

@@ -17,14 +17,14 @@ class RateController:
     def __init__(self, inertia: ArrayLike, gain: float, max_rate: float) -> None:
         self.inertia = np.asarray(inertia, dtype=float)
         self._inertia = self.inertia.tolist()
-        self._inertia = self.inertia.tolist()
         self.gain = gain
         self.max_rate = max_rate
 
     def limit(self, rate_ref: ArrayLike) -> Array:
         """The reference clipped to the largest body rate [rad/s]."""
         m = self.max_rate
-        return np.array([min(max(w, -m), m) for w in np.asarray(rate_ref, dtype=float).tolist()])
+        p, q, r = np.asarray(rate_ref, dtype=float).tolist()
+        return np.array([min(max(p, -m), m), min(max(q, -m), m), min(max(r, -m), m)])
 
     def update(self, rate_ref: ArrayLike, rates: ArrayLike) -> Array:
         """Body moment [N m] for a (limited) body-rate reference and measurement [rad/s]."""
