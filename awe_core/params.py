@@ -319,6 +319,13 @@ class LowForce:
         3.0, "rad/s", "closed-loop natural frequency of the length loop", gt=0
     )
     damping_ratio: float = spec(1.0, "-", "closed-loop damping ratio of the length loop", gt=0)
+    max_reel_in_speed: float = spec(
+        22.0,
+        "m/s",
+        "reel-in speed bound: the speed command saturates here (no slack snatch); above the "
+        "drone's inward speed in hover, landing and free-flight reentry",
+        gt=0,
+    )
     rate_hz: float = spec(
         125.0,
         "Hz",
