@@ -99,8 +99,14 @@ def test_a_drone_slower_than_the_bound_is_followed_to_l_ref(params: Params) -> N
 
 def test_a_drone_faster_than_the_bound_piles_up_slack_at_the_bound(params: Params) -> None:
     """Drone flying inwards 2 m/s faster than the bound for 10 s, then stopping: the winch reels in
-    at the bound (the slack grows by about 2 m/s) and takes the slack up once the drone stops."""
-    bound = params.low_force.max_reel_in_speed
+    at the bound (the slack grows by about 2 m/s) and takes the slack up once the drone stops.
+
+    The bound is 10 m/s here: there the spin-up stays inside the drive's power limit
+    (k_d v^2 / r_w = 4.7 kW < 5 kW), so the speed loop's lag is its first-order one."""
+    bound = 10.0
+    params = dataclasses.replace(
+        params, low_force=dataclasses.replace(params.low_force, max_reel_in_speed=bound)
+    )
     extra = params.low_force.extra_length
     run = fly(params, 300.0, 300.0 + extra, lambda t: -(bound + 2.0) if t < 10.0 else 0.0, 30.0)
     assert -run["v"].min() <= bound * (1.0 + 1e-3)

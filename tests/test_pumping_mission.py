@@ -101,3 +101,15 @@ def test_reentry_is_flown_as_its_strategy_says(mission_run):
             assert cycle["reentry_max_elevation_rad"] > np.radians(60)
         else:
             assert abs(cycle["reentry_azimuth_swept_rad"]) < np.radians(90)
+
+
+def test_the_low_force_winch_reels_in_within_its_bound_and_never_snatches(mission_run):
+    """Wherever the winch is in low force (hover, landing glide, free-flight reentry) it reels in
+    no faster than low_force.max_reel_in_speed, and the tether never pulls beyond the generation
+    law's upper force limit (before the bound, the climb-descend landing glide reeled 115 m of
+    slack in at 46.8 m/s and snatched the tether taut at 1202 N)."""
+    _, _, log = mission_run
+    params = make_params()
+    low_force = log["winch_mode"] == WinchMode.LOW_FORCE
+    assert -log["reel_speed"][low_force].min() <= params.low_force.max_reel_in_speed * 1.001
+    assert log["tether_force"][low_force].max() < params.winch_control.max_force
