@@ -349,12 +349,15 @@ class FlightSoftware:
         else:
             qbar = dynamic_pressure(self.params.environment.air_density, state.airspeed)
             mean_speed = sum(self._rotor_speeds) / 4.0
-            crosswind = self.mode == FlightMode.FREE_FLIGHT
+            # free flight and the back transition keep the thrust: raised to make room for the
+            # moments it would push the drone along the nose (out of 30 m/s taut flight the
+            # pitch-up ran the rotors at 2.9 g and zoomed the drone up 120-170 m)
+            keep_thrust = self.mode in (FlightMode.FREE_FLIGHT, FlightMode.TRANSITION_BACK)
             alloc = self.allocator.allocate(
                 thrust,
                 moment,
                 qbar,
-                move_thrust=not crosswind,
+                move_thrust=not keep_thrust,
                 rotor_yaw_filter=lambda m: self.yaw_shaper.shape(m, mean_speed),
             )
             rotor_speeds, surfaces = alloc.rotor_speeds, alloc.surfaces

@@ -104,8 +104,9 @@ class ControlAllocator:
 
         Priority when the rotors saturate: roll and pitch moments (about x_B, y_B) first, then the
         thrust, then the moment about z_B (which rotors make only through their drag torque).
-        With ``move_thrust`` False (crosswind flight, where rotor thrust along the nose would
-        accelerate the drone) the thrust is kept and the tilt moments give way instead.
+        With ``move_thrust`` False (crosswind flight and the back transition, where rotor thrust
+        along the nose would accelerate the drone) the thrust is kept and the tilt moments give
+        way instead.
         ``rotor_yaw_filter`` shapes the z_B moment left to the rotors (after the surfaces' share).
         Written on plain floats: it runs every flight-software step.
         """

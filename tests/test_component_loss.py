@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from firmware_py.modes import FlightMode
 from tests.conftest import make_params
 from tools.closed_loop import run_in_process
 from tools.missions.pumping import PumpingMission
@@ -42,6 +43,10 @@ LOCKSTEP_END = 49.0  # s: the lockstep run's --max-time, 4 s after the abort
 #: docs/reliability.md: winch 112 s, supervisor 41 s.
 WINCH_LANDING_BOUND = 150.0
 SUPERVISOR_LANDING_BOUND = 60.0
+#: The transition to hover out of traction: largest climb above its start [m] and fastest
+#: descent [m/s] (measured 20 m and 14.7-15.8 m/s).
+ZOOM_BOUND = 30.0
+DIVE_BOUND = 20.0
 
 
 def phase_at(summary: dict, t: float) -> str:
@@ -50,6 +55,17 @@ def phase_at(summary: dict, t: float) -> str:
         if p["start_s"] < t <= (p["end_s"] if p["end_s"] is not None else math.inf):
             return p["name"]
     raise AssertionError(f"no phase at t = {t}")
+
+
+def assert_no_zoom(log: dict) -> None:
+    """The transition to hover out of 30 m/s taut flight (flight mode TRANSITION_BACK) climbs at
+    most ZOOM_BOUND above its start and dives no faster than DIVE_BOUND. Before the back
+    transition kept its thrust in the allocator, these flights zoomed up 118-167 m and dived at
+    35-41 m/s (docs/reliability.md)."""
+    back = log["mode"] == FlightMode.TRANSITION_BACK
+    start = int(np.argmax(back))
+    assert back.any() and log["z"][back].max() - log["z"][start] < ZOOM_BOUND
+    assert -log["vz"][back].min() < DIVE_BOUND
 
 
 def in_process(out: Path, max_time: float, *overrides: str) -> dict:
@@ -92,6 +108,7 @@ def test_winch_killed_in_traction_the_drone_lands_and_the_tether_holds(winch_kil
     hold = params.failsafe.winch_hold_force * params.winch.radius
     after = log["t"] >= KILL_WINCH
     assert np.abs(log["winch_torque"][after]).max() <= hold + 1e-6
+    assert_no_zoom(log)
 
 
 def test_winch_killed_in_lockstep_the_drive_and_the_supervisor_carry_on(
@@ -158,6 +175,7 @@ def test_supervisor_killed_in_traction_the_vehicle_holds_transitions_and_lands(t
     assert log["landed"][-1] == 1.0  # and disarmed: the rotors stopped
     assert all(log[f"rotor{i}_cmd_rpm"][-1] == 0.0 for i in range(1, 5))
     assert log["z"][-1] < 1.0 and math.hypot(log["x"][-1], log["y"][-1]) > 20.0  # on the spot
+    assert_no_zoom(log)
 
 
 def test_supervisor_killed_the_flight_software_lands_and_the_run_ends(tmp_path):
