@@ -26,7 +26,7 @@ from firmware_py.vehicle_state import VehicleState
 from links.ground import (
     AWE_START_GENERATION,
     AWE_STOP_GENERATION,
-    PHASE_SUB_MODE_BASE,
+    PHASE_MODE_TAG,
     PX4_HOLD,
     PX4_LAND,
     PX4_MISSION,
@@ -107,11 +107,18 @@ class Commander:
             return self.set_mode(int(p[1]), int(p[2]), state)
         return None
 
-    def set_mode(self, main: int, sub: int, state: VehicleState) -> Answer:
-        """A PX4 mode request (DO_SET_MODE or SET_MODE)."""
+    def set_mode(self, main: int, sub: int, state: VehicleState, tag: int = 0) -> Answer:
+        """A PX4 mode request (DO_SET_MODE or SET_MODE); ``tag``: the low 16 bits of SET_MODE's
+        custom_mode, which name one of the vehicle's shown-only modes (links.ground)."""
         mode = (main, sub)
+        if tag >= PHASE_MODE_TAG:
+            return _denied("AWE phases: start power generation instead")
+        if tag:
+            return _denied("that mode is entered by the vehicle, not selectable")
         if self._generating() and mode in (PX4_HOLD, PX4_TAKEOFF):
             return _denied("Power generation runs: Land or Return stops it")
+        if self._generating() and mode == PX4_MISSION:
+            return ACCEPTED  # power generation is what Mission shows: already in it
         if mode == PX4_HOLD:
             if self.fsw.landed:
                 return ACCEPTED  # holding on the pad: nothing to do
@@ -130,8 +137,6 @@ class Commander:
             if self.mission is None:
                 return _denied("Mission: not offered by this vehicle")
             return self.mission.start(state)
-        if main == 4 and sub >= PHASE_SUB_MODE_BASE:
-            return _denied("AWE phases: start power generation instead")
         return _denied(f"mode {main}.{sub} is not offered by this vehicle")
 
     def generation_command(self, command: int, p: tuple[float, ...]) -> Answer:

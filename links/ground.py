@@ -34,7 +34,8 @@ PX4_HOLD = (4, 3)
 PX4_MISSION = (4, 4)
 PX4_RTL = (4, 5)
 PX4_LAND = (4, 6)
-#: FlightMode -> (PX4 main mode, sub mode); AWE modes use AUTO's external sub modes 11-14.
+#: FlightMode -> (PX4 main mode, sub mode) on the supervisor link; AWE modes use AUTO's external
+#: sub modes 11-14. The ground tools see them otherwise (tool_custom_mode).
 PX4_MODES: dict[FlightMode, tuple[int, int]] = {
     FlightMode.IDLE: (4, 1),  # AUTO.READY
     FlightMode.HOVER: PX4_HOLD,  # AUTO.LOITER
@@ -57,24 +58,49 @@ VTOL_STATES = {
 }
 
 
-#: While the supervisor runs a power generation, the ground tools see its phase as the mode:
-#: PX4 main mode AUTO, sub mode PHASE_SUB_MODE_BASE + phase (groundstation.supervisor.Phase), named
-#: in AVAILABLE_MODES. The supervisor link keeps the flight modes (the supervisor reads them).
-PHASE_SUB_MODE_BASE = 20
-
-
 def px4_custom_mode(main: int, sub: int) -> int:
     """HEARTBEAT.custom_mode of a PX4 (main, sub) mode."""
     return (main << 16) | (sub << 24)
 
 
 def custom_mode(mode: FlightMode) -> int:
+    """The flight mode as the supervisor link carries it (the supervisor reads it)."""
     return px4_custom_mode(*PX4_MODES[mode])
 
 
+#: The ground tools' link shows every mode as a PX4 mode the tools know, because pymavlink (and so
+#: MAVProxy), MAVSDK and QGroundControl's PX4 plugin name a PX4 mode by its main and sub mode alone
+#: and call any other pair unknown. The vehicle's own modes are told apart in custom_mode's low 16
+#: bits, which PX4 reserves and leaves zero (px4_custom_mode.reserved); AVAILABLE_MODES (MAVLink's
+#: standard-modes protocol) names each full value. So MAVProxy shows MISSION where a tool that
+#: knows the protocol shows "AWE Traction".
+_TAG_MASK = 0xFFFF
+#: Low-16-bit tag of the phase modes: PHASE_MODE_TAG + phase (groundstation.supervisor.Phase).
+PHASE_MODE_TAG = 0x0100
+_TOOL_MODES: dict[FlightMode, int] = {
+    FlightMode.IDLE: px4_custom_mode(*PX4_HOLD) | 0x0001,  # "Ready", shown as Hold: PX4's pad mode
+    FlightMode.HOVER: px4_custom_mode(*PX4_HOLD),
+    FlightMode.LAND: px4_custom_mode(*PX4_LAND),
+    FlightMode.TRANSITION_FORWARD: px4_custom_mode(*PX4_MISSION) | 0x0011,
+    FlightMode.FREE_FLIGHT: px4_custom_mode(*PX4_MISSION) | 0x0012,
+    FlightMode.TRANSITION_BACK: px4_custom_mode(*PX4_MISSION) | 0x0013,
+    FlightMode.TETHERED: px4_custom_mode(*PX4_MISSION) | 0x0014,
+}
+
+
+def tool_custom_mode(mode: FlightMode) -> int:
+    """The ground tools' custom mode of a flight mode (no power generation running)."""
+    return _TOOL_MODES[mode]
+
+
 def phase_custom_mode(phase: int) -> int:
-    """The ground tools' custom mode while the supervisor is in ``phase``."""
-    return px4_custom_mode(4, PHASE_SUB_MODE_BASE + int(phase))
+    """The ground tools' custom mode while the supervisor is in ``phase``: Mission, tagged."""
+    return px4_custom_mode(*PX4_MISSION) | (PHASE_MODE_TAG + int(phase))
+
+
+def split_custom_mode(custom: int) -> tuple[int, int, int]:
+    """(PX4 main mode, sub mode, the vehicle's low-16-bit tag) of a custom_mode."""
+    return (custom >> 16) & 0xFF, (custom >> 24) & 0xFF, custom & _TAG_MASK
 
 
 @dataclass(frozen=True, slots=True)
@@ -88,8 +114,8 @@ class ModeName:
 
 
 def available_modes(phases: dict[int, str]) -> tuple[ModeName, ...]:
-    """Every mode the vehicle can show, named for the ground tools: the PX4 modes a user may ask
-    for, the flight modes the supervisor commands, and one per AWE phase (``phases``: number ->
+    """Every mode the vehicle shows the ground tools, named: the PX4 modes a user may ask for, the
+    flight modes the supervisor commands, and one per AWE phase (``phases``: number ->
     name, groundstation.supervisor.Phase)."""
     # standard-mode numbers (MAV_STANDARD_MODE): POSITION_HOLD 1, SAFE_RECOVERY 5, MISSION 6,
     # LAND 7, TAKEOFF 8 (the development dialect has the enum; common does not)
@@ -99,11 +125,11 @@ def available_modes(phases: dict[int, str]) -> tuple[ModeName, ...]:
         ModeName(px4_custom_mode(*PX4_MISSION), "Mission", 6, True),
         ModeName(px4_custom_mode(*PX4_RTL), "Return", 5, True),
         ModeName(px4_custom_mode(*PX4_LAND), "Land", 7, True),
-        ModeName(custom_mode(FlightMode.IDLE), "Ready"),
-        ModeName(custom_mode(FlightMode.TRANSITION_FORWARD), "Transition to flight"),
-        ModeName(custom_mode(FlightMode.FREE_FLIGHT), "Free flight"),
-        ModeName(custom_mode(FlightMode.TRANSITION_BACK), "Transition to hover"),
-        ModeName(custom_mode(FlightMode.TETHERED), "Tethered flight"),
+        ModeName(tool_custom_mode(FlightMode.IDLE), "Ready"),
+        ModeName(tool_custom_mode(FlightMode.TRANSITION_FORWARD), "Transition to flight"),
+        ModeName(tool_custom_mode(FlightMode.FREE_FLIGHT), "Free flight"),
+        ModeName(tool_custom_mode(FlightMode.TRANSITION_BACK), "Transition to hover"),
+        ModeName(tool_custom_mode(FlightMode.TETHERED), "Tethered flight"),
     ]
     for number, name in sorted(phases.items()):
         words = name.replace("_", " ").capitalize()

@@ -11,7 +11,15 @@ import math
 
 from pymavlink.dialects.v20 import common as mavlink
 
-from links.ground import AWE_START_GENERATION, AWE_STOP_GENERATION
+from groundstation.supervisor import Phase
+from links.ground import (
+    AWE_START_GENERATION,
+    AWE_STOP_GENERATION,
+    phase_custom_mode,
+    px4_custom_mode,
+    tool_custom_mode,
+)
+from firmware_py.modes import FlightMode
 from tools.stack.testing import receive
 
 OK = mavlink.MAV_RESULT_ACCEPTED
@@ -20,9 +28,9 @@ UNSUPPORTED = mavlink.MAV_RESULT_UNSUPPORTED
 NAN = math.nan
 C = mavlink
 AVAILABLE_MODES = 435
-HOLD, LAND, RTL, PHASE_TRACTION, STABILIZED = (4, 3), (4, 6), (4, 5), (4, 25), (7, 0)
+HOLD, LAND, RTL, STABILIZED = (4, 3), (4, 6), (4, 5), (7, 0)
 
-# (what, command or ("SET_MODE", main, sub), params 1-7, expected result), in this order
+# (what, command or ("SET_MODE", custom_mode), params 1-7, expected result), in this order
 TABLE = [
     ("REQUEST_MESSAGE AUTOPILOT_VERSION", C.MAV_CMD_REQUEST_MESSAGE, (148,), OK),
     ("REQUEST_MESSAGE of an unknown message", C.MAV_CMD_REQUEST_MESSAGE, (60000,), UNSUPPORTED),
@@ -41,9 +49,10 @@ TABLE = [
         UNSUPPORTED,
     ),
     ("GET_HOME_POSITION", C.MAV_CMD_GET_HOME_POSITION, (), OK),
-    ("SET_MODE Hold on the pad", ("SET_MODE", *HOLD), (), OK),
-    ("SET_MODE an AWE phase", ("SET_MODE", *PHASE_TRACTION), (), DENIED),
-    ("SET_MODE Stabilized", ("SET_MODE", *STABILIZED), (), DENIED),
+    ("SET_MODE Hold on the pad", ("SET_MODE", px4_custom_mode(*HOLD)), (), OK),
+    ("SET_MODE an AWE phase", ("SET_MODE", phase_custom_mode(Phase.TRACTION)), (), DENIED),
+    ("SET_MODE Ready (shown only)", ("SET_MODE", tool_custom_mode(FlightMode.IDLE)), (), DENIED),
+    ("SET_MODE Stabilized", ("SET_MODE", px4_custom_mode(*STABILIZED)), (), DENIED),
     ("DO_SET_MODE Land on the pad", C.MAV_CMD_DO_SET_MODE, (1, *LAND), DENIED),
     ("DO_SET_MODE Return on the pad", C.MAV_CMD_DO_SET_MODE, (1, *RTL), DENIED),
     ("DO_SET_MODE Mission without a mission", C.MAV_CMD_DO_SET_MODE, (1, 4, 4), DENIED),
@@ -66,8 +75,7 @@ TABLE = [
 def ask(conn, request, params: tuple) -> int:
     """Send one row's request; the result of the COMMAND_ACK that answers it."""
     if isinstance(request, tuple):  # the SET_MODE message: answered as DO_SET_MODE (as PX4)
-        _, main, sub = request
-        custom = (main << 16) | (sub << 24)
+        _, custom = request
         conn.mav.set_mode_send(1, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, custom)
         command = mavlink.MAV_CMD_DO_SET_MODE
     else:

@@ -81,7 +81,10 @@ def test_a_ground_station_starts_power_generation_and_returns_it_from_traction(a
     while disarmed and when already running), see the phases and the tether telemetry, Hold refused
     while it runs, Return from taut-tether flight: the supervisor lands the drone on the pad."""
     from groundstation.supervisor import Phase
-    from links.ground import AWE_START_GENERATION, phase_custom_mode
+    from pymavlink import mavutil
+
+    from firmware_py.modes import FlightMode
+    from links.ground import AWE_START_GENERATION, phase_custom_mode, tool_custom_mode
 
     gcs = awe_stack.client
     request = mavlink.MAV_CMD_REQUEST_MESSAGE
@@ -100,7 +103,8 @@ def test_a_ground_station_starts_power_generation_and_returns_it_from_traction(a
     assert command(gcs, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED
     assert command(gcs, AWE_START_GENERATION, 1, 0) == mavlink.MAV_RESULT_ACCEPTED
     assert command(gcs, AWE_START_GENERATION, 1, 0) == mavlink.MAV_RESULT_DENIED  # running
-    heartbeat_where(gcs, lambda m: m.custom_mode == traction, 120)
+    shown = heartbeat_where(gcs, lambda m: m.custom_mode == traction, 120)
+    assert mavutil.mode_string_v10(shown) == "MISSION"  # what MAVProxy shows: a name it knows
     assert receive(gcs, "CURRENT_MODE", 5).custom_mode == traction
     pull = receive(gcs, "NAMED_VALUE_FLOAT", 10, where=lambda m: m.name == "TETHER_F")
     assert pull.value > 50.0  # N: the tether pulls in traction
@@ -112,5 +116,5 @@ def test_a_ground_station_starts_power_generation_and_returns_it_from_traction(a
     receive(gcs, "EXTENDED_SYS_STATE", 10, where=lambda m: m.landed_state == on_ground)
     position = receive(gcs, "LOCAL_POSITION_NED", 5)
     assert math.hypot(position.x, position.y) < 2.0  # on the pad
-    ready = (4 << 16) | (1 << 24)
+    ready = tool_custom_mode(FlightMode.IDLE)
     heartbeat_where(gcs, lambda m: m.custom_mode == ready, 10)  # generation over: flight mode

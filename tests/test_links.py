@@ -19,9 +19,11 @@ from links.ground import (
     DroneCommand,
     DroneTelemetry,
     TelemetryAssembler,
+    available_modes,
     command_from_params,
     custom_mode,
     flight_mode,
+    split_custom_mode,
     telemetry_messages,
 )
 from links.hil import (
@@ -158,6 +160,27 @@ def test_every_flight_mode_has_its_own_custom_mode():
         assert flight_mode(custom_mode(m)) == m
     with pytest.raises(ValueError):
         flight_mode(12345)
+
+
+def test_every_mode_the_tools_see_has_a_px4_name_and_its_own_value():
+    """pymavlink names a PX4 mode from main and sub mode alone (as MAVProxy, MAVSDK and
+    QGroundControl's PX4 plugin do): every mode shown must be one it knows, never UNKNOWN, and the
+    standard-modes names must still tell each apart."""
+    from pymavlink import mavutil
+
+    from groundstation.supervisor import Phase
+
+    modes = available_modes({int(p): p.name for p in Phase})
+    assert len({m.custom_mode for m in modes}) == len(modes) == 10 + len(Phase)
+    assert len({m.name for m in modes}) == len(modes)
+    for m in modes:
+        shown = mavutil.interpret_px4_mode(0, m.custom_mode)
+        assert shown in ("TAKEOFF", "LOITER", "MISSION", "RTL", "LAND"), (m.name, shown)
+        main, sub, tag = split_custom_mode(m.custom_mode)
+        assert m.selectable == (tag == 0)  # the five a user asks for are the plain PX4 modes
+        assert m.custom_mode == (main << 16) | (sub << 24) | tag
+    traction = next(m for m in modes if m.name == "AWE Traction")
+    assert mavutil.interpret_px4_mode(0, traction.custom_mode) == "MISSION"
 
 
 def test_commands_survive_command_long_and_bad_ones_are_refused():

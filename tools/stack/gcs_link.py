@@ -46,10 +46,11 @@ from groundstation.supervisor import Phase
 from links.ground import (
     PX4_MISSION,
     available_modes,
-    custom_mode,
     extended_sys_state,
     phase_custom_mode,
     px4_custom_mode,
+    split_custom_mode,
+    tool_custom_mode,
     vehicle_heartbeat,
 )
 from links.hil import HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG
@@ -273,13 +274,14 @@ class GroundToolLink:
 
     def custom_mode(self) -> int:
         """The mode the tools see: the supervisor's phase while a power generation runs, else
-        PX4's AUTO.MISSION while Mission mode flies the uploaded mission, else the flight mode."""
+        PX4's AUTO.MISSION while Mission mode flies the uploaded mission, else the flight mode
+        (links.ground.tool_custom_mode: each shown as a PX4 mode the tools can name)."""
         phase = None if self.generation is None else self.generation.phase
         if phase is not None:
             return phase_custom_mode(phase)
         if self.plan.mode_active:
             return px4_custom_mode(*PX4_MISSION)
-        return custom_mode(self.node.telemetry.mode)
+        return tool_custom_mode(self.node.telemetry.mode)
 
     def message(self, name: str) -> mavlink.MAVLink_message:
         """The message ``name`` now (any of DEFAULT_RATES and AUTOPILOT_VERSION)."""
@@ -397,9 +399,9 @@ class GroundToolLink:
             self._send_mission(self.missions.handle(m, ep, time.monotonic()))
         elif kind == "SET_MODE" and m.target_system == self.system_id:
             if self.commander is not None and self.node.state is not None:
-                cm = m.custom_mode
-                mode = ((cm >> 16) & 0xFF, cm >> 24)
-                answer = self.commander.set_mode(*mode, self.node.state)
+                main, sub, tag = split_custom_mode(m.custom_mode)
+                mode = (main, sub)
+                answer = self.commander.set_mode(main, sub, self.node.state, tag)
                 if answer[0] == mavlink.MAV_RESULT_ACCEPTED and mode != PX4_MISSION:
                     self._leave_mission()
                 # as PX4: the message is answered as the command DO_SET_MODE, to its sender
