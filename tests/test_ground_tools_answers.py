@@ -11,6 +11,7 @@ import math
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from firmware_py.modes import FlightMode
 from groundstation.supervisor import Phase
 from links.ground import (
     AWE_START_GENERATION,
@@ -19,7 +20,6 @@ from links.ground import (
     px4_custom_mode,
     tool_custom_mode,
 )
-from firmware_py.modes import FlightMode
 from tools.stack.testing import receive
 
 OK = mavlink.MAV_RESULT_ACCEPTED

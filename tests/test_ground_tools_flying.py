@@ -80,10 +80,10 @@ def test_a_ground_station_starts_power_generation_and_returns_it_from_traction(a
     """awe-sitl up: the AWE phases are named modes; start power generation from the pad (refused
     while disarmed and when already running), see the phases and the tether telemetry, Hold refused
     while it runs, Return from taut-tether flight: the supervisor lands the drone on the pad."""
-    from groundstation.supervisor import Phase
     from pymavlink import mavutil
 
     from firmware_py.modes import FlightMode
+    from groundstation.supervisor import Phase
     from links.ground import AWE_START_GENERATION, phase_custom_mode, tool_custom_mode
 
     gcs = awe_stack.client
