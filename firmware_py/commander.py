@@ -73,6 +73,7 @@ class Commander:
         self.takeoff_height = params.supervisor.takeoff_altitude
         self.pending_takeoff: float | None = None  # asked while disarmed: climbs when armed
         self.returning = False
+        self._climb: object | None = None  # the take-off's set-point while it climbs (Takeoff)
 
     def _hovering(self) -> bool:
         return self.fsw.mode in (FlightMode.HOVER, FlightMode.LAND)
@@ -159,7 +160,7 @@ class Commander:
             return _denied("Arming refused: not on the ground")
         fsw.arm()
         if self.pending_takeoff is not None:
-            fsw.takeoff(state, self.pending_takeoff)
+            self._take_off(state, self.pending_takeoff)
             self.pending_takeoff = None
         return mavlink.MAV_RESULT_ACCEPTED, "Armed"
 
@@ -181,8 +182,12 @@ class Commander:
         if not self.fsw.armed:  # QGroundControl asks for take-off first, then arms
             self.pending_takeoff = height
             return mavlink.MAV_RESULT_ACCEPTED, f"Takeoff to {height:.0f} m on arming"
-        self.fsw.takeoff(state, height)
+        self._take_off(state, height)
         return mavlink.MAV_RESULT_ACCEPTED, f"Taking off to {height:.0f} m"
+
+    def _take_off(self, state: VehicleState, height: float) -> None:
+        self.fsw.takeoff(state, height)
+        self._climb = self.fsw.setpoint
 
     def land(self, state: VehicleState) -> Answer:
         if self._generating():
@@ -209,8 +214,27 @@ class Commander:
 
     # --- every step -------------------------------------------------------------------------
 
+    def shown_mode(self) -> tuple[int, int] | None:
+        """The PX4 mode a user's request put the vehicle in, while it lasts: Takeoff until the
+        climb ends, Return until the landing starts; None: the flight mode says what it does."""
+        if self.returning:
+            return PX4_RTL
+        if self._climb is not None and not self._climb_taken_over():
+            return PX4_TAKEOFF
+        return None
+
+    def _climb_taken_over(self) -> bool:
+        """Another request has replaced the take-off's set-point (or mode)."""
+        return self.fsw.mode != FlightMode.HOVER or self.fsw.setpoint is not self._climb
+
     def step(self, state: VehicleState) -> str | None:
-        """Advance the return-to-launch sequence; returns a message when it lands."""
+        """Advance the take-off and return-to-launch sequences; returns a message when the return
+        lands."""
+        # the take-off is over within 0.5 m of its height (PX4's Takeoff then holds)
+        if self._climb is not None and (
+            self._climb_taken_over() or state.position[2] > self.fsw.setpoint.position[2] - 0.5
+        ):
+            self._climb = None
         if not self.returning:
             return None
         if self.fsw.mode != FlightMode.HOVER:

@@ -1,8 +1,8 @@
 """The flight software's link failsafes, pure: link monitors with timeouts, and what the vehicle
 does when the supervisor or the ground tools fall silent (docs/reliability.md).
 
-Supervisor lost (no supervisor message for failsafe.supervisor_timeout, or the process gave up
-waiting for it in lockstep):
+Supervisor lost (no supervisor message for failsafe.supervisor_timeout of simulated time, and of
+wall-clock time where the process gives it, or the process gave up waiting for it in lockstep):
 
 1. HOLD: keep the flight mode as it is (taut-tether flight keeps its figure of eight, a hover
    keeps its point; no new manoeuvre) for failsafe.supervisor_land_delay [s, simulated];
@@ -43,16 +43,20 @@ FORWARD_MODES = frozenset(
 
 class LinkMonitor:
     """Silence detector for one link: lost once it was heard and then silent ``timeout`` [s] (or
-    declared lost by the caller, e.g. a lockstep wait that gave up)."""
+    declared lost by the caller, e.g. a lockstep wait that gave up). Given a second clock (the
+    wall clock of a process paced at K times real time), the silence must last ``timeout`` on
+    both, so that a short stall at K > 1 is not taken for a loss."""
 
     def __init__(self, timeout: float) -> None:
         self.timeout = timeout
         self.last: float | None = None  # time [s] of the last message
+        self.last_wall: float | None = None  # its wall-clock time [s], when given
         self._declared = False
 
-    def heard(self, t: float) -> None:
-        """A message arrived at time ``t`` [s]."""
+    def heard(self, t: float, wall: float | None = None) -> None:
+        """A message arrived at time ``t`` [s] (wall clock ``wall`` [s], if it counts too)."""
         self.last = t
+        self.last_wall = wall
         self._declared = False
 
     def declare_lost(self) -> None:
@@ -62,11 +66,16 @@ class LinkMonitor:
     def seen(self) -> bool:
         return self.last is not None
 
-    def lost(self, t: float) -> bool:
+    def lost(self, t: float, wall: float | None = None) -> bool:
         """The link is lost at time ``t`` [s] (never before it was first heard)."""
         if self.last is None:
             return False
-        return self._declared or t - self.last > self.timeout
+        if self._declared:
+            return True
+        silent = t - self.last > self.timeout
+        if silent and wall is not None and self.last_wall is not None:
+            silent = wall - self.last_wall > self.timeout
+        return silent
 
 
 class Step(Enum):
@@ -180,15 +189,18 @@ class LinkFailsafe:
 
     def update(self, t: float, wall: float, v: VehicleView) -> FailsafeOutput:
         """``t``: simulated time [s] (the supervisor monitor's clock and the hold delay);
-        ``wall``: the wall clock [s] (the ground-tool monitor's)."""
+        ``wall``: the wall clock [s] (the ground-tool monitor's, and the supervisor monitor's
+        second clock when it was heard with one)."""
         out = FailsafeOutput()
-        self._update_supervisor(t, v, out)
+        self._update_supervisor(t, wall, v, out)
         self._update_ground(wall, v, out)
         return out
 
-    def _update_supervisor(self, t: float, v: VehicleView, out: FailsafeOutput) -> None:
+    def _update_supervisor(
+        self, t: float, wall: float, v: VehicleView, out: FailsafeOutput
+    ) -> None:
         seq = self.supervisor_landing
-        lost = self.supervisor.lost(t)
+        lost = self.supervisor.lost(t, wall)
         if self._hold_until is not None:
             if not lost:
                 self._hold_until = None

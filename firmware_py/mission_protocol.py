@@ -6,8 +6,9 @@ channel); the link only moves them.
 Follows mavlink.io's mission protocol and PX4 where the protocol leaves a choice:
 
 - Upload: MISSION_COUNT -> MISSION_REQUEST_INT for each seq -> MISSION_ITEM_INT (or the legacy
-  MISSION_ITEM) -> MISSION_ACK. An item request unanswered for ITEM_TIMEOUT is sent again, at most
-  MAX_RETRIES times; then the upload is cancelled (MISSION_ACK OPERATION_CANCELLED). An item out of
+  MISSION_ITEM) -> MISSION_ACK. An item request unanswered for ITEM_TIMEOUT is sent again, until
+  no expected item has come for UPLOAD_TIMEOUT (PX4's retry and protocol timeouts); then the upload
+  is cancelled (MISSION_ACK OPERATION_CANCELLED). An item out of
   sequence is dropped and the expected one asked for again; one past the announced count ends the
   upload with INVALID_SEQUENCE. Any error ends the upload and keeps the old mission. A resent last
   item (the tool missed our ACK) gets the ACK again. MISSION_COUNT 0 clears.
@@ -36,10 +37,13 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from firmware_py.mission_items import MissionItem, check_item
 
-ITEM_TIMEOUT = 0.25  # s before an item request is sent again (mavlink.io: mission items)
+ITEM_TIMEOUT = 0.25  # s before an item request is sent again (mavlink.io: mission items; PX4)
 DEFAULT_TIMEOUT = 1.5  # s (mavlink.io: other messages)
 MAX_RETRIES = 5
 DOWNLOAD_TIMEOUT = MAX_RETRIES * DEFAULT_TIMEOUT  # s a tool may be silent during its download
+#: s without the expected item before an upload is cancelled (PX4's mission protocol timeout: a
+#: tool on a loaded machine, MAVProxy among them, may take well over a second per item)
+UPLOAD_TIMEOUT = 5.0
 MAX_ITEMS = 500
 
 Outgoing = tuple[Hashable | None, mavlink.MAVLink_message]  # (channel, message); None: every one
@@ -91,7 +95,7 @@ class _Transfer:
     mission_type: int = MISSION
     received: list[MissionItem] = field(default_factory=list)  # upload
     sent_at: float = 0.0  # upload: time of the last item request
-    retries: int = 0
+    progress_at: float = 0.0  # upload: time of the count or of the last expected item
     heard_at: float = 0.0  # time of the partner's last message
 
 
@@ -140,8 +144,8 @@ class MissionProtocol:
         return []
 
     def update(self, now: float) -> list[Outgoing]:
-        """Timeouts: ask again for an upload's item, cancel an upload after MAX_RETRIES, forget a
-        download whose tool went silent."""
+        """Timeouts: ask again for an upload's item, cancel an upload that made no progress for
+        UPLOAD_TIMEOUT, forget a download whose tool went silent."""
         t = self.transfer
         if t is None:
             return []
@@ -151,13 +155,12 @@ class MissionProtocol:
             return []
         if now - t.sent_at <= ITEM_TIMEOUT:
             return []
-        if t.retries >= MAX_RETRIES:
+        if now - t.progress_at > UPLOAD_TIMEOUT:
             self.transfer = None
             return [
                 (t.channel, self._ack(t.partner, mavlink.MAV_MISSION_OPERATION_CANCELLED)),
                 (t.channel, _statustext("Mission upload timed out", mavlink.MAV_SEVERITY_WARNING)),
             ]
-        t.retries += 1
         return [(t.channel, self._ask(t, now))]
 
     # --- current item ---------------------------------------------------------------------------
@@ -202,7 +205,7 @@ class MissionProtocol:
             self.transfer = None
             self.plan.replace(())
             return [(channel, self._ack(partner, mavlink.MAV_MISSION_ACCEPTED))]
-        t = _Transfer(True, partner, channel, count, heard_at=now)
+        t = _Transfer(True, partner, channel, count, progress_at=now, heard_at=now)
         self.transfer = t
         return [(channel, self._ask(t, now))]
 
@@ -227,7 +230,7 @@ class MissionProtocol:
             return self._refuse(partner, channel, code, f"Mission item {m.seq}: {reason}")
         t.received.append(item)
         if len(t.received) < t.count:
-            t.retries = 0
+            t.progress_at = now
             return [(channel, self._ask(t, now))]
         self.transfer = None
         self.plan.replace(tuple(t.received))

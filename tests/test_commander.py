@@ -110,3 +110,33 @@ def test_return_to_launch_flies_above_the_pad_then_lands():
     assert cmd.step(above) is not None
     assert fsw.mode == FlightMode.LAND
     assert fsw.setpoint.position[:2].tolist() == [0.0, 0.0]
+
+
+def test_the_shown_mode_is_takeoff_while_it_climbs_and_return_until_the_landing():
+    cmd, fsw = on_pad()
+    assert cmd.shown_mode() is None  # the flight mode tells
+    ground = state()
+    assert cmd.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, params7(1), ground)[0] == OK
+    assert (
+        cmd.command(mavlink.MAV_CMD_NAV_TAKEOFF, params7(0, 0, 0, NAN, 0, 0, NAN), ground)[0] == OK
+    )
+    fsw.landed = False
+    height = PARAMS.supervisor.takeoff_altitude
+    assert cmd.step(state((0.0, 0.0, height - 0.6))) is None and cmd.shown_mode() == (4, 2)
+    cmd.step(state((0.0, 0.0, height - 0.4)))
+    assert cmd.shown_mode() is None  # reached: PX4 holds after a take-off
+    # a take-off replaced by another request is over at once
+    cmd, fsw = on_pad()
+    fsw.arm()
+    cmd.command(mavlink.MAV_CMD_NAV_TAKEOFF, params7(0, 0, 0, NAN, 0, 0, NAN), ground)
+    fsw.landed = False
+    low = state((0.0, 0.0, 5.0))
+    assert cmd.shown_mode() == (4, 2)
+    assert cmd.set_mode(4, 3, low)[0] == OK  # Hold
+    assert cmd.shown_mode() is None
+    # Return: shown until the landing above the pad starts
+    cmd, fsw, s = flying(height=20.0)
+    assert cmd.command(mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH, params7(), s)[0] == OK
+    assert cmd.shown_mode() == (4, 5)
+    cmd.step(state((0.3, -0.2, 30.0), (0.1, 0.0, 0.0)))
+    assert fsw.mode == FlightMode.LAND and cmd.shown_mode() is None

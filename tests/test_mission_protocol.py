@@ -13,7 +13,7 @@ from firmware_py.generation import AWE_START_GENERATION
 from firmware_py.mission_protocol import (
     ITEM_TIMEOUT,
     MAX_ITEMS,
-    MAX_RETRIES,
+    UPLOAD_TIMEOUT,
     MissionPlan,
     MissionProtocol,
 )
@@ -250,14 +250,35 @@ def test_an_unanswered_item_request_is_sent_again_then_the_upload_is_cancelled()
     s.upload([takeoff()])
     s.send(mavlink.MAVLink_mission_count_message(1, 1, 2, MISSION))
     assert s.server.update(s.now + 0.5 * ITEM_TIMEOUT) == []  # not yet
-    for _retry in range(MAX_RETRIES):
+    start, asked = s.now, 0
+    while s.now + 1.1 * ITEM_TIMEOUT - start <= UPLOAD_TIMEOUT:
         s.now += 1.1 * ITEM_TIMEOUT
         ((channel, ask),) = s.server.update(s.now)
         assert channel == CHANNEL and ask.get_type() == "MISSION_REQUEST_INT" and ask.seq == 0
+        asked += 1
+    assert asked == int(UPLOAD_TIMEOUT / (1.1 * ITEM_TIMEOUT))  # PX4: every 0.25 s for 5 s
     s.now += 1.1 * ITEM_TIMEOUT
     (_, ack), (_, text) = s.server.update(s.now)
     assert ack.type == mavlink.MAV_MISSION_OPERATION_CANCELLED and "timed out" in text.text
     assert s.server.transfer is None and len(s.plan.items) == 1  # the old mission stays
+
+
+def test_a_tool_two_seconds_late_per_item_still_uploads():
+    """MAVProxy on a loaded machine answered each item request about 2 s late (tried); with
+    PX4's protocol timeout the vehicle keeps asking and takes the mission."""
+    s = Session()
+    items = [takeoff(), generation(1), land(2)]
+    s.send(mavlink.MAVLink_mission_count_message(1, 1, len(items), MISSION))
+    for item in items:
+        for _ in range(8):  # 2 s of silence, asked again every ITEM_TIMEOUT
+            s.now += 1.01 * ITEM_TIMEOUT
+            ((_, ask),) = s.server.update(s.now)
+            assert ask.get_type() == "MISSION_REQUEST_INT" and ask.seq == item.seq
+        replies = s.send(item)
+    assert (
+        replies[0].get_type() == "MISSION_ACK" and replies[0].type == mavlink.MAV_MISSION_ACCEPTED
+    )
+    assert len(s.plan.items) == len(items)
 
 
 def test_a_resent_last_item_gets_the_ack_again():

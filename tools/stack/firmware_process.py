@@ -17,7 +17,8 @@ order, and every copy is acknowledged (:mod:`links.command_sequence`).
 
 Link failsafes (firmware_py/link_failsafe.py): in lockstep, an answer that does not come within
 failsafe.supervisor_timeout (wall clock) means the supervisor is lost (in real time: no message
-for that long, simulated). The loop then steps on without waiting, forgets the supervisor's
+for that long, both simulated and wall-clock, so that `up --speed K` does not take a stall of
+1/K s for a loss). The loop then steps on without waiting, forgets the supervisor's
 address (a restarted supervisor is learned from its first datagram and re-joins lockstep), and
 the failsafe holds, transitions, lands and disarms. After that landing, with the supervisor still
 silent, the process exits 0: the launcher ends the run. A supervisor whose mission ended says so
@@ -268,12 +269,12 @@ class Failsafes:
             return False
         if ground.heard != self._heard:
             self._heard = ground.heard
-            logic.supervisor.heard(t)
+            logic.supervisor.heard(t, time.monotonic())  # silence counts on both clocks
             self._forgotten = False
         if self.tools.received != self._received:
             self._received = self.tools.received
             logic.ground.heard(time.monotonic())
-        if logic.supervisor.lost(t) and not self._forgotten:
+        if logic.supervisor.lost(t, time.monotonic()) and not self._forgotten:
             ground.forget_supervisor()
             self._forgotten = True
         if not isinstance(fsw, FlightSoftware) or self.node.state is None:

@@ -274,13 +274,17 @@ class GroundToolLink:
 
     def custom_mode(self) -> int:
         """The mode the tools see: the supervisor's phase while a power generation runs, else
-        PX4's AUTO.MISSION while Mission mode flies the uploaded mission, else the flight mode
+        PX4's AUTO.MISSION while Mission mode flies the uploaded mission, else Takeoff or Return
+        while the user's request flies, else the flight mode
         (links.ground.tool_custom_mode: each shown as a PX4 mode the tools can name)."""
         phase = None if self.generation is None else self.generation.phase
         if phase is not None:
             return phase_custom_mode(phase)
         if self.plan.mode_active:
             return px4_custom_mode(*PX4_MISSION)
+        asked = None if self.commander is None else self.commander.shown_mode()
+        if asked is not None:  # Takeoff while it climbs, Return until it lands
+            return px4_custom_mode(*asked)
         return tool_custom_mode(self.node.telemetry.mode)
 
     def message(self, name: str) -> mavlink.MAVLink_message:
