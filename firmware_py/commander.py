@@ -34,7 +34,7 @@ from links.ground import (
     PX4_TAKEOFF,
     OperatorRequest,
 )
-from links.hil import HOME_ALT_M
+from links.hil import HOME_ALT_M, position_of
 
 #: MAV_CMD_COMPONENT_ARM_DISARM param2 that forces a disarm in the air (PX4, MAVSDK kill).
 FORCE_DISARM = 21196
@@ -71,6 +71,7 @@ class Commander:
         self.generation = generation
         self.mission = mission  # None: Mission mode is refused
         self.takeoff_height = params.supervisor.takeoff_altitude
+        self.tether_reach = 0.9 * params.tether.max_length  # m: a hover point's farthest distance
         self.pending_takeoff: float | None = None  # asked while disarmed: climbs when armed
         self.returning = False
         self._climb: object | None = None  # the take-off's set-point while it climbs (Takeoff)
@@ -95,6 +96,8 @@ class Commander:
             return self.land(state)
         if command == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             return self.return_to_launch(state)
+        if command == mavlink.MAV_CMD_DO_REPOSITION:
+            return self.reposition(state, p)
         if command in (AWE_START_GENERATION, AWE_STOP_GENERATION):
             return self.generation_command(command, p)
         if command == mavlink.MAV_CMD_MISSION_START:
@@ -199,6 +202,31 @@ class Commander:
         self.returning = False
         self.fsw.land(state)
         return mavlink.MAV_RESULT_ACCEPTED, "Landing"
+
+    def reposition(self, state: VehicleState, p: tuple[float, ...]) -> Answer:
+        """DO_REPOSITION (QGroundControl's "Go to location", MAVSDK's goto_location): hover to
+        p5 latitude, p6 longitude [deg] (NaN: where it is) at p7 altitude above mean sea level
+        [m] (NaN: its height). The heading (p4) is kept: the hover yaw sets where the upper wing
+        faces, which the tether geometry decides here. Not farther from the pad than the tether."""
+        if self._generating():
+            return _denied("Reposition refused: power generation runs")
+        if self.fsw.landed:
+            return _denied("Reposition refused: on the ground (take off first)")
+        if self.fsw.mode != FlightMode.HOVER:
+            return _denied("Reposition: only while hovering")
+        x, y, z = (float(c) for c in state.position)
+        if math.isfinite(p[4]) and math.isfinite(p[5]):
+            x, y = position_of(round(p[4] * 1e7), round(p[5] * 1e7))
+        if math.isfinite(p[6]):
+            z = p[6] - HOME_ALT_M
+        if z < MIN_TAKEOFF_HEIGHT:
+            return _denied(f"Reposition refused: {z:.1f} m above home is too low")
+        reach = self.tether_reach
+        if math.sqrt(x * x + y * y + z * z) > reach:
+            return _denied(f"Reposition refused: farther than {reach:.0f} m from the pad")
+        self.returning = False
+        self.fsw.goto(state, np.array([x, y, z]), _yaw_of(self.fsw))
+        return mavlink.MAV_RESULT_ACCEPTED, f"Going to {x:.0f}, {y:.0f}, {z:.0f} m"
 
     def return_to_launch(self, state: VehicleState) -> Answer:
         if self._generating():

@@ -17,7 +17,7 @@ from enum import IntEnum
 from pymavlink.dialects.v20 import common as mavlink
 
 from firmware_py.modes import FlightMode
-from links.hil import f32
+from links.hil import HOME_ALT_M, f32
 
 Vec3 = tuple[float, float, float]
 
@@ -306,6 +306,29 @@ def command_from_params(params: list[float]) -> DroneCommand:
 
 
 # --- MAVLink (pymavlink packs and parses; these only map fields) ---------------------------------
+
+
+#: COMMAND_INT frames whose x, y are latitude and longitude [1e-7 deg]; z above home for the second
+#: set (the ground is flat at home's altitude, so terrain-relative is home-relative here).
+_GLOBAL_FRAMES = frozenset({mavlink.MAV_FRAME_GLOBAL, mavlink.MAV_FRAME_GLOBAL_INT})
+_RELATIVE_FRAMES = frozenset({
+    mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT, mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT,
+    mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT, mavlink.MAV_FRAME_GLOBAL_TERRAIN_ALT_INT,
+})  # fmt: skip
+
+
+_UNUSED = 2**31 - 1  # INT32_MAX: x or y not given (MAVLink's COMMAND_INT convention)
+
+
+def command_int_params(m: mavlink.MAVLink_command_int_message) -> tuple[float, ...]:
+    """A COMMAND_INT's params as COMMAND_LONG's params 1-7: in the global frames p5, p6 are
+    latitude and longitude [deg] and p7 the altitude above mean sea level [m] (PX4's reading)."""
+    p = (m.param1, m.param2, m.param3, m.param4)
+    if m.frame in _GLOBAL_FRAMES or m.frame in _RELATIVE_FRAMES:
+        base = HOME_ALT_M if m.frame in _RELATIVE_FRAMES else 0.0
+        lat, lon = (math.nan if v == _UNUSED else v * 1e-7 for v in (m.x, m.y))
+        return (*p, lat, lon, m.z + base)
+    return (*p, float(m.x), float(m.y), m.z)
 
 
 def vehicle_heartbeat(

@@ -140,3 +140,30 @@ def test_the_shown_mode_is_takeoff_while_it_climbs_and_return_until_the_landing(
     assert cmd.shown_mode() == (4, 5)
     cmd.step(state((0.3, -0.2, 30.0), (0.1, 0.0, 0.0)))
     assert fsw.mode == FlightMode.LAND and cmd.shown_mode() is None
+
+
+def test_reposition_hovers_to_a_global_point_and_is_refused_where_it_cannot_fly():
+    """DO_REPOSITION (MAVSDK goto_location, QGroundControl's Go to location): lat/lon [deg] and
+    altitude AMSL [m] map to F by the HIL link's projection (lat_lon_of is the oracle)."""
+    from links.hil import lat_lon_of
+
+    reposition = mavlink.MAV_CMD_DO_REPOSITION
+    lat, lon = lat_lon_of(20.0, -10.0)
+    p = params7(-1, 0, 0, NAN, lat * 1e-7, lon * 1e-7, HOME_ALT_M + 25.0)
+    cmd, fsw = on_pad()
+    assert cmd.command(reposition, p, state())[0] == DENIED  # on the ground
+    cmd, fsw, s = flying(height=30.0)
+    assert cmd.command(reposition, p, s)[0] == OK
+    assert np.allclose(fsw.setpoint.position, [20.0, -10.0, 25.0], atol=0.02)
+    keep = params7(-1, 0, 0, NAN, NAN, NAN, NAN)  # NaN everywhere: hover where it is
+    assert cmd.command(reposition, keep, s)[0] == OK
+    assert np.allclose(fsw.setpoint.position, s.position)
+    low = params7(-1, 0, 0, NAN, NAN, NAN, HOME_ALT_M + 1.0)
+    result, text = cmd.command(reposition, low, s)
+    assert result == DENIED and "too low" in text
+    far_lat, far_lon = lat_lon_of(PARAMS.tether.max_length, 0.0)
+    far = params7(-1, 0, 0, NAN, far_lat * 1e-7, far_lon * 1e-7, NAN)
+    result, text = cmd.command(reposition, far, s)
+    assert result == DENIED and "farther" in text
+    fsw.mode = FlightMode.FREE_FLIGHT
+    assert cmd.command(reposition, p, s)[0] == DENIED  # only while hovering

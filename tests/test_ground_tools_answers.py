@@ -20,6 +20,7 @@ from links.ground import (
     px4_custom_mode,
     tool_custom_mode,
 )
+from links.hil import HOME_LAT_DEG, HOME_LON_DEG
 from tools.stack.testing import receive
 
 OK = mavlink.MAV_RESULT_ACCEPTED
@@ -30,7 +31,8 @@ C = mavlink
 AVAILABLE_MODES = 435
 HOLD, LAND, RTL, STABILIZED = (4, 3), (4, 6), (4, 5), (7, 0)
 
-# (what, command or ("SET_MODE", custom_mode), params 1-7, expected result), in this order
+# (what, command or ("SET_MODE", custom_mode) or ("COMMAND_INT", command), params 1-7, expected
+# result), in this order
 TABLE = [
     ("REQUEST_MESSAGE AUTOPILOT_VERSION", C.MAV_CMD_REQUEST_MESSAGE, (148,), OK),
     ("REQUEST_MESSAGE of an unknown message", C.MAV_CMD_REQUEST_MESSAGE, (60000,), UNSUPPORTED),
@@ -65,6 +67,8 @@ TABLE = [
     ("AWE start generation with 1.5 cycles", AWE_START_GENERATION, (1.5, 0), DENIED),
     ("AWE stop generation, none running", AWE_STOP_GENERATION, (), DENIED),
     ("DO_SET_ROI (not offered)", C.MAV_CMD_DO_SET_ROI, (), UNSUPPORTED),
+    ("COMMAND_INT DO_REPOSITION on the pad", ("COMMAND_INT", C.MAV_CMD_DO_REPOSITION), (), DENIED),
+    ("COMMAND_INT GET_HOME_POSITION", ("COMMAND_INT", C.MAV_CMD_GET_HOME_POSITION), (), OK),
     ("disarm on the pad", C.MAV_CMD_COMPONENT_ARM_DISARM, (0,), OK),
     ("arm on the pad", C.MAV_CMD_COMPONENT_ARM_DISARM, (1,), OK),
     ("DO_SET_MODE Hold armed on the pad", C.MAV_CMD_DO_SET_MODE, (1, *HOLD), OK),
@@ -74,7 +78,12 @@ TABLE = [
 
 def ask(conn, request, params: tuple) -> int:
     """Send one row's request; the result of the COMMAND_ACK that answers it."""
-    if isinstance(request, tuple):  # the SET_MODE message: answered as DO_SET_MODE (as PX4)
+    if isinstance(request, tuple) and request[0] == "COMMAND_INT":  # 10 m above home, at home
+        command = request[1]
+        frame = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+        lat, lon = round(HOME_LAT_DEG * 1e7), round(HOME_LON_DEG * 1e7)
+        conn.mav.command_int_send(1, 1, frame, command, 0, 0, -1, 0, 0, NAN, lat, lon, 10.0)
+    elif isinstance(request, tuple):  # the SET_MODE message: answered as DO_SET_MODE (as PX4)
         _, custom = request
         conn.mav.set_mode_send(1, mavlink.MAV_MODE_FLAG_CUSTOM_MODE_ENABLED, custom)
         command = mavlink.MAV_CMD_DO_SET_MODE

@@ -9,6 +9,7 @@ import time
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from links.hil import lat_lon_of
 from tools.stack.testing import command, receive
 
 
@@ -40,6 +41,13 @@ def test_up_flies_what_a_ground_station_asks(awe_stack):
     assert command(gcs, mavlink.MAV_CMD_DO_SET_MODE, 1, 4, 3) == mavlink.MAV_RESULT_ACCEPTED
     hold = (4 << 16) | (3 << 24)
     heartbeat_where(gcs, lambda m: m.custom_mode == hold, 10)
+    # Go to location (COMMAND_INT DO_REPOSITION, QGroundControl's and MAVSDK's way): 6 m north
+    lat, lon = lat_lon_of(6.0, 0.0)
+    frame = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+    gcs.mav.command_int_send(1, 1, frame, 192, 0, 0, -1, 1, 0, math.nan, lat, lon, 30.0)
+    ack = receive(gcs, "COMMAND_ACK", 10, where=lambda m: m.command == 192)
+    assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+    receive(gcs, "LOCAL_POSITION_NED", 60, where=lambda m: abs(m.x - 6.0) < 0.5)
     assert command(gcs, mavlink.MAV_CMD_NAV_LAND) == mavlink.MAV_RESULT_ACCEPTED
     on_ground = mavlink.MAV_LANDED_STATE_ON_GROUND
     receive(gcs, "EXTENDED_SYS_STATE", 90, where=lambda m: m.landed_state == on_ground)

@@ -183,6 +183,29 @@ def test_every_mode_the_tools_see_has_a_px4_name_and_its_own_value():
     assert mavutil.interpret_px4_mode(0, traction.custom_mode) == "MISSION"
 
 
+def test_command_int_reads_as_command_long_with_degrees_and_altitude_above_sea_level():
+    from links.ground import command_int_params
+    from links.hil import HOME_ALT_M
+
+    frame = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+    m = mav().command_int_encode(
+        1, 1, frame, 192, 0, 0, -1, 1, 0, math.nan, 473977420, 85455940, 25
+    )
+    p = command_int_params(through_the_wire(m)[0])
+    assert p[:3] == (-1.0, 1.0, 0.0) and math.isnan(p[3])
+    assert p[4] == pytest.approx(47.397742) and p[5] == pytest.approx(8.545594)
+    assert p[6] == pytest.approx(HOME_ALT_M + 25.0)
+    amsl = mav().command_int_encode(
+        1, 1, mavlink.MAV_FRAME_GLOBAL, 192, 0, 0, 0, 0, 0, 0, 2**31 - 1, 0, 500
+    )
+    p = command_int_params(through_the_wire(amsl)[0])
+    assert math.isnan(p[4]) and p[6] == 500.0  # INT32_MAX: not given
+    local = mav().command_int_encode(
+        1, 1, mavlink.MAV_FRAME_MISSION, 400, 0, 0, 1, 0, 0, 0, 0, 0, 0
+    )
+    assert command_int_params(through_the_wire(local)[0]) == (1.0, 0.0, 0.0, 0.0, 0.0, 0.0, 0.0)
+
+
 def test_commands_survive_command_long_and_bad_ones_are_refused():
     cmd = DroneCommand.make(Action.HOVER_TO, 50.1, -3.3, 30.0, 0.7)
     (msg,) = through_the_wire(mav().command_long_encode(1, 1, AWE_FLIGHT_COMMAND, 0, *cmd.params()))

@@ -46,6 +46,7 @@ from groundstation.supervisor import Phase
 from links.ground import (
     PX4_MISSION,
     available_modes,
+    command_int_params,
     extended_sys_state,
     phase_custom_mode,
     px4_custom_mode,
@@ -431,8 +432,11 @@ class GroundToolLink:
             ))  # fmt: skip
         elif kind == "PING" and m.target_system == 0:
             ep.send(ep.mav.ping_encode(m.time_usec, m.seq, m.get_srcSystem(), m.get_srcComponent()))
-        elif kind == "COMMAND_LONG" and self._for_us(m):
-            params = (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7)
+        elif kind in ("COMMAND_LONG", "COMMAND_INT") and self._for_us(m):
+            if kind == "COMMAND_INT":
+                params = command_int_params(m)
+            else:
+                params = (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7)
             result, reply = self._command(m.command, params)
             ep.send(
                 ep.mav.command_ack_encode(
