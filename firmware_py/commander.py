@@ -26,7 +26,7 @@ from firmware_py.vehicle_state import VehicleState
 from links.ground import (
     AWE_START_GENERATION,
     AWE_STOP_GENERATION,
-    PHASE_SUB_MODE_BASE,
+    PHASE_MODE_TAG,
     PX4_HOLD,
     PX4_LAND,
     PX4_MISSION,
@@ -34,7 +34,7 @@ from links.ground import (
     PX4_TAKEOFF,
     OperatorRequest,
 )
-from links.hil import HOME_ALT_M
+from links.hil import HOME_ALT_M, position_of
 
 #: MAV_CMD_COMPONENT_ARM_DISARM param2 that forces a disarm in the air (PX4, MAVSDK kill).
 FORCE_DISARM = 21196
@@ -71,8 +71,10 @@ class Commander:
         self.generation = generation
         self.mission = mission  # None: Mission mode is refused
         self.takeoff_height = params.supervisor.takeoff_altitude
+        self.tether_reach = 0.9 * params.tether.max_length  # m: a hover point's farthest distance
         self.pending_takeoff: float | None = None  # asked while disarmed: climbs when armed
         self.returning = False
+        self._climb: object | None = None  # the take-off's set-point while it climbs (Takeoff)
 
     def _hovering(self) -> bool:
         return self.fsw.mode in (FlightMode.HOVER, FlightMode.LAND)
@@ -94,6 +96,8 @@ class Commander:
             return self.land(state)
         if command == mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH:
             return self.return_to_launch(state)
+        if command == mavlink.MAV_CMD_DO_REPOSITION:
+            return self.reposition(state, p)
         if command in (AWE_START_GENERATION, AWE_STOP_GENERATION):
             return self.generation_command(command, p)
         if command == mavlink.MAV_CMD_MISSION_START:
@@ -107,11 +111,18 @@ class Commander:
             return self.set_mode(int(p[1]), int(p[2]), state)
         return None
 
-    def set_mode(self, main: int, sub: int, state: VehicleState) -> Answer:
-        """A PX4 mode request (DO_SET_MODE or SET_MODE)."""
+    def set_mode(self, main: int, sub: int, state: VehicleState, tag: int = 0) -> Answer:
+        """A PX4 mode request (DO_SET_MODE or SET_MODE); ``tag``: the low 16 bits of SET_MODE's
+        custom_mode, which name one of the vehicle's shown-only modes (links.ground)."""
         mode = (main, sub)
+        if tag >= PHASE_MODE_TAG:
+            return _denied("AWE phases: start power generation instead")
+        if tag:
+            return _denied("that mode is entered by the vehicle, not selectable")
         if self._generating() and mode in (PX4_HOLD, PX4_TAKEOFF):
             return _denied("Power generation runs: Land or Return stops it")
+        if self._generating() and mode == PX4_MISSION:
+            return ACCEPTED  # power generation is what Mission shows: already in it
         if mode == PX4_HOLD:
             if self.fsw.landed:
                 return ACCEPTED  # holding on the pad: nothing to do
@@ -130,8 +141,6 @@ class Commander:
             if self.mission is None:
                 return _denied("Mission: not offered by this vehicle")
             return self.mission.start(state)
-        if main == 4 and sub >= PHASE_SUB_MODE_BASE:
-            return _denied("AWE phases: start power generation instead")
         return _denied(f"mode {main}.{sub} is not offered by this vehicle")
 
     def generation_command(self, command: int, p: tuple[float, ...]) -> Answer:
@@ -154,7 +163,7 @@ class Commander:
             return _denied("Arming refused: not on the ground")
         fsw.arm()
         if self.pending_takeoff is not None:
-            fsw.takeoff(state, self.pending_takeoff)
+            self._take_off(state, self.pending_takeoff)
             self.pending_takeoff = None
         return mavlink.MAV_RESULT_ACCEPTED, "Armed"
 
@@ -176,8 +185,12 @@ class Commander:
         if not self.fsw.armed:  # QGroundControl asks for take-off first, then arms
             self.pending_takeoff = height
             return mavlink.MAV_RESULT_ACCEPTED, f"Takeoff to {height:.0f} m on arming"
-        self.fsw.takeoff(state, height)
+        self._take_off(state, height)
         return mavlink.MAV_RESULT_ACCEPTED, f"Taking off to {height:.0f} m"
+
+    def _take_off(self, state: VehicleState, height: float) -> None:
+        self.fsw.takeoff(state, height)
+        self._climb = self.fsw.setpoint
 
     def land(self, state: VehicleState) -> Answer:
         if self._generating():
@@ -189,6 +202,31 @@ class Commander:
         self.returning = False
         self.fsw.land(state)
         return mavlink.MAV_RESULT_ACCEPTED, "Landing"
+
+    def reposition(self, state: VehicleState, p: tuple[float, ...]) -> Answer:
+        """DO_REPOSITION (QGroundControl's "Go to location", MAVSDK's goto_location): hover to
+        p5 latitude, p6 longitude [deg] (NaN: where it is) at p7 altitude above mean sea level
+        [m] (NaN: its height). The heading (p4) is kept: the hover yaw sets where the upper wing
+        faces, which the tether geometry decides here. Not farther from the pad than the tether."""
+        if self._generating():
+            return _denied("Reposition refused: power generation runs")
+        if self.fsw.landed:
+            return _denied("Reposition refused: on the ground (take off first)")
+        if self.fsw.mode != FlightMode.HOVER:
+            return _denied("Reposition: only while hovering")
+        x, y, z = (float(c) for c in state.position)
+        if math.isfinite(p[4]) and math.isfinite(p[5]):
+            x, y = position_of(round(p[4] * 1e7), round(p[5] * 1e7))
+        if math.isfinite(p[6]):
+            z = p[6] - HOME_ALT_M
+        if z < MIN_TAKEOFF_HEIGHT:
+            return _denied(f"Reposition refused: {z:.1f} m above home is too low")
+        reach = self.tether_reach
+        if math.sqrt(x * x + y * y + z * z) > reach:
+            return _denied(f"Reposition refused: farther than {reach:.0f} m from the pad")
+        self.returning = False
+        self.fsw.goto(state, np.array([x, y, z]), _yaw_of(self.fsw))
+        return mavlink.MAV_RESULT_ACCEPTED, f"Going to {x:.0f}, {y:.0f}, {z:.0f} m"
 
     def return_to_launch(self, state: VehicleState) -> Answer:
         if self._generating():
@@ -204,8 +242,27 @@ class Commander:
 
     # --- every step -------------------------------------------------------------------------
 
+    def shown_mode(self) -> tuple[int, int] | None:
+        """The PX4 mode a user's request put the vehicle in, while it lasts: Takeoff until the
+        climb ends, Return until the landing starts; None: the flight mode says what it does."""
+        if self.returning:
+            return PX4_RTL
+        if self._climb is not None and not self._climb_taken_over():
+            return PX4_TAKEOFF
+        return None
+
+    def _climb_taken_over(self) -> bool:
+        """Another request has replaced the take-off's set-point (or mode)."""
+        return self.fsw.mode != FlightMode.HOVER or self.fsw.setpoint is not self._climb
+
     def step(self, state: VehicleState) -> str | None:
-        """Advance the return-to-launch sequence; returns a message when it lands."""
+        """Advance the take-off and return-to-launch sequences; returns a message when the return
+        lands."""
+        # the take-off is over within 0.5 m of its height (PX4's Takeoff then holds)
+        if self._climb is not None and (
+            self._climb_taken_over() or state.position[2] > self.fsw.setpoint.position[2] - 0.5
+        ):
+            self._climb = None
         if not self.returning:
             return None
         if self.fsw.mode != FlightMode.HOVER:

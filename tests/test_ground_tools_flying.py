@@ -9,6 +9,7 @@ import time
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from links.hil import lat_lon_of
 from tools.stack.testing import command, receive
 
 
@@ -40,6 +41,13 @@ def test_up_flies_what_a_ground_station_asks(awe_stack):
     assert command(gcs, mavlink.MAV_CMD_DO_SET_MODE, 1, 4, 3) == mavlink.MAV_RESULT_ACCEPTED
     hold = (4 << 16) | (3 << 24)
     heartbeat_where(gcs, lambda m: m.custom_mode == hold, 10)
+    # Go to location (COMMAND_INT DO_REPOSITION, QGroundControl's and MAVSDK's way): 6 m north
+    lat, lon = lat_lon_of(6.0, 0.0)
+    frame = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
+    gcs.mav.command_int_send(1, 1, frame, 192, 0, 0, -1, 1, 0, math.nan, lat, lon, 30.0)
+    ack = receive(gcs, "COMMAND_ACK", 10, where=lambda m: m.command == 192)
+    assert ack.result == mavlink.MAV_RESULT_ACCEPTED
+    receive(gcs, "LOCAL_POSITION_NED", 60, where=lambda m: abs(m.x - 6.0) < 0.5)
     assert command(gcs, mavlink.MAV_CMD_NAV_LAND) == mavlink.MAV_RESULT_ACCEPTED
     on_ground = mavlink.MAV_LANDED_STATE_ON_GROUND
     receive(gcs, "EXTENDED_SYS_STATE", 90, where=lambda m: m.landed_state == on_ground)
@@ -80,8 +88,11 @@ def test_a_ground_station_starts_power_generation_and_returns_it_from_traction(a
     """awe-sitl up: the AWE phases are named modes; start power generation from the pad (refused
     while disarmed and when already running), see the phases and the tether telemetry, Hold refused
     while it runs, Return from taut-tether flight: the supervisor lands the drone on the pad."""
+    from pymavlink import mavutil
+
+    from firmware_py.modes import FlightMode
     from groundstation.supervisor import Phase
-    from links.ground import AWE_START_GENERATION, phase_custom_mode
+    from links.ground import AWE_START_GENERATION, phase_custom_mode, tool_custom_mode
 
     gcs = awe_stack.client
     request = mavlink.MAV_CMD_REQUEST_MESSAGE
@@ -100,7 +111,8 @@ def test_a_ground_station_starts_power_generation_and_returns_it_from_traction(a
     assert command(gcs, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED
     assert command(gcs, AWE_START_GENERATION, 1, 0) == mavlink.MAV_RESULT_ACCEPTED
     assert command(gcs, AWE_START_GENERATION, 1, 0) == mavlink.MAV_RESULT_DENIED  # running
-    heartbeat_where(gcs, lambda m: m.custom_mode == traction, 120)
+    shown = heartbeat_where(gcs, lambda m: m.custom_mode == traction, 120)
+    assert mavutil.mode_string_v10(shown) == "MISSION"  # what MAVProxy shows: a name it knows
     assert receive(gcs, "CURRENT_MODE", 5).custom_mode == traction
     pull = receive(gcs, "NAMED_VALUE_FLOAT", 10, where=lambda m: m.name == "TETHER_F")
     assert pull.value > 50.0  # N: the tether pulls in traction
@@ -112,5 +124,5 @@ def test_a_ground_station_starts_power_generation_and_returns_it_from_traction(a
     receive(gcs, "EXTENDED_SYS_STATE", 10, where=lambda m: m.landed_state == on_ground)
     position = receive(gcs, "LOCAL_POSITION_NED", 5)
     assert math.hypot(position.x, position.y) < 2.0  # on the pad
-    ready = (4 << 16) | (1 << 24)
+    ready = tool_custom_mode(FlightMode.IDLE)
     heartbeat_where(gcs, lambda m: m.custom_mode == ready, 10)  # generation over: flight mode
