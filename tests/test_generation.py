@@ -21,10 +21,13 @@ from links.ground import (
     AWE_STOP_GENERATION,
     PX4_HOLD,
     PX4_LAND,
+    PX4_MISSION,
     PX4_RTL,
     PX4_TAKEOFF,
     OperatorRequest,
     TelemetryAssembler,
+    phase_custom_mode,
+    split_custom_mode,
     telemetry_messages,
 )
 from tests.test_commander import flying, on_pad, params7, state
@@ -114,9 +117,12 @@ def test_during_a_generation_land_and_return_stop_it_hold_and_takeoff_are_refuse
         result, text = ask()
         assert result == OK and "landing" in text
         assert gen.take_outbox() == (OperatorRequest(AWE_STOP_GENERATION),)
-    # the phases are not modes a user selects
-    result, text = cmd.set_mode(4, 20 + int(Phase.TRACTION), s)
+    # the phases are not modes a user selects (SET_MODE of a shown phase value: its low 16 bits)
+    main, sub, tag = split_custom_mode(phase_custom_mode(Phase.TRACTION))
+    result, text = cmd.set_mode(main, sub, s, tag)
     assert result == DENIED and "start power generation" in text
+    # Mission is what a generation shows: asking for it changes nothing
+    assert cmd.set_mode(*PX4_MISSION, s) == (OK, None) and gen.take_outbox() == ()
     # the supervisor reports the end: no generation, Hold is a hover request again
     gen.on_report("AWE_PHASE", -1.0)
     assert not gen.running
