@@ -938,6 +938,19 @@ def with_field(params: Params, key: str, value: Any) -> Params:
     return dataclasses.replace(params, **{group: _build_group(group, hints[group], values)})
 
 
+def with_group(params: Params, group: str, values: Mapping[str, Any]) -> Params:
+    """``params`` with the fields ``values`` of ``group`` changed together, validated as
+    :func:`with_field` (the group's cross-checks see every new value at once: a new
+    ``winch_control`` record from the supervisor, links/winch.py)."""
+    hints = _hints(Params)
+    if group not in hints:
+        raise ConfigError(f"{group}: unknown parameter group")
+    current = getattr(params, group)
+    merged = {f.name: getattr(current, f.name) for f in dataclasses.fields(current)}
+    merged.update(values)
+    return dataclasses.replace(params, **{group: _build_group(group, hints[group], merged)})
+
+
 def params_to_dict(params: Params) -> dict[str, dict[str, Any]]:
     """Nested plain-data form of the tree (tuples become lists)."""
 

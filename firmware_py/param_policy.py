@@ -1,5 +1,5 @@
 """Who owns each tunable parameter on the vehicle, and how a ground tool's new value takes effect
-(docs/links.md, "Parameters").
+(docs/links.md, "Parameters"; the owners: links/param_owners.py).
 
 - The flight software's controller fields (``control``, ``tethered``): on the ground (disarmed) at
   once; armed, at the next mode entry, where the controllers re-initialise bumplessly anyway
@@ -7,54 +7,69 @@
 - The schedule (every ``rate_hz``): read-only, it fixes the loop rates of the whole run.
 - What the supervisor and the winch controller read (``supervisor``, ``low_force``,
   ``winch_control``, and the few ``control``/``tethered`` fields the supervisor's mission sends in
-  its commands): read-only over MAVLink for now. Those processes have their own copy of the tree,
-  and a value changed on the vehicle alone would make the copies disagree; set them before the
-  launch (``--set``, ``--config``).
+  its commands): forwarded to the supervisor (firmware_py/param_forwarding.py), which owns its copy
+  of the tree and passes the winch's groups on to the winch controller. The vehicle's tree takes
+  the value only once the supervisor has; the shared ``control``/``tethered`` fields then reach the
+  flight software as above. Without a supervisor on its link the set is refused.
 """
 
 from __future__ import annotations
 
 from awe_core.params import Params
 from firmware_py.flight_software import FlightSoftware
+from firmware_py.param_forwarding import Settled, SupervisorParams
 from links.param_names import ParamEntry
+from links.param_owners import READ_BY_SUPERVISOR, SCHEDULE_FIELDS, Owner, forwarded, owner
 from links.param_server import ParamServer, WriteAnswer
 
-#: Groups the flight software owns.
-FLIGHT_GROUPS = ("control", "tethered")
-#: Fields that fix the schedule of the run.
-SCHEDULE_FIELDS = ("rate_hz",)
-#: Flight-software fields the supervisor's mission reads too (the airspeed it commands, the
-#: traction figure of eight it sends with FLY_TETHERED_PATTERN).
-READ_BY_SUPERVISOR = (
-    "control.flight_speed",
-    "tethered.target_azimuth",
-    "tethered.target_elevation",
-    "tethered.switch_azimuth",
-)
+__all__ = ["READ_BY_SUPERVISOR", "SCHEDULE_FIELDS", "FlightParamWriter", "refusal"]
+
 #: What the STATUSTEXT says when a new value takes effect later.
 AT_NEXT_MODE = "applies at next mode change"
+#: Without a supervisor link in this run (a flight software wired without one).
+NO_SUPERVISOR_LINK = "no supervisor link"
 
 
-def refusal(entry: ParamEntry) -> str | None:
-    """Why ``entry`` cannot be set over MAVLink in this run (None: it can)."""
-    if entry.field in SCHEDULE_FIELDS:
+def refusal(entry: ParamEntry, forwarding: SupervisorParams | None = None) -> str | None:
+    """Why ``entry`` cannot be set over MAVLink now (None: it can, or it goes to the supervisor)."""
+    if owner(entry) is Owner.SCHEDULE:
         return "read-only: sets the schedule"
-    if entry.group not in FLIGHT_GROUPS or entry.key in READ_BY_SUPERVISOR:
-        return "read-only: supervisor owns it"
+    if forwarding is None:
+        return NO_SUPERVISOR_LINK if forwarded(entry) else None
+    waiting = forwarding.waiting(entry.group)
+    if waiting is not None and waiting != entry:
+        return f"busy, {waiting.param_id} pending"
     return None
 
 
 class FlightParamWriter:
     """The vehicle's :data:`links.param_server.ParamWriter`: applies accepted values to the
-    flight software."""
+    flight software, and forwards the supervisor's to it (``forwarding``; None: refused)."""
 
-    def __init__(self, fsw: FlightSoftware) -> None:
+    def __init__(self, fsw: FlightSoftware, forwarding: SupervisorParams | None = None) -> None:
         self.fsw = fsw
+        self.forwarding = forwarding
 
     def __call__(self, entry: ParamEntry, params: Params) -> WriteAnswer:
-        why = refusal(entry)
+        why = refusal(entry, self.forwarding)
         if why is not None:
             return WriteAnswer(refused=why)
+        if forwarded(entry):
+            assert self.forwarding is not None
+            value = getattr(getattr(params, entry.group), entry.field)
+            why = self.forwarding.forward(entry, value)
+            return WriteAnswer(refused=why) if why is not None else WriteAnswer(pending=True)
+        return self._apply(params)
+
+    def settle(self, settled: Settled, params: Params) -> WriteAnswer:
+        """The supervisor answered a forwarded set; ``params``: the vehicle's tree with it."""
+        if settled.refused is not None:
+            return WriteAnswer(refused=settled.refused)
+        if owner(settled.entry) is Owner.SHARED:  # the flight software reads it too
+            return self._apply(params)
+        return WriteAnswer()
+
+    def _apply(self, params: Params) -> WriteAnswer:
         if not self.fsw.armed:
             self.fsw.retune(params)
             return WriteAnswer()
@@ -63,7 +78,11 @@ class FlightParamWriter:
 
 
 def vehicle_param_server(
-    params: Params, fsw: FlightSoftware, system_id: int, component_id: int
+    params: Params,
+    fsw: FlightSoftware,
+    system_id: int,
+    component_id: int,
+    forwarding: SupervisorParams | None = None,
 ) -> ParamServer:
     """The parameter server of the vehicle: ``params`` in force, owned as above."""
-    return ParamServer(params, FlightParamWriter(fsw), system_id, component_id)
+    return ParamServer(params, FlightParamWriter(fsw, forwarding), system_id, component_id)

@@ -27,6 +27,7 @@ This module never imports ``sim/`` or ``firmware_py/``: the drone's state comes 
 
 from __future__ import annotations
 
+import dataclasses
 import math
 from dataclasses import dataclass
 from enum import IntEnum, IntFlag, StrEnum
@@ -538,6 +539,22 @@ class Supervisor:
         self._log: list[PhaseRecord] = []
         self._abort_reason: str | None = None
         self._tether_break = TetherBreakDetector(params, TAUT_MIN_FORCE)
+        self._next_params: Params | None = None  # a ground tool's tree, for the next phase
+
+    def take_params(self, params: Params) -> bool:
+        """A new tree (a ground tool's set): ``low_force`` and ``winch_control`` at once (the
+        slack gate reads ``low_force.extra_length`` and must agree with the winch controller,
+        which takes it at once), the rest at the next phase change, where the phase's requests
+        and targets are made anyway (bumpless: a phase keeps the set-points it began with). The
+        reentry strategy of the mission stays: a generation is flown with one. True when some of
+        it waits for the next phase."""
+        s = dataclasses.replace(params.supervisor, strategy=self.params.supervisor.strategy)
+        params = dataclasses.replace(params, supervisor=s)
+        self.params = dataclasses.replace(
+            self.params, low_force=params.low_force, winch_control=params.winch_control
+        )
+        self._next_params = None if params == self.params else params
+        return self._next_params is not None
 
     # --- read-only state ------------------------------------------------------------------------
 
@@ -696,6 +713,8 @@ class Supervisor:
     ) -> None:
         """Leave the current phase for ``new`` at ``t`` [s]: cycle count, log and event."""
         old = self._phase
+        if self._next_params is not None:  # a ground tool's values, from this phase on
+            self.params, self._next_params = self._next_params, None
         notes: list[str] = []
         if note is not None:
             notes.append(note)

@@ -5,6 +5,8 @@ and the in-process runner both drive it.
 
 from __future__ import annotations
 
+import dataclasses
+
 from awe_core.params import Params
 from groundstation.supervisor import WinchMode
 from groundstation.winch_station import WinchMeasurement, WinchStation
@@ -17,6 +19,18 @@ class WinchNode:
         self.station = WinchStation(params)
         pad = (0.0, 0.0, params.ground.gear_height)
         self.setpoint = WinchSetpoint(0, int(WinchMode.LOW_FORCE), pad, (0.0, 0.0, 0.0))
+        self.pending: Params | None = None  # winch_control waiting for the next mode change
+
+    def take_params(self, params: Params) -> None:
+        """New ``low_force`` and ``winch_control`` values (the supervisor's, set by a ground tool):
+        the low-force law takes them at once, the other laws at the next mode change
+        (:class:`WinchStation`). Only those two groups may differ from the tree in force."""
+        self.station.retune_low_force(params)
+        self.params = dataclasses.replace(self.params, low_force=params.low_force)
+        if params.winch_control != self.params.winch_control:
+            self.pending = params
+        else:
+            self.pending = None
 
     def tether_length(self, drive: DriveState) -> float:
         return self.params.tether.initial_length + self.params.winch.radius * drive.drum_angle
@@ -30,9 +44,18 @@ class WinchNode:
             int(self.station.mode),
         )
 
-    def set_setpoint(self, sp: WinchSetpoint) -> None:
-        self.station.set_mode(WinchMode(sp.mode))
+    def set_setpoint(self, sp: WinchSetpoint) -> bool:
+        """Take the supervisor's set-point; True when a mode change took waiting parameters."""
+        mode = WinchMode(sp.mode)
+        retuned = self.pending is not None and mode != self.station.mode
+        if retuned:
+            assert self.pending is not None
+            self.station.retune_laws(self.pending)
+            self.params = self.pending
+            self.pending = None
+        self.station.set_mode(mode)
         self.setpoint = sp
+        return retuned
 
     def update(self, drive: DriveState) -> DriveCommand:
         """Torque for the drive state (within the drive's limits)."""

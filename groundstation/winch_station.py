@@ -32,17 +32,29 @@ class WinchMeasurement:
 
 class WinchStation:
     def __init__(self, params: Params) -> None:
-        self.low_force = LowForceController(params.low_force, params.winch)
-        self.generation = GenerationController(params)
-        self.reentry = ReentryController(params)
-        # speed control on 0 m/s with no reel-in allowance: the drum stops and stays; the upper
-        # force limit still yields if the tether pulls after all (a false break detection)
-        self.brake = ReentryController(params, speed_reference=0.0, max_reel_in_speed=0.0)
+        self.retune_low_force(params)
+        self.retune_laws(params)
         self.winch = params.winch
         self.failsafe = params.failsafe
         self.dt = 1.0 / params.winch_control.rate_hz
         self.hold: TensionHold | None = None
         self.mode = WinchMode.LOW_FORCE
+
+    def retune_low_force(self, params: Params) -> None:
+        """Take ``params.low_force`` now: the law holds no state (gains and the extra length
+        only), so a new value is safe at any time; a new extra length steps the length
+        reference, which the PD takes up at its natural frequency within the torque limits."""
+        self.low_force = LowForceController(params.low_force, params.winch)
+
+    def retune_laws(self, params: Params) -> None:
+        """Take ``params.winch_control``: new generation, reentry and brake laws. Only at a mode
+        change (:meth:`set_mode` re-initialises them there anyway): a running law holds a force
+        filter and works against the force limits, which must not move under it."""
+        self.generation = GenerationController(params)
+        self.reentry = ReentryController(params)
+        # speed control on 0 m/s with no reel-in allowance: the drum stops and stays; the upper
+        # force limit still yields if the tether pulls after all (a false break detection)
+        self.brake = ReentryController(params, speed_reference=0.0, max_reel_in_speed=0.0)
 
     def set_mode(self, mode: WinchMode) -> None:
         if mode != self.mode:

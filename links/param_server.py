@@ -9,7 +9,9 @@ the messages to broadcast back out (no sockets, no clock).
   choices, finite, the group's cross-checks) and by the owner of the parameter (read-only fields,
   flight state). Accepted: PARAM_VALUE with the new value. Refused, or a wrong param_type: the old
   value stays, PARAM_VALUE with it, and a STATUSTEXT saying why. The PARAM_VALUE is the
-  acknowledgement either way. An unknown id gets a STATUSTEXT only.
+  acknowledgement either way. An unknown id gets a STATUSTEXT only. An owner in another process
+  (the supervisor) answers later: the set is ``pending`` and :meth:`ParamServer.settle` gives the
+  PARAM_VALUE once the owner has taken the value or refused it.
 
 Names, types and the bytewise encoding of INT32 values: :mod:`links.param_names`.
 """
@@ -33,10 +35,12 @@ STATUSTEXT_LENGTH = 50
 @dataclass(frozen=True)
 class WriteAnswer:
     """The owner's answer to a valid new value: ``refused`` with the reason, or accepted with an
-    optional ``note`` for the operator (e.g. when it takes effect)."""
+    optional ``note`` for the operator (e.g. when it takes effect), or ``pending``: the owner
+    answers later (:meth:`ParamServer.settle`), nothing goes out now."""
 
     refused: str | None = None
     note: str | None = None
+    pending: bool = False
 
 
 #: The owner of the parameters: (entry, tree with the new value) -> its answer. An accepting
@@ -124,6 +128,29 @@ class ParamServer:
             reason = str(exc).removeprefix(f"{entry.key}: ")
             return [self.param_value(index), *self._say(f"{entry.param_id}: {reason}")]
         answer = self.writer(entry, new)
+        if answer.pending:
+            return []  # the PARAM_VALUE follows when the owner has answered
+        return self._answer(index, new, answer)
+
+    def settle(
+        self, entry: ParamEntry, value: object, answer: Callable[[Params], WriteAnswer]
+    ) -> list[mavlink.MAVLink_message]:
+        """The messages to broadcast when the owner has answered a pending set of ``entry`` =
+        ``value``: ``answer`` gets the tree with the value and says whether it is taken (and
+        applies it). The value is validated again on the tree in force now (other groups may
+        have changed meanwhile; its own group cannot: one pending set per group)."""
+        index = PARAM_TABLE.index(entry)
+        try:
+            new = with_field(self.params, entry.key, value)
+        except ConfigError as exc:
+            reason = str(exc).removeprefix(f"{entry.key}: ")
+            return [self.param_value(index), *self._say(f"{entry.param_id}: {reason}")]
+        return self._answer(index, new, answer(new))
+
+    def _answer(
+        self, index: int, new: Params, answer: WriteAnswer
+    ) -> list[mavlink.MAVLink_message]:
+        entry = PARAM_TABLE[index]
         if answer.refused is not None:
             return [self.param_value(index), *self._say(f"{entry.param_id}: {answer.refused}")]
         self.params = new

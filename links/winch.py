@@ -18,6 +18,7 @@ import struct
 from dataclasses import astuple, dataclass, fields
 from typing import ClassVar
 
+from awe_core.params import LowForce, Params, WinchControl, with_group
 from groundstation.supervisor import WinchMode
 
 VERSION = 1
@@ -30,6 +31,7 @@ KEYS = {
     "WinchSetpoint": "winch/controller/setpoint",
     "Anemometer": "ground/anemometer",
     "Truth": "sim/truth",
+    "WinchParams": "winch/controller/params",
 }
 
 
@@ -194,3 +196,57 @@ class Truth(Record):
     @classmethod
     def _build(cls, values: list) -> Truth:
         return cls(values[0], tuple(values[1:]))
+
+
+#: The fields a WinchParams record carries, in order: the winch controller's groups without the
+#: schedule's ``rate_hz`` (read-only in a run).
+WINCH_PARAM_FIELDS: tuple[str, ...] = tuple(
+    f"{group}.{f.name}"
+    for group, cls in (("low_force", LowForce), ("winch_control", WinchControl))
+    for f in fields(cls)  # type: ignore[arg-type]
+    if f.name != "rate_hz"
+)
+
+
+@dataclass(frozen=True, slots=True)
+class WinchParams(Record):
+    """Supervisor -> controller: the winch controller's parameters in the supervisor's copy of the
+    tree (ground tools set them over MAVLink; docs/links.md, "Parameters"), ``revision`` counting
+    its changes (1: the first). ``values`` in the order of :data:`WINCH_PARAM_FIELDS`, units as
+    in awe_core/params.py. Published at each change and then every second, so that a record lost
+    or a restarted winch controller is caught up. The receiver also validates the values as a
+    tree (:meth:`tree`), bounds and cross-checks."""
+
+    TYPE = 7
+    FORMAT = f"qI{len(WINCH_PARAM_FIELDS)}d"
+    # every field is a length, frequency, ratio, force [N], gain or speed: far below 1e6
+    LIMITS: ClassVar[Limits] = {"values": (-1e6, 1e6)}
+    time_usec: int
+    revision: int
+    values: tuple[float, ...]
+
+    def _flat(self) -> tuple:
+        return (self.time_usec, self.revision, *self.values)
+
+    @classmethod
+    def _build(cls, values: list) -> WinchParams:
+        return cls(values[0], values[1], tuple(values[2:]))
+
+    @staticmethod
+    def of(params: Params, time_usec: int, revision: int) -> WinchParams:
+        """The record of ``params``' winch groups."""
+        values = []
+        for key in WINCH_PARAM_FIELDS:
+            group, _, name = key.partition(".")
+            values.append(float(getattr(getattr(params, group), name)))
+        return WinchParams(time_usec, revision, tuple(values))
+
+    def tree(self, params: Params) -> Params:
+        """``params`` with this record's values, validated (ConfigError naming the field)."""
+        by_group: dict[str, dict[str, float]] = {}
+        for key, value in zip(WINCH_PARAM_FIELDS, self.values, strict=True):
+            group, _, name = key.partition(".")
+            by_group.setdefault(group, {})[name] = value
+        for group, values in by_group.items():
+            params = with_group(params, group, values)
+        return params

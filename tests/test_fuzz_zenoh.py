@@ -30,6 +30,7 @@ RECEIVER = {
     "winch/controller/setpoint": "winch",
     "ground/anemometer": "supervisor",
     "sim/truth": "supervisor",
+    "winch/controller/params": "winch",
 }
 
 

@@ -170,17 +170,19 @@ def test_the_groups_cross_checks_refuse_too():
     assert "must be < winch_control.max_force" in text.text
 
 
-def test_schedule_and_other_processes_parameters_are_read_only():
+def test_schedule_parameters_are_read_only_and_the_supervisors_need_its_link():
+    # no supervisor link here: its parameters cannot be forwarded (tests/test_param_forwarding.py
+    # sets them through one)
     srv, _ = server()
     for param_id, value, kind, why in [
-        ("CTL_RATE_HZ", 200.0, REAL32, "schedule"),
-        ("SUP_CYCLES", int_bits(5), INT32, "supervisor"),
-        ("WC_MAX_FORCE", 1000.0, REAL32, "supervisor"),
-        ("CTL_FLIGHT_SPEED", 25.0, REAL32, "supervisor"),
+        ("CTL_RATE_HZ", 200.0, REAL32, "read-only: sets the schedule"),
+        ("SUP_CYCLES", int_bits(5), INT32, "no supervisor link"),
+        ("WC_MAX_FORCE", 1000.0, REAL32, "no supervisor link"),
+        ("CTL_FLIGHT_SPEED", 25.0, REAL32, "no supervisor link"),
     ]:
         old = srv.params
         value_msg, text = ask(srv, param_set(param_id, value, kind))
-        assert "read-only" in text.text and why in text.text, text.text
+        assert text.text == f"{param_id}: {why}", text.text
         assert srv.params == old
         assert value_msg.param_value == encode_value(BY_ID[param_id], old_value(old, param_id))
     # the same value again is no change: answered, not refused

@@ -29,7 +29,9 @@ def test_a_lockstep_run_goes_through_zenoh_loss(tmp_path):
         k: (int(r), int(n))
         for k, r, n in re.findall(r"zenoh: (\S+) (\d+) rejected (\d+) lost", logs)
     }
-    assert sorted(dropped) == sorted(held) and len(held) == 6
+    # every key, the winch parameters' too (no tool tunes them here: no record, none lost)
+    assert sorted(dropped) == sorted(held) and len(held) == 7
+    assert held["winch/controller/params"] == (0, 0)
     for key, (rejected, lost) in held.items():
         assert rejected == 0 and lost == dropped[key], key
     # the records of the run: drive state and torque at 125 Hz, the other four at 25 Hz

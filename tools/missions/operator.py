@@ -32,15 +32,34 @@ class OperatorMission:
         self.active: PumpingMission | None = None
         self.generations: list[dict[str, Any]] = []  # the summary of each finished generation
         self.t = 0.0
+        self._request: tuple[int | None, str | None] = (None, None)  # the running generation's
 
-    def _start(self, inputs: MissionInputs, cycles: int | None, strategy: str | None) -> str:
-        s = self.params.supervisor
+    def _requested(self, params: Params) -> Params:
+        """``params`` with the running request's cycles and strategy (None: the parameter's)."""
+        cycles, strategy = self._request
+        s = params.supervisor
         supervisor = dataclasses.replace(
             s,
             cycles=s.cycles if cycles is None else cycles,
             strategy=s.strategy if strategy is None else strategy,
         )
-        params = dataclasses.replace(self.params, supervisor=supervisor)
+        return dataclasses.replace(params, supervisor=supervisor)
+
+    def take_params(self, params: Params, key: str) -> str | None:
+        """A ground tool's new tree: idle, at once (the next generation starts with it); while a
+        generation runs, as :meth:`PumpingMission.take_params`, and a generation asked for with
+        its own cycles or strategy keeps them."""
+        self.params = params
+        if self.active is None:
+            return None
+        if key == "supervisor.cycles" and self._request[0] is not None:
+            return "applies at next generation"
+        return self.active.take_params(self._requested(params), key)
+
+    def _start(self, inputs: MissionInputs, cycles: int | None, strategy: str | None) -> str:
+        self._request = (cycles, strategy)
+        params = self._requested(self.params)
+        supervisor = params.supervisor
         self.active = PumpingMission(
             params,
             progress=self.progress,

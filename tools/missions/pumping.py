@@ -62,6 +62,9 @@ def loyd_bound(
     return 4.0 / 27.0 * c_f * (wind_speed * math.cos(elevation)) ** 3
 
 
+#: What the operator is told when a new parameter value waits for the next phase.
+AT_NEXT_PHASE = "applies at next phase change"
+
 #: A progress line on stderr at every phase change and at least this often [s, simulated].
 PROGRESS_PERIOD = 10.0
 
@@ -103,6 +106,18 @@ class PumpingMission:
         # reentry geometry per cycle (truth, metrics only): azimuth swept [rad], top elevation [rad]
         self.reentry_geometry: list[list[float]] = []
         self._last_azimuth: float | None = None
+
+    # --- a ground tool's parameters -------------------------------------------------------------
+
+    def take_params(self, params: Params, key: str) -> str | None:
+        """A new tree from a ground tool (groundstation/param_owner.py): the supervisor takes it
+        at the next phase change (:meth:`Supervisor.take_params`), and so do the airspeed and the
+        figure of eight this mission sends with that phase's commands."""
+        waits = self.supervisor.take_params(params)
+        self.params = self.supervisor.params
+        if key == "supervisor.strategy":
+            return "applies at next generation"
+        return AT_NEXT_PHASE if waits else None
 
     # --- decisions (telemetry only) --------------------------------------------------------------
 
@@ -223,6 +238,7 @@ class PumpingMission:
             commands.append(DroneCommand.make(Action.ARM))
             self._armed = True
         out = self.supervisor.update(self._supervisor_inputs(inputs))
+        self.params = self.supervisor.params  # a ground tool's values, from a phase change on
         energy = float(truth.state[WINCH_ENERGY])
         if out.first_entry and self.output is not None:
             name = self.output.phase.name

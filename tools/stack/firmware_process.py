@@ -39,9 +39,11 @@ from firmware_py.flight_node import FLIGHT_COLUMNS, FlightNode
 from firmware_py.flight_software import FlightSoftware
 from firmware_py.generation import SupervisorGeneration
 from firmware_py.link_failsafe import LinkFailsafe, apply_actions, view_of
+from firmware_py.param_forwarding import SupervisorParams
 from links.command_sequence import CommandReceiver, CommandSender, numbered_params, sequence_of
 from links.ground import AWE_FLIGHT_COMMAND, command_from_params, telemetry_messages
 from links.hil import HilSample, actuator_message, hil_sample_from_messages
+from links.param_names import encode_value
 from links.signing import loose_permissions, read_key
 from tools.run_folder import TimeSeriesLog
 from tools.stack.component import ComponentContext
@@ -136,8 +138,11 @@ class GroundLink:
         self.refuse_flight: Callable[[], bool] = lambda: False
         # the operator's power-generation requests go to the supervisor with the telemetry
         self.generation: SupervisorGeneration | None = None
+        # the ground tools' sets of the supervisor's parameters go to it with the telemetry
+        self.params_out: SupervisorParams | None = None
         if isinstance(node.fsw, FlightSoftware):
             self.generation = SupervisorGeneration(node.fsw, lambda: self.udp.peer is not None)
+            self.params_out = SupervisorParams(lambda: self.udp.peer is not None)
 
     def wait_for_supervisor(self, timeout: float) -> None:
         def connected(msgs: list) -> bool | None:
@@ -155,9 +160,16 @@ class GroundLink:
             mav.command_long_encode(0, 0, r.command, 0, *numbered_params(r, seq))
             for seq, r in self.requests.to_send(new)
         ]
+        # the parameter sets waiting for the supervisor, in every bundle until it answers
+        sets = [] if self.params_out is None else self.params_out.to_send()
+        param_sets = [
+            mav.param_set_encode(0, 0, e.param_id.encode(), encode_value(e, v), e.param_type)
+            for e, v in sets
+        ]
         self._bundle = self.udp.send(
             *telemetry_messages(mav, dataclasses.replace(tm, operator=())),
             *requests,
+            *param_sets,
             mav.timesync_encode(0, time_usec * 1000),
         )
 
@@ -178,6 +190,8 @@ class GroundLink:
                     self.generation.on_report(m.name, m.value)
                 if self.relay is not None:
                     self.relay(m)
+            elif kind == "PARAM_VALUE" and self.params_out is not None:
+                self.params_out.on_value(m.param_id, m.param_value)  # the supervisor's answer
             elif kind == "HEARTBEAT" and m.system_status == mavlink.MAV_STATE_POWEROFF:
                 self.ending = True  # the mission ended: the launcher stops us, no failsafe
             elif kind == "TIMESYNC" and m.tc1 != 0 and time_usec is not None:
@@ -219,6 +233,8 @@ class GroundLink:
         """The supervisor is lost: the next one to write (a restart, from a new port) is it."""
         self.udp.peer = None
         self.sequence.last_executed = 0  # a restarted supervisor numbers its commands from 1
+        if self.params_out is not None:
+            self.params_out.abandon()  # the tools get the old values back
 
     def wait_answer(self, time_usec: int, timeout: float) -> None:
         """Handle the supervisor's commands until it has answered the bundle of ``time_usec``."""
@@ -309,7 +325,7 @@ def run_firmware(ctx: ComponentContext) -> None:
             ctx.log(f"warning: {key_file} is readable by others (chmod 600 it)")
     tools = GroundToolLink(
         node, ctx.host, (ctx.ports.gcs, ctx.ports.api), st.system_id, COMPONENT_ID,
-        ctx.out / "ground.tlog", ground.generation, key, params.faults,
+        ctx.out / "ground.tlog", ground.generation, key, params.faults, ground.params_out,
     )  # fmt: skip
     ground.relay = tools.relay
     failsafes = Failsafes(ctx, node, ground, tools)

@@ -41,6 +41,7 @@ from firmware_py.flight_software import FlightSoftware
 from firmware_py.generation import GenerationControl
 from firmware_py.mission_protocol import MissionPlan, MissionProtocol
 from firmware_py.mission_runner import MissionRunner, leaves_mission
+from firmware_py.param_forwarding import SupervisorParams
 from firmware_py.param_policy import vehicle_param_server
 from groundstation.supervisor import Phase
 from links.ground import (
@@ -146,9 +147,11 @@ class GroundToolLink:
                  component_id: int, tlog: Path,
                  generation: GenerationControl | None = None,
                  signing_key: bytes | None = None,
-                 faults: Faults | None = None) -> None:  # fmt: skip
+                 faults: Faults | None = None,
+                 forwarding: SupervisorParams | None = None) -> None:  # fmt: skip
         """``generation``: the vehicle's handle on the supervisor's power generation (None: the
-        generation item, and Mission mode with one, are refused). ``signing_key``: sign and
+        generation item, and Mission mode with one, are refused). ``forwarding``: the parameter
+        sets that go on to the supervisor (None: its parameters are read-only). ``signing_key``: sign and
         check every frame with this 32-byte key (None: no signing). ``faults``: the injected
         ground-link faults, on both directions of each link (the tools' end is not ours)."""
         self.node = node
@@ -184,8 +187,9 @@ class GroundToolLink:
             self.commander = Commander(node.params, fsw, generation)
         self.param_server = (
             None if self.commander is None
-            else vehicle_param_server(node.params, fsw, system_id, component_id)
+            else vehicle_param_server(node.params, fsw, system_id, component_id, forwarding)
         )  # fmt: skip
+        self.forwarding = forwarding
         self.plan = MissionPlan()
         self.missions = MissionProtocol(
             self.plan, system_id, component_id, generation_available=generation is not None
@@ -216,6 +220,7 @@ class GroundToolLink:
             for text, severity in out.said:
                 self.status(text, severity)
         self._send_mission(self.missions.update(time.monotonic()))
+        self._settle_params()
         shown = (bool(getattr(self.node.fsw, "armed", False)), self.custom_mode())
         if shown != self._shown:
             self._due["HEARTBEAT"] = 0
@@ -238,6 +243,19 @@ class GroundToolLink:
                 self._handle(ep, m)
         if self.signing:
             self._signing_upkeep()
+
+    def _settle_params(self) -> None:
+        """The supervisor's answers to forwarded parameter sets: the PARAM_VALUE to every tool."""
+        if self.forwarding is None or self.param_server is None:
+            return
+        server, writer = self.param_server, self.param_server.writer
+        for settled in self.forwarding.take_settled():
+            replies = server.settle(
+                settled.entry, settled.value, lambda p, s=settled: writer.settle(s, p)
+            )
+            self._broadcast(*replies)
+            if self.commander is not None:  # its NaN take-off height (supervisor's parameter)
+                self.commander.takeoff_height = server.params.supervisor.takeoff_altitude
 
     # --- signing ----------------------------------------------------------------------------
 

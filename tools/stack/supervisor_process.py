@@ -13,6 +13,13 @@ Over a lossy link (docs/links.md, "Lockstep over a lossy link"): a bundle it has
 commands are numbered and repeated at every mission instant until acknowledged
 (:mod:`links.command_sequence`).
 
+Parameters (docs/links.md, "Parameters"): the PARAM_SET frames of a bundle are a ground tool's
+sets the vehicle forwarded. Each is answered, before the bundle's TIMESYNC, with a PARAM_VALUE of
+the value in force in the supervisor's copy after it (the new one when taken) and a STATUSTEXT
+when refused or applied later (groundstation/param_owner.py). A change of the winch's groups is
+published on ``winch/controller/params`` before the set-point of the same instant, and again every
+WINCH_PARAMS_PERIOD s, so a lost record or a restarted winch controller is caught up.
+
 Winch controller lost (its liveliness token gone while the supervisor waits for its report): the
 mission goes on with the last report and ``winch_lost`` set, so the supervisor aborts towards
 landing ("winch controller lost"); reports that come later (a restarted winch controller) are
@@ -27,10 +34,12 @@ import time
 import zenoh
 from pymavlink.dialects.v20 import common as mavlink
 
+from groundstation.param_owner import GroundParams, ParamAnswer
 from groundstation.supervisor import WinchMode
 from links.command_sequence import CommandReceiver, CommandSender, numbered_params
 from links.ground import AWE_FLIGHT_COMMAND, DroneTelemetry, TelemetryAssembler
-from links.winch import Anemometer, Truth, WinchReport, WinchSetpoint
+from links.param_names import PARAM_TABLE, encode_value
+from links.winch import Anemometer, Truth, WinchParams, WinchReport, WinchSetpoint
 from tools.missions.mission import (
     MISSION_COLUMNS,
     Mission,
@@ -55,6 +64,8 @@ COMPONENT_ID = mavlink.MAV_COMP_ID_MISSIONPLANNER
 #: Real time: the winch controller is lost when its liveliness token has been gone, and no report
 #: has come, for this long [s, wall clock, counted while the supervisor runs].
 REALTIME_WINCH_SILENCE_S = 1.0
+#: The winch parameters are published again this often [s, simulated] once a tool changed them.
+WINCH_PARAMS_PERIOD = 1.0
 
 
 def _heartbeat(ground: MavlinkUdp, state: int) -> mavlink.MAVLink_message:
@@ -70,9 +81,11 @@ def _next_telemetry(
     timeout: float,
     announce: bool,
     sender: CommandSender,
+    param_sets: list,
 ) -> DroneTelemetry:
     """The next telemetry bundle; with ``announce``, heartbeats tell the flight software where the
-    supervisor is. The acknowledgements of our commands that arrive meanwhile go to ``sender``."""
+    supervisor is. The acknowledgements of our commands that arrive meanwhile go to ``sender``,
+    the forwarded PARAM_SET frames to ``param_sets``."""
     hello = _heartbeat(ground, mavlink.MAV_STATE_ACTIVE) if announce else None
 
     def bundle(msgs: list) -> DroneTelemetry | None:
@@ -80,6 +93,9 @@ def _next_telemetry(
         for m in msgs:
             if m.get_type() == "COMMAND_ACK" and m.command == AWE_FLIGHT_COMMAND:
                 sender.on_ack(m.result_param2, m.result)
+                continue
+            if m.get_type() == "PARAM_SET":
+                param_sets.append(m)
                 continue
             done = assembler.add(m) or done
         return done
@@ -120,6 +136,28 @@ def _operator_messages(
     return msgs
 
 
+def _param_answers(mav, answers: list[ParamAnswer]) -> list:
+    """PARAM_VALUE of the value in force for each forwarded set, and a STATUSTEXT with the reason
+    (refused) or when it applies (the vehicle relays it to the ground tools)."""
+    msgs = []
+    for a in answers:
+        e = a.entry
+        msgs.append(
+            mav.param_value_encode(
+                e.param_id.encode(), encode_value(e, a.value), e.param_type, len(PARAM_TABLE),
+                PARAM_TABLE.index(e),
+            )
+        )  # fmt: skip
+        if a.refused is not None:
+            text, severity = f"{e.param_id}: {a.refused}", mavlink.MAV_SEVERITY_WARNING
+        elif a.note is not None:
+            text, severity = f"{e.param_id}: {a.note}", mavlink.MAV_SEVERITY_INFO
+        else:
+            continue
+        msgs.append(mav.statustext_encode(severity, text[:50].encode()))
+    return msgs
+
+
 def _at_time(report: WinchReport, time_usec: int) -> WinchReport:
     """Real time: the newest winch report brought to the telemetry's time stamp (the tether
     length moved on at the reel speed). A report older than the drone's position it is compared
@@ -155,6 +193,10 @@ def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:
             wind_in = z.inbox(Anemometer)
             truth_in = z.inbox(Truth)
             setpoint_out = z.outbox(WinchSetpoint)
+            params_out = z.outbox(WinchParams)
+            owner = GroundParams(ctx.params)
+            param_sets: list = []
+            winch_params_due = 0.0  # simulated time [s] of the next WinchParams record
             winch = Liveliness(session, st.key_prefix, "winch")
             setpoint_out.wait_subscribed(st.startup_timeout)
             timeout = st.startup_timeout
@@ -170,13 +212,14 @@ def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:
             answered = -1  # time stamp of the last bundle answered [us]
             answer = b""  # the datagram that answered it
             while not mission.done:
-                tm = _next_telemetry(ground, assembler, timeout, announce, sender)
+                tm = _next_telemetry(ground, assembler, timeout, announce, sender, param_sets)
                 kill_if_due(ctx, tm.t, kill_time)
                 announce = False
                 if tm.time_usec <= answered:  # a repeat, or a late copy of an old bundle
                     if tm.time_usec == answered:
                         ground.send_datagram(answer)
                     assembler.refused.clear()  # answered with the first copy
+                    param_sets.clear()  # the vehicle sends them again until answered
                     continue
                 # the operator's requests not seen before go to the mission; a copy gets the
                 # answer the first one had
@@ -231,6 +274,20 @@ def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:
                     truth=TruthView(latest["t"]),  # type: ignore[arg-type]
                     winch_lost=winch_lost,
                 )
+                # the ground tools' parameter sets, before the instant: a phase entered now
+                # takes them (the vehicle sent them with this bundle)
+                answers = []
+                for m in param_sets:
+                    a = owner.handle(m.param_id, m.param_value, m.param_type, mission,
+                                     not winch_lost and not winch.lost)  # fmt: skip
+                    if a is not None:
+                        answers.append(a)
+                        if a.refused is None:
+                            ctx.log(f"parameter {a.entry.key} = {a.value} at t = {tm.t:.3f} s"
+                                    + (f" ({a.note})" if a.note else ""))  # fmt: skip
+                        if a.winch and a.refused is None:
+                            winch_params_due = 0.0  # publish the new revision now
+                param_sets.clear()
                 out = mission.update(inputs)
                 out.events[:0] = events
                 for command, reason, seq in assembler.refused:  # requests that did not decode
@@ -253,7 +310,10 @@ def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:
                     )
                 # for the operator: the vehicle relays these to the ground tools
                 ground.send(
-                    *_operator_messages(ground.mav, tm, inputs.winch, out, tuple(numbers), requests)
+                    *_operator_messages(
+                        ground.mav, tm, inputs.winch, out, tuple(numbers), requests
+                    ),
+                    *_param_answers(ground.mav, answers),
                 )
                 log.write(mission.log_row())
                 if mission.done:  # goodbye: the flight software must not take it for a crash
@@ -265,6 +325,9 @@ def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:
                     ground.mav.timesync_encode(time.monotonic_ns(), tm.time_usec * 1000)
                 )
                 answered = tm.time_usec
+                if owner.revision > 0 and tm.t >= winch_params_due:
+                    params_out.put(WinchParams.of(owner.params, tm.time_usec, owner.revision))
+                    winch_params_due = tm.t + WINCH_PARAMS_PERIOD
                 if out.winch is not None:
                     setpoint_out.put(out.winch)
                 timeout = st.lockstep_timeout

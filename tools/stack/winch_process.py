@@ -8,15 +8,28 @@ holds the tether (mode HOLD, awe_core/tension_hold.py) while the flight software
 a set-point that arrives later (a restarted supervisor) is applied, and lockstep resumes. The
 token is declared only once the subscribers and publishers are matched, so a restarted winch
 controller is ready for the drive's next state when the drive sees it back.
+
+Parameters (``winch/controller/params``, a ground tool's set forwarded by the supervisor): a record
+of a new revision is validated as a tree (refused and counted otherwise) and taken by the node at
+the next winch instant: ``low_force`` at once, ``winch_control`` at the next mode change. Each step
+is a log line.
 """
 
 from __future__ import annotations
 
 import zenoh
 
+from awe_core.params import ConfigError, Params
 from groundstation.supervisor import WinchMode
 from groundstation.winch_node import WinchNode
-from links.winch import DriveCommand, DriveState, WinchReport, WinchSetpoint
+from links.winch import (
+    WINCH_PARAM_FIELDS,
+    DriveCommand,
+    DriveState,
+    WinchParams,
+    WinchReport,
+    WinchSetpoint,
+)
 from tools.stack.component import ComponentContext
 from tools.stack.kill_fault import kill_if_due
 from tools.stack.liveliness import Liveliness, record_at, token_key
@@ -32,6 +45,8 @@ def run_winch(ctx: ComponentContext) -> None:
     with zenoh.open(cfg) as session, ZenohLinks(ctx, session) as z:
         drive_in = z.inbox(DriveState)
         setpoint_in = z.inbox(WinchSetpoint)
+        params_in = z.inbox(WinchParams)
+        revision = 0  # the last revision of the supervisor's winch parameters seen
         torque_out = z.outbox(DriveCommand)
         report_out = z.outbox(WinchReport)
         supervisor = Liveliness(session, st.key_prefix, "supervisor")
@@ -52,11 +67,26 @@ def run_winch(ctx: ComponentContext) -> None:
             else:
                 setpoint = None
             asked = None
+            t = drive.time_usec * 1e-6
+            rec = params_in.latest()
+            if rec is not None and rec.revision != revision:
+                revision = rec.revision
+                try:
+                    new = rec.tree(node.params)
+                except ConfigError as exc:
+                    params_in.rejected += 1  # counted with the records that did not decode
+                    ctx.log(f"winch parameters revision {rec.revision} refused: {exc}")
+                else:
+                    ctx.log(f"winch parameters revision {rec.revision} at t = {t:.3f} s: "
+                            + _changes(node.pending or node.params, new))  # fmt: skip
+                    node.take_params(new)
             if setpoint is not None:
                 if supervisor_lost:
                     ctx.log(f"supervisor back at t = {drive.time_usec * 1e-6:.3f} s")
                     supervisor_lost = False
-                node.set_setpoint(setpoint)
+                if node.set_setpoint(setpoint):
+                    ctx.log(f"winch_control applied at t = {t:.3f} s, entering mode "
+                            f"{WinchMode(setpoint.mode).name}")  # fmt: skip
             elif not supervisor_lost and supervisor.lost:
                 supervisor_lost = True
                 node.station.set_mode(WinchMode.HOLD)
@@ -66,3 +96,15 @@ def run_winch(ctx: ComponentContext) -> None:
                 asked = drive.time_usec
             torque_out.put(node.update(drive))
             timeout = st.lockstep_timeout
+
+
+def _changes(old: Params, new: Params) -> str:
+    """The fields that differ, each with when it applies."""
+    parts = []
+    for key in WINCH_PARAM_FIELDS:
+        group, _, name = key.partition(".")
+        a, b = getattr(getattr(old, group), name), getattr(getattr(new, group), name)
+        if a != b:
+            when = "at once" if group == "low_force" else "at the next mode change"
+            parts.append(f"{key} {a:g} -> {b:g} ({when})")
+    return ", ".join(parts) or "no change"

@@ -26,6 +26,7 @@ from links.winch import (
     DriveState,
     Record,
     Truth,
+    WinchParams,
     WinchReport,
     WinchSetpoint,
 )
@@ -38,6 +39,7 @@ SAMPLES: dict[type[Record], Record] = {
     WinchSetpoint: WinchSetpoint(1_000_000, 1, (30.0, 0.0, 40.0), (0.0, 5.0, 0.0)),
     Anemometer: Anemometer(1_000_000, 7.0),
     Truth: Truth(1_000_000, tuple(float(i) for i in range(N_TRUTH))),
+    WinchParams: WinchParams(1_000_000, 3, tuple(float(i + 1) for i in range(13))),
 }
 NOT_NUMBERS = (math.nan, math.inf, -math.inf)
 
