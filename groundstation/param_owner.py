@@ -38,13 +38,15 @@ class ParamJob(Protocol):
 class ParamAnswer:
     """The supervisor's answer to a set of ``entry``: ``value`` is in force in its copy after it
     (the old one when ``refused``), ``note`` says when it applies, ``winch``: the winch
-    controller's groups changed (publish a new revision)."""
+    controller's groups changed (publish a new revision), ``changed``: the copy took a new
+    value (False for a refusal and for a repeat of the value in force)."""
 
     entry: ParamEntry
     value: Any
     refused: str | None = None
     note: str | None = None
     winch: bool = False
+    changed: bool = False
 
 
 def value_of(params: Params, entry: ParamEntry) -> Any:
@@ -94,4 +96,4 @@ class GroundParams:
         if is_winch:
             self.revision += 1
             note = AT_NEXT_WINCH_MODE if entry.group == "winch_control" else None
-        return ParamAnswer(entry, value, note=note, winch=is_winch)
+        return ParamAnswer(entry, value, note=note, winch=is_winch, changed=True)

@@ -159,7 +159,8 @@ def test_the_supervisor_takes_refuses_and_forwards_the_winch_groups():
     a = owner.set(e, 1000.0, job, winch_alive=True)
     assert (a.refused, a.note, a.winch, a.value) == (None, AT_NEXT_WINCH_MODE, True, 1000.0)
     assert owner.revision == 1 and job.params.winch_control.max_force == 1000.0
-    assert owner.set(e, 1000.0, job, winch_alive=True).winch is False  # a repeat: no revision
+    repeat = owner.set(e, 1000.0, job, winch_alive=True)  # a lost answer: no new revision
+    assert not repeat.changed and repeat.refused is None and owner.revision == 1
     a = owner.set(BY_ID["SUP_TAKEOFF_ALT"], 40.0, HoldMission(), winch_alive=True)
     assert a.refused == "job hold takes none" and a.value == 30.0
     a = owner.handle("SUP_CYCLES", 3.0, REAL32, job, winch_alive=True)  # INT32 sent as REAL32

@@ -282,10 +282,10 @@ def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:
                                      not winch_lost and not winch.lost)  # fmt: skip
                     if a is not None:
                         answers.append(a)
-                        if a.refused is None:
+                        if a.changed:
                             ctx.log(f"parameter {a.entry.key} = {a.value} at t = {tm.t:.3f} s"
                                     + (f" ({a.note})" if a.note else ""))  # fmt: skip
-                        if a.winch and a.refused is None:
+                        if a.winch and a.changed:
                             winch_params_due = 0.0  # publish the new revision now
                 param_sets.clear()
                 out = mission.update(inputs)
