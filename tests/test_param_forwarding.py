@@ -13,11 +13,13 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from awe_core.params import ConfigError, Params
 from firmware_py.flight_software import FlightSoftware
+from firmware_py.modes import FlightMode
 from firmware_py.param_forwarding import LOST, NOT_CONNECTED, SupervisorParams
 from firmware_py.param_policy import vehicle_param_server
 from groundstation.param_owner import AT_NEXT_WINCH_MODE, GroundParams
 from groundstation.supervisor import Phase, WinchMode, target_position
 from groundstation.winch_node import WinchNode
+from links.ground import Action
 from links.param_names import BY_ID, INT32, REAL32, decode_value, encode_value
 from links.winch import WinchParams, WinchSetpoint
 from tests.test_param_protocol import GCS, ask, int_bits, param_set, wire
@@ -234,3 +236,34 @@ def test_the_winch_takes_low_force_at_once_and_its_laws_at_the_next_mode_change(
     values[5] = 1050.0  # winch_control.min_force above max_force 1000 N
     with pytest.raises(ConfigError, match="min_force"):
         WinchParams(0, 2, tuple(values)).tree(node.params)
+
+
+def test_the_commands_of_the_next_phase_carry_the_new_airspeed_and_figure_of_eight():
+    params = Params()
+    mission = PumpingMission(params, progress=False)
+    sup, _, t = drive_to(Phase.TRACTION, 1, params)
+    mission.supervisor = sup  # a generation in traction (synthetic inputs)
+    c, tt = params.control, params.tethered
+    new = dataclasses.replace(
+        params,
+        control=dataclasses.replace(c, flight_speed=20.0),
+        tethered=dataclasses.replace(tt, target_azimuth=0.6),
+    )
+    assert mission.take_params(new, "control.flight_speed") == AT_NEXT_PHASE
+    drone = SimpleNamespace(mode=FlightMode.TETHERED, position=(90.0, 40.0, 60.0), landed=False)
+    inputs = SimpleNamespace(drone=drone)
+    # traction -> free-flight reentry: FLY_FREE at the new airspeed
+    out = sup.update(make_inputs(t, **exit_fields(Phase.TRACTION, params)))
+    mission.params = sup.params  # as PumpingMission.update does after the supervisor's step
+    assert out.phase is Phase.REENTRY and out.first_entry
+    (glide,) = mission._commands(out, inputs)
+    assert glide.action is Action.FLY_FREE and glide.args[3] == 20.0
+    # the next traction: the figure of eight with the new side targets
+    for phase in (Phase.REENTRY, Phase.TRANSITION_TO_TRACTION):
+        out = sup.update(make_inputs(t + 1, **exit_fields(phase, new)))
+        t += 1
+    mission.params = sup.params
+    assert out.phase is Phase.TRACTION
+    (pattern,) = mission._commands(out, inputs)
+    assert pattern.action is Action.FLY_TETHERED_PATTERN
+    assert pattern.args[2] == pytest.approx(0.6) and params.tethered.target_azimuth == 0.52
