@@ -10,7 +10,7 @@ import dataclasses
 from awe_core.params import Params
 from groundstation.supervisor import WinchMode
 from groundstation.winch_station import WinchMeasurement, WinchStation
-from links.winch import DriveCommand, DriveState, WinchReport, WinchSetpoint
+from links.winch import DriveCommand, DriveState, WinchParams, WinchReport, WinchSetpoint
 
 
 class WinchNode:
@@ -43,6 +43,11 @@ class WinchNode:
             drive.tether_force,
             int(self.station.mode),
         )
+
+    def param_values(self) -> tuple[float, ...]:
+        """The values a WinchParams record carries, as this node holds them (waiting or in
+        force): a record with the same is nothing new."""
+        return WinchParams.of(self.pending or self.params, 0, 0).values
 
     def set_setpoint(self, sp: WinchSetpoint) -> bool:
         """Take the supervisor's set-point; True when a mode change took waiting parameters."""

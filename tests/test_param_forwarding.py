@@ -223,7 +223,9 @@ def test_the_winch_takes_low_force_at_once_and_its_laws_at_the_next_mode_change(
     wc = dataclasses.replace(params.winch_control, max_force=1000.0)
     rec = WinchParams.of(dataclasses.replace(params, low_force=lf, winch_control=wc), 40_000, 1)
     new = WinchParams.unpack(rec.pack()).tree(node.params)
+    assert node.param_values() != rec.values  # new to the node: the process takes it
     node.take_params(new)
+    assert node.param_values() == rec.values  # its repeats are not
     assert node.station.low_force.config.extra_length == 2.0
     assert node.station.generation.config.max_force == 1100.0  # the running laws keep theirs
     sp = WinchSetpoint(80_000, int(WinchMode.LOW_FORCE), (0.0, 0.0, 1.0), (0.0, 0.0, 0.0))

@@ -10,7 +10,8 @@ token is declared only once the subscribers and publishers are matched, so a res
 controller is ready for the drive's next state when the drive sees it back.
 
 Parameters (``winch/controller/params``, a ground tool's set forwarded by the supervisor): a record
-of a new revision is validated as a tree (refused and counted otherwise) and taken by the node at
+whose values differ from the node's (the revision is for the log only: a restarted supervisor
+counts from 1 again) is validated as a tree (refused and counted otherwise) and taken by the node at
 the next winch instant: ``low_force`` at once, ``winch_control`` at the next mode change. Each step
 is a log line.
 """
@@ -46,7 +47,7 @@ def run_winch(ctx: ComponentContext) -> None:
         drive_in = z.inbox(DriveState)
         setpoint_in = z.inbox(WinchSetpoint)
         params_in = z.inbox(WinchParams)
-        revision = 0  # the last revision of the supervisor's winch parameters seen
+        seen: tuple[float, ...] | None = None  # the values of the last record taken or refused
         torque_out = z.outbox(DriveCommand)
         report_out = z.outbox(WinchReport)
         supervisor = Liveliness(session, st.key_prefix, "supervisor")
@@ -68,18 +69,19 @@ def run_winch(ctx: ComponentContext) -> None:
                 setpoint = None
             asked = None
             t = drive.time_usec * 1e-6
-            rec = params_in.latest()
-            if rec is not None and rec.revision != revision:
-                revision = rec.revision
-                try:
-                    new = rec.tree(node.params)
-                except ConfigError as exc:
-                    params_in.rejected += 1  # counted with the records that did not decode
-                    ctx.log(f"winch parameters revision {rec.revision} refused: {exc}")
-                else:
-                    ctx.log(f"winch parameters revision {rec.revision} at t = {t:.3f} s: "
-                            + _changes(node.pending or node.params, new))  # fmt: skip
-                    node.take_params(new)
+            rec = params_in.latest()  # every second once a tool set one: mostly repeats
+            if rec is not None and rec.values != seen:
+                seen = rec.values
+                if rec.values != node.param_values():
+                    try:
+                        new = rec.tree(node.params)
+                    except ConfigError as exc:
+                        params_in.rejected += 1  # counted with the records that did not decode
+                        ctx.log(f"winch parameters revision {rec.revision} refused: {exc}")
+                    else:
+                        ctx.log(f"winch parameters revision {rec.revision} at t = {t:.3f} s: "
+                                + _changes(node.pending or node.params, new))  # fmt: skip
+                        node.take_params(new)
             if setpoint is not None:
                 if supervisor_lost:
                     ctx.log(f"supervisor back at t = {drive.time_usec * 1e-6:.3f} s")
