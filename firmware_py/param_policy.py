@@ -65,9 +65,11 @@ class FlightParamWriter:
         """The supervisor answered a forwarded set; ``params``: the vehicle's tree with it."""
         if settled.refused is not None:
             return WriteAnswer(refused=settled.refused)
+        answer = WriteAnswer()
         if owner(settled.entry) is Owner.SHARED:  # the flight software reads it too
-            return self._apply(params)
-        return WriteAnswer()
+            answer = self._apply(params)
+        notes = [n for n in (settled.note, answer.note) if n is not None]
+        return WriteAnswer(note="; ".join(notes) or None)
 
     def _apply(self, params: Params) -> WriteAnswer:
         if not self.fsw.armed:

@@ -14,7 +14,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from awe_core.params import ConfigError, Params
 from firmware_py.flight_software import FlightSoftware
 from firmware_py.modes import FlightMode
-from firmware_py.param_forwarding import LOST, NOT_CONNECTED, SupervisorParams
+from firmware_py.param_forwarding import LOST, NOT_CONNECTED, SupervisorParams, differing
 from firmware_py.param_policy import vehicle_param_server
 from groundstation.param_owner import AT_NEXT_WINCH_MODE, GroundParams
 from groundstation.supervisor import Phase, WinchMode, target_position
@@ -269,3 +269,29 @@ def test_the_commands_of_the_next_phase_carry_the_new_airspeed_and_figure_of_eig
     (pattern,) = mission._commands(out, inputs)
     assert pattern.action is Action.FLY_TETHERED_PATTERN
     assert pattern.args[2] == pytest.approx(0.6) and params.tethered.target_azimuth == 0.52
+
+
+def test_a_supervisor_that_comes_back_gets_the_values_set_before_and_wins_where_it_keeps_its_own():
+    link = Link()
+    for param_id, value in (("SUP_TAKEOFF_ALT", 40.0), ("SUP_START_DST", 250.0)):
+        ask(link.server, param_set(param_id, value))
+        link.answer(param_id, value)
+        link.settle()
+    ask(link.server, param_set("WC_MAX_FORCE", 1000.0))
+    link.answer("WC_MAX_FORCE", 1000.0)
+    link.settle()
+    link.forwarding.abandon()  # lost; a restarted supervisor starts from the launch tree
+    assert link.bundle() == []
+    link.forwarding.resync(differing(link.params, link.server.params))
+    # one per group at a time: the second supervisor field waits for the first's answer
+    assert [m.param_id for m in link.bundle()] == ["WC_MAX_FORCE", "SUP_TAKEOFF_ALT"]
+    link.answer("SUP_TAKEOFF_ALT", 40.0)  # taken: nothing to tell the tools
+    link.answer("WC_MAX_FORCE", 1100.0)  # kept its own (e.g. its winch controller is gone)
+    assert [m.param_id for m in link.bundle()] == ["SUP_START_DST"]
+    value, text = link.settle()
+    assert value.param_id == "WC_MAX_FORCE" and value.param_value == pytest.approx(1100.0)
+    assert "supervisor kept 1100" in text.text
+    assert link.server.params.winch_control.max_force == 1100.0  # what flies is what is shown
+    link.answer("SUP_START_DST", 250.0)
+    assert link.settle() == [] and link.bundle() == []
+    assert link.server.params.supervisor.start_distance == 250.0

@@ -35,11 +35,12 @@ from pathlib import Path
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from awe_core.params import Params
 from firmware_py.flight_node import FLIGHT_COLUMNS, FlightNode
 from firmware_py.flight_software import FlightSoftware
 from firmware_py.generation import SupervisorGeneration
 from firmware_py.link_failsafe import LinkFailsafe, apply_actions, view_of
-from firmware_py.param_forwarding import SupervisorParams
+from firmware_py.param_forwarding import SupervisorParams, differing
 from links.command_sequence import CommandReceiver, CommandSender, numbered_params, sequence_of
 from links.ground import AWE_FLIGHT_COMMAND, command_from_params, telemetry_messages
 from links.hil import HilSample, actuator_message, hil_sample_from_messages
@@ -143,6 +144,9 @@ class GroundLink:
         if isinstance(node.fsw, FlightSoftware):
             self.generation = SupervisorGeneration(node.fsw, lambda: self.udp.peer is not None)
             self.params_out = SupervisorParams(lambda: self.udp.peer is not None)
+        # the vehicle's tree in force (the ground-tool link's parameter server sets it)
+        self.vehicle_params: Callable[[], Params] = lambda: node.params
+        self._resync = False  # a supervisor that comes back gets the values set meanwhile
 
     def wait_for_supervisor(self, timeout: float) -> None:
         def connected(msgs: list) -> bool | None:
@@ -161,6 +165,9 @@ class GroundLink:
             for seq, r in self.requests.to_send(new)
         ]
         # the parameter sets waiting for the supervisor, in every bundle until it answers
+        if self._resync and self.params_out is not None and self.udp.peer is not None:
+            self.params_out.resync(differing(self.node.params, self.vehicle_params()))
+            self._resync = False
         sets = [] if self.params_out is None else self.params_out.to_send()
         param_sets = [
             mav.param_set_encode(0, 0, e.param_id.encode(), encode_value(e, v), e.param_type)
@@ -235,6 +242,7 @@ class GroundLink:
         self.sequence.last_executed = 0  # a restarted supervisor numbers its commands from 1
         if self.params_out is not None:
             self.params_out.abandon()  # the tools get the old values back
+            self._resync = True
 
     def wait_answer(self, time_usec: int, timeout: float) -> None:
         """Handle the supervisor's commands until it has answered the bundle of ``time_usec``."""
@@ -328,6 +336,9 @@ def run_firmware(ctx: ComponentContext) -> None:
         ctx.out / "ground.tlog", ground.generation, key, params.faults, ground.params_out,
     )  # fmt: skip
     ground.relay = tools.relay
+    if tools.param_server is not None:
+        server = tools.param_server
+        ground.vehicle_params = lambda: server.params
     failsafes = Failsafes(ctx, node, ground, tools)
     links = {
         "hil": hil,
