@@ -1,6 +1,7 @@
 """Ground tools read and tune the vehicle's parameters: ``awe-sitl up`` (idle stack in real time)
-with a pymavlink client on the ground-station port and MAVSDK-Python on the API port. One stack
-for both: a start-up costs more than the test."""
+with a pymavlink client on the ground-station port and MAVSDK-Python on the API port, the
+flight software's own and those it forwards to the supervisor and the winch controller. One
+stack for all: a start-up costs more than the test."""
 
 from __future__ import annotations
 
