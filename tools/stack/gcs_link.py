@@ -41,15 +41,18 @@ from firmware_py.flight_software import FlightSoftware
 from firmware_py.generation import GenerationControl
 from firmware_py.mission_protocol import MissionPlan, MissionProtocol
 from firmware_py.mission_runner import MissionRunner, leaves_mission
+from firmware_py.param_forwarding import SupervisorParams
 from firmware_py.param_policy import vehicle_param_server
 from groundstation.supervisor import Phase
 from links.ground import (
     PX4_MISSION,
     available_modes,
-    custom_mode,
+    command_int_params,
     extended_sys_state,
     phase_custom_mode,
     px4_custom_mode,
+    split_custom_mode,
+    tool_custom_mode,
     vehicle_heartbeat,
 )
 from links.hil import HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG
@@ -146,9 +149,11 @@ class GroundToolLink:
                  component_id: int, tlog: Path,
                  generation: GenerationControl | None = None,
                  signing_key: bytes | None = None,
-                 faults: Faults | None = None) -> None:  # fmt: skip
+                 faults: Faults | None = None,
+                 forwarding: SupervisorParams | None = None) -> None:  # fmt: skip
         """``generation``: the vehicle's handle on the supervisor's power generation (None: the
-        generation item, and Mission mode with one, are refused). ``signing_key``: sign and
+        generation item, and Mission mode with one, are refused). ``forwarding``: the parameter
+        sets that go on to the supervisor (None: its parameters are read-only). ``signing_key``: sign and
         check every frame with this 32-byte key (None: no signing). ``faults``: the injected
         ground-link faults, on both directions of each link (the tools' end is not ours)."""
         self.node = node
@@ -184,8 +189,9 @@ class GroundToolLink:
             self.commander = Commander(node.params, fsw, generation)
         self.param_server = (
             None if self.commander is None
-            else vehicle_param_server(node.params, fsw, system_id, component_id)
+            else vehicle_param_server(node.params, fsw, system_id, component_id, forwarding)
         )  # fmt: skip
+        self.forwarding = forwarding
         self.plan = MissionPlan()
         self.missions = MissionProtocol(
             self.plan, system_id, component_id, generation_available=generation is not None
@@ -216,6 +222,7 @@ class GroundToolLink:
             for text, severity in out.said:
                 self.status(text, severity)
         self._send_mission(self.missions.update(time.monotonic()))
+        self._settle_params()
         shown = (bool(getattr(self.node.fsw, "armed", False)), self.custom_mode())
         if shown != self._shown:
             self._due["HEARTBEAT"] = 0
@@ -238,6 +245,19 @@ class GroundToolLink:
                 self._handle(ep, m)
         if self.signing:
             self._signing_upkeep()
+
+    def _settle_params(self) -> None:
+        """The supervisor's answers to forwarded parameter sets: the PARAM_VALUE to every tool."""
+        if self.forwarding is None or self.param_server is None:
+            return
+        server, writer = self.param_server, self.param_server.writer
+        for settled in self.forwarding.take_settled():
+            replies = server.settle(
+                settled.entry, settled.value, lambda p, s=settled: writer.settle(s, p)
+            )
+            self._broadcast(*replies)
+            if self.commander is not None:  # its NaN take-off height (supervisor's parameter)
+                self.commander.takeoff_height = server.params.supervisor.takeoff_altitude
 
     # --- signing ----------------------------------------------------------------------------
 
@@ -273,13 +293,18 @@ class GroundToolLink:
 
     def custom_mode(self) -> int:
         """The mode the tools see: the supervisor's phase while a power generation runs, else
-        PX4's AUTO.MISSION while Mission mode flies the uploaded mission, else the flight mode."""
+        PX4's AUTO.MISSION while Mission mode flies the uploaded mission, else Takeoff or Return
+        while the user's request flies, else the flight mode
+        (links.ground.tool_custom_mode: each shown as a PX4 mode the tools can name)."""
         phase = None if self.generation is None else self.generation.phase
         if phase is not None:
             return phase_custom_mode(phase)
         if self.plan.mode_active:
             return px4_custom_mode(*PX4_MISSION)
-        return custom_mode(self.node.telemetry.mode)
+        asked = None if self.commander is None else self.commander.shown_mode()
+        if asked is not None:  # Takeoff while it climbs, Return until it lands
+            return px4_custom_mode(*asked)
+        return tool_custom_mode(self.node.telemetry.mode)
 
     def message(self, name: str) -> mavlink.MAVLink_message:
         """The message ``name`` now (any of DEFAULT_RATES and AUTOPILOT_VERSION)."""
@@ -397,9 +422,9 @@ class GroundToolLink:
             self._send_mission(self.missions.handle(m, ep, time.monotonic()))
         elif kind == "SET_MODE" and m.target_system == self.system_id:
             if self.commander is not None and self.node.state is not None:
-                cm = m.custom_mode
-                mode = ((cm >> 16) & 0xFF, cm >> 24)
-                answer = self.commander.set_mode(*mode, self.node.state)
+                main, sub, tag = split_custom_mode(m.custom_mode)
+                mode = (main, sub)
+                answer = self.commander.set_mode(main, sub, self.node.state, tag)
                 if answer[0] == mavlink.MAV_RESULT_ACCEPTED and mode != PX4_MISSION:
                     self._leave_mission()
                 # as PX4: the message is answered as the command DO_SET_MODE, to its sender
@@ -425,8 +450,11 @@ class GroundToolLink:
             ))  # fmt: skip
         elif kind == "PING" and m.target_system == 0:
             ep.send(ep.mav.ping_encode(m.time_usec, m.seq, m.get_srcSystem(), m.get_srcComponent()))
-        elif kind == "COMMAND_LONG" and self._for_us(m):
-            params = (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7)
+        elif kind in ("COMMAND_LONG", "COMMAND_INT") and self._for_us(m):
+            if kind == "COMMAND_INT":
+                params = command_int_params(m)
+            else:
+                params = (m.param1, m.param2, m.param3, m.param4, m.param5, m.param6, m.param7)
             result, reply = self._command(m.command, params)
             ep.send(
                 ep.mav.command_ack_encode(
