@@ -21,7 +21,7 @@ from groundstation.supervisor import Phase, WinchMode, target_position
 from groundstation.winch_node import WinchNode
 from links.ground import Action
 from links.param_names import BY_ID, INT32, REAL32, decode_value, encode_value
-from links.winch import WinchParams, WinchSetpoint
+from links.winch import WINCH_PARAM_FIELDS, WinchParams, WinchSetpoint
 from tests.test_param_protocol import GCS, ask, int_bits, param_set, wire
 from tests.test_supervisor import drive_to, exit_fields, make_inputs
 from tools.missions.mission import HoldMission
@@ -235,7 +235,7 @@ def test_the_winch_takes_low_force_at_once_and_its_laws_at_the_next_mode_change(
     assert node.station.generation.config.max_force == 1000.0 and node.pending is None
     # a record whose values break the tree's cross-check is refused (the process counts it)
     values = list(rec.values)
-    values[5] = 1050.0  # winch_control.min_force above max_force 1000 N
+    values[WINCH_PARAM_FIELDS.index("winch_control.min_force")] = 1050.0  # above max_force 1000 N
     with pytest.raises(ConfigError, match="min_force"):
         WinchParams(0, 2, tuple(values)).tree(node.params)
 

@@ -21,6 +21,7 @@ from links.message_faults import lost_marker
 from links.winch import (
     N_TRUTH,
     VERSION,
+    WINCH_PARAM_FIELDS,
     Anemometer,
     DriveCommand,
     DriveState,
@@ -39,7 +40,9 @@ SAMPLES: dict[type[Record], Record] = {
     WinchSetpoint: WinchSetpoint(1_000_000, 1, (30.0, 0.0, 40.0), (0.0, 5.0, 0.0)),
     Anemometer: Anemometer(1_000_000, 7.0),
     Truth: Truth(1_000_000, tuple(float(i) for i in range(N_TRUTH))),
-    WinchParams: WinchParams(1_000_000, 3, tuple(float(i + 1) for i in range(13))),
+    WinchParams: WinchParams(
+        1_000_000, 3, tuple(float(i + 1) for i in range(len(WINCH_PARAM_FIELDS)))
+    ),
 }
 NOT_NUMBERS = (math.nan, math.inf, -math.inf)
 
