@@ -319,6 +319,13 @@ class LowForce:
         3.0, "rad/s", "closed-loop natural frequency of the length loop", gt=0
     )
     damping_ratio: float = spec(1.0, "-", "closed-loop damping ratio of the length loop", gt=0)
+    max_reel_in_speed: float = spec(
+        22.0,
+        "m/s",
+        "reel-in speed bound: the speed command saturates here (no slack snatch); above the "
+        "drone's inward speed in hover, landing and free-flight reentry",
+        gt=0,
+    )
     rate_hz: float = spec(
         125.0,
         "Hz",
@@ -936,6 +943,19 @@ def with_field(params: Params, key: str, value: Any) -> Params:
     values = {f.name: getattr(current, f.name) for f in dataclasses.fields(current)}
     values[name] = value
     return dataclasses.replace(params, **{group: _build_group(group, hints[group], values)})
+
+
+def with_group(params: Params, group: str, values: Mapping[str, Any]) -> Params:
+    """``params`` with the fields ``values`` of ``group`` changed together, validated as
+    :func:`with_field` (the group's cross-checks see every new value at once: a new
+    ``winch_control`` record from the supervisor, links/winch.py)."""
+    hints = _hints(Params)
+    if group not in hints:
+        raise ConfigError(f"{group}: unknown parameter group")
+    current = getattr(params, group)
+    merged = {f.name: getattr(current, f.name) for f in dataclasses.fields(current)}
+    merged.update(values)
+    return dataclasses.replace(params, **{group: _build_group(group, hints[group], merged)})
 
 
 def params_to_dict(params: Params) -> dict[str, dict[str, Any]]:

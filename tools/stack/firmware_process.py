@@ -17,7 +17,8 @@ order, and every copy is acknowledged (:mod:`links.command_sequence`).
 
 Link failsafes (firmware_py/link_failsafe.py): in lockstep, an answer that does not come within
 failsafe.supervisor_timeout (wall clock) means the supervisor is lost (in real time: no message
-for that long, simulated). The loop then steps on without waiting, forgets the supervisor's
+for that long, both simulated and wall-clock, so that `up --speed K` does not take a stall of
+1/K s for a loss). The loop then steps on without waiting, forgets the supervisor's
 address (a restarted supervisor is learned from its first datagram and re-joins lockstep), and
 the failsafe holds, transitions, lands and disarms. After that landing, with the supervisor still
 silent, the process exits 0: the launcher ends the run. A supervisor whose mission ended says so
@@ -35,13 +36,16 @@ from pathlib import Path
 
 from pymavlink.dialects.v20 import common as mavlink
 
+from awe_core.params import Params
 from firmware_py.flight_node import FLIGHT_COLUMNS, FlightNode
 from firmware_py.flight_software import FlightSoftware
 from firmware_py.generation import SupervisorGeneration
 from firmware_py.link_failsafe import LinkFailsafe, apply_actions, view_of
+from firmware_py.param_forwarding import SupervisorParams, differing
 from links.command_sequence import CommandReceiver, CommandSender, numbered_params, sequence_of
 from links.ground import AWE_FLIGHT_COMMAND, command_from_params, telemetry_messages
 from links.hil import HilSample, actuator_message, hil_sample_from_messages
+from links.param_names import encode_value
 from links.signing import loose_permissions, read_key
 from tools.run_folder import TimeSeriesLog
 from tools.stack.component import ComponentContext
@@ -136,8 +140,14 @@ class GroundLink:
         self.refuse_flight: Callable[[], bool] = lambda: False
         # the operator's power-generation requests go to the supervisor with the telemetry
         self.generation: SupervisorGeneration | None = None
+        # the ground tools' sets of the supervisor's parameters go to it with the telemetry
+        self.params_out: SupervisorParams | None = None
         if isinstance(node.fsw, FlightSoftware):
             self.generation = SupervisorGeneration(node.fsw, lambda: self.udp.peer is not None)
+            self.params_out = SupervisorParams(lambda: self.udp.peer is not None)
+        # the vehicle's tree in force (the ground-tool link's parameter server sets it)
+        self.vehicle_params: Callable[[], Params] = lambda: node.params
+        self._resync = False  # a supervisor that comes back gets the values set meanwhile
 
     def wait_for_supervisor(self, timeout: float) -> None:
         def connected(msgs: list) -> bool | None:
@@ -155,9 +165,19 @@ class GroundLink:
             mav.command_long_encode(0, 0, r.command, 0, *numbered_params(r, seq))
             for seq, r in self.requests.to_send(new)
         ]
+        # the parameter sets waiting for the supervisor, in every bundle until it answers
+        if self._resync and self.params_out is not None and self.udp.peer is not None:
+            self.params_out.resync(differing(self.node.params, self.vehicle_params()))
+            self._resync = False
+        sets = [] if self.params_out is None else self.params_out.to_send()
+        param_sets = [
+            mav.param_set_encode(0, 0, e.param_id.encode(), encode_value(e, v), e.param_type)
+            for e, v in sets
+        ]
         self._bundle = self.udp.send(
             *telemetry_messages(mav, dataclasses.replace(tm, operator=())),
             *requests,
+            *param_sets,
             mav.timesync_encode(0, time_usec * 1000),
         )
 
@@ -178,6 +198,8 @@ class GroundLink:
                     self.generation.on_report(m.name, m.value)
                 if self.relay is not None:
                     self.relay(m)
+            elif kind == "PARAM_VALUE" and self.params_out is not None:
+                self.params_out.on_value(m.param_id, m.param_value)  # the supervisor's answer
             elif kind == "HEARTBEAT" and m.system_status == mavlink.MAV_STATE_POWEROFF:
                 self.ending = True  # the mission ended: the launcher stops us, no failsafe
             elif kind == "TIMESYNC" and m.tc1 != 0 and time_usec is not None:
@@ -219,6 +241,9 @@ class GroundLink:
         """The supervisor is lost: the next one to write (a restart, from a new port) is it."""
         self.udp.peer = None
         self.sequence.last_executed = 0  # a restarted supervisor numbers its commands from 1
+        if self.params_out is not None:
+            self.params_out.abandon()  # the tools get the old values back
+            self._resync = True
 
     def wait_answer(self, time_usec: int, timeout: float) -> None:
         """Handle the supervisor's commands until it has answered the bundle of ``time_usec``."""
@@ -268,12 +293,12 @@ class Failsafes:
             return False
         if ground.heard != self._heard:
             self._heard = ground.heard
-            logic.supervisor.heard(t)
+            logic.supervisor.heard(t, time.monotonic())  # silence counts on both clocks
             self._forgotten = False
         if self.tools.received != self._received:
             self._received = self.tools.received
             logic.ground.heard(time.monotonic())
-        if logic.supervisor.lost(t) and not self._forgotten:
+        if logic.supervisor.lost(t, time.monotonic()) and not self._forgotten:
             ground.forget_supervisor()
             self._forgotten = True
         if not isinstance(fsw, FlightSoftware) or self.node.state is None:
@@ -309,9 +334,12 @@ def run_firmware(ctx: ComponentContext) -> None:
             ctx.log(f"warning: {key_file} is readable by others (chmod 600 it)")
     tools = GroundToolLink(
         node, ctx.host, (ctx.ports.gcs, ctx.ports.api), st.system_id, COMPONENT_ID,
-        ctx.out / "ground.tlog", ground.generation, key, params.faults,
+        ctx.out / "ground.tlog", ground.generation, key, params.faults, ground.params_out,
     )  # fmt: skip
     ground.relay = tools.relay
+    if tools.param_server is not None:
+        server = tools.param_server
+        ground.vehicle_params = lambda: server.params
     failsafes = Failsafes(ctx, node, ground, tools)
     links = {
         "hil": hil,
