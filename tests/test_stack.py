@@ -172,7 +172,8 @@ def test_a_dead_component_stops_the_stack_and_is_named(tmp_path, victim):
         assert proc.returncode != 0
         assert f"{victim} died" in err
         assert not any(alive(p) for p in pids.values())
-        # a killed component's CSV misses at most its last 100 unflushed rows (2 s at 50 Hz)
+        # a killed component's CSV misses at most its last second of unflushed rows
+        # (tools.run_folder.per_second); the others may fly on until the launcher stops them
         assert_nothing_lost(tmp_path, f"{victim} died", slack_s=2.5)
     finally:
         stop(proc)

@@ -44,6 +44,12 @@ def write_json(path: Path, data: dict[str, Any]) -> None:
     tmp.replace(path)
 
 
+def per_second(rate_hz: float) -> int:
+    """Rows of a log written at ``rate_hz`` [Hz] in one simulated second: the flush interval of a
+    process's log, so that a killed process loses at most its last second."""
+    return max(1, round(rate_hz))
+
+
 class TimeSeriesLog:
     """A CSV time-series log written row by row and flushed every ``flush_every`` rows, so a crash
     loses at most that many rows. Use as a context manager."""

@@ -47,7 +47,7 @@ from links.ground import AWE_FLIGHT_COMMAND, command_from_params, telemetry_mess
 from links.hil import HilSample, actuator_message, hil_sample_from_messages
 from links.param_names import encode_value
 from links.signing import loose_permissions, read_key
-from tools.run_folder import TimeSeriesLog
+from tools.run_folder import TimeSeriesLog, per_second
 from tools.stack.component import ComponentContext
 from tools.stack.errors import LinkTimeoutError
 from tools.stack.gcs_link import GroundToolLink, signing_report
@@ -348,7 +348,9 @@ def run_firmware(ctx: ComponentContext) -> None:
         "api": tools.endpoints[1],
     }
     with (
-        TimeSeriesLog(ctx.out / "flight.csv", FLIGHT_COLUMNS) as log,
+        TimeSeriesLog(
+            ctx.out / "flight.csv", FLIGHT_COLUMNS, per_second(params.simulation.log_rate)
+        ) as log,
         contextlib.closing(tools),
         link_counters(ctx, links),
         signing_report(tools, ctx.log),

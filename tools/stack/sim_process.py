@@ -25,7 +25,7 @@ from links.hil import GPS_RATE, ActuatorControls, actuators_from_message, gps_me
 from links.winch import Anemometer, DriveCommand, DriveState, Truth
 from sim.drive_failsafe import DriveFailsafe
 from sim.simulator import PLANT_COLUMNS, Simulator
-from tools.run_folder import TimeSeriesLog
+from tools.run_folder import TimeSeriesLog, per_second
 from tools.stack.component import ComponentContext
 from tools.stack.liveliness import Liveliness, record_at
 from tools.stack.mavlink_udp import MavlinkUdp, link_counters, link_faults
@@ -87,7 +87,9 @@ def run_sim(ctx: ComponentContext) -> None:
     cfg = session_config(ctx.host, ctx.ports.zenoh, False, st.zenoh_protocol, st.zenoh_config_file)
     with (
         zenoh.open(cfg) as session,
-        TimeSeriesLog(ctx.out / "plant.csv", PLANT_COLUMNS) as log,
+        TimeSeriesLog(
+            ctx.out / "plant.csv", PLANT_COLUMNS, per_second(params.simulation.log_rate)
+        ) as log,
         link_counters(ctx, {"hil": hil}),
         ZenohLinks(ctx, session) as z,
     ):

@@ -47,7 +47,7 @@ from tools.missions.mission import (
     MissionOutput,
     TruthView,
 )
-from tools.run_folder import TimeSeriesLog, write_json
+from tools.run_folder import TimeSeriesLog, per_second, write_json
 from tools.stack.component import ComponentContext
 from tools.stack.kill_fault import kill_if_due
 from tools.stack.liveliness import Liveliness, record_at
@@ -184,7 +184,9 @@ def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:
     try:
         with (
             zenoh.open(cfg) as session,
-            TimeSeriesLog(ctx.out / "mission.csv", MISSION_COLUMNS) as log,
+            TimeSeriesLog(
+                ctx.out / "mission.csv", MISSION_COLUMNS, per_second(ctx.params.supervisor.rate_hz)
+            ) as log,
             ZenohLinks(ctx, session) as z,
             link_counters(ctx, {"supervisor": ground}),
         ):
