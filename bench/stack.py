@@ -4,16 +4,19 @@ software's loop timing in real time.
     python bench/stack.py              # both
     python bench/stack.py --lockstep   # the lockstep real-time factor only
     python bench/stack.py --realtime 60
+    python bench/stack.py --lockstep --out runs/bench   # keep the run folder (cmp its logs)
 
 Lockstep: simulated time over wall time of the whole run, and of the flight alone (after the four
-processes are up). Real time: for a run of the given simulated length, the deviation of the flight
-software's loop period from 1/control.rate_hz: p50, p99 and max.
+processes are up); the CPU time (user, sys) of each process, also per simulated second. Real
+time: for a run of the given simulated length, the deviation of the flight software's loop period
+from 1/control.rate_hz: p50, p99 and max.
 """
 
 from __future__ import annotations
 
 import argparse
 import json
+import re
 import subprocess
 import sys
 import tempfile
@@ -37,9 +40,24 @@ def awe_sitl(*args: str) -> dict:
     return json.loads(proc.stdout)
 
 
-def lockstep() -> None:
+CPU_LINE = re.compile(r"cpu: user ([0-9.]+) s sys ([0-9.]+) s, main thread ([0-9.]+) s")
+
+
+def component_cpu(logs: Path) -> dict[str, tuple[float, float, float]]:
+    """name -> (user, sys, main thread) CPU seconds of each component, from the line it logs on
+    exit (the main thread runs the Python loop; the other threads are mostly Zenoh's)."""
+    cpu = {}
+    for log in sorted(logs.glob("*.log")):
+        if found := CPU_LINE.findall(log.read_text(errors="replace")):
+            cpu[log.stem] = tuple(float(x) for x in found[-1])
+    return cpu
+
+
+def lockstep(keep: Path | None = None) -> None:
     with tempfile.TemporaryDirectory() as tmp:
-        s = awe_sitl("--out", tmp, "--instance", str(find_free_instance()))
+        out = keep or Path(tmp)
+        s = awe_sitl("--out", str(out), "--instance", str(find_free_instance()))
+        cpu = component_cpu(out / "logs")
     flight = s["wall_time_s"] - (s["startup_wall_time_s"] or 0.0)
     print(
         f"lockstep, {s['job']}: {s['duration_s']:.1f} s simulated in {s['wall_time_s']:.1f} s wall "
@@ -47,6 +65,13 @@ def lockstep() -> None:
         f"{s['duration_s'] / s['wall_time_s']:.1f}x overall, {s['duration_s'] / flight:.1f}x "
         f"flight only (completed: {s['completed']})"
     )
+    sim_s = s["duration_s"]
+    cpu["all"] = tuple(sum(c[i] for c in cpu.values()) for i in range(3))
+    for name, (user, system, main) in cpu.items():
+        print(
+            f"  {name:10s} cpu user {user:6.1f} s sys {system:5.1f} s (main thread {main:5.1f} s):"
+            f" {(user + system) / sim_s * 1e3:5.1f} ms per simulated s"
+        )
 
 
 def realtime(duration: float) -> None:
@@ -69,9 +94,10 @@ def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--lockstep", action="store_true", help="only the lockstep factor")
     parser.add_argument("--realtime", type=float, metavar="S", help="only real time, S seconds")
+    parser.add_argument("--out", type=Path, help="keep the lockstep run's folder here")
     args = parser.parse_args()
     if args.realtime is None or args.lockstep:
-        lockstep()
+        lockstep(args.out)
     if not args.lockstep:
         realtime(args.realtime or 60.0)
 

@@ -7,6 +7,7 @@ import errno
 import os
 import signal
 import sys
+import time
 from collections.abc import Callable
 from dataclasses import dataclass
 from pathlib import Path
@@ -87,6 +88,24 @@ def run_component(ctx: ComponentContext, body: Callable[[], None]) -> int:
     signal.signal(signal.SIGINT, stop)
     _realtime_priority(ctx)
     profile = os.environ.get("AWE_SITL_PROFILE", "").split(",")
+    try:
+        return _run_body(ctx, body, profile)
+    finally:
+        signal.signal(signal.SIGTERM, signal.SIG_IGN)  # a late stop must not cut the last line
+        signal.signal(signal.SIGINT, signal.SIG_IGN)
+        _log_cpu(ctx)
+
+
+def _log_cpu(ctx: ComponentContext) -> None:
+    """Log the process's CPU time (all its threads, Zenoh's included) and the main thread's
+    (Python's own work): bench/stack.py reads them."""
+    t = os.times()
+    ctx.log(
+        f"cpu: user {t.user:.3f} s sys {t.system:.3f} s, main thread {time.thread_time():.3f} s"
+    )
+
+
+def _run_body(ctx: ComponentContext, body: Callable[[], None], profile: list[str]) -> int:
     try:
         if ctx.name in profile:  # performance work: AWE_SITL_PROFILE=sim,firmware
             import cProfile

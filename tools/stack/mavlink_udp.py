@@ -85,6 +85,9 @@ class MavlinkUdp:
         self._clock = clock
         self._inbox: deque[tuple[bytes, Address]] = deque()  # received, through faults_in
         self.resent = 0  # lockstep requests sent again (wait_for's resend)
+        self.waits = 0  # wait_for calls (lockstep waits and start-up)
+        self.waited = 0.0  # wall time spent in them [s]
+        self.wait_cpu = 0.0  # the main thread's CPU time in them [s] (parsing, wake-ups)
         delay = 0.0 if faults_out is None else faults_out.levels.delay
         self.resend_after = RESEND_FIRST + 2 * delay  # s, the first resend of a wait
         self.resend_max = RESEND_MAX + 2 * delay  # s, the longest between resends
@@ -232,7 +235,24 @@ class MavlinkUdp:
         ANNOUNCE_PERIOD s (so the peer learns this address), and the datagram ``resend`` (the
         request this waits on) again after ``resend_after`` s, backing off to RESEND_MAX.
         LinkTimeoutError after ``timeout``."""
-        deadline = time.monotonic() + timeout
+        start = time.monotonic()
+        c0 = time.thread_time()
+        self.waits += 1
+        try:
+            return self._wait_for(accept, start + timeout, timeout, what, announce, resend)
+        finally:
+            self.waited += time.monotonic() - start
+            self.wait_cpu += time.thread_time() - c0
+
+    def _wait_for(
+        self,
+        accept: Callable[[list[mavlink.MAVLink_message]], T | None],
+        deadline: float,
+        timeout: float,
+        what: str,
+        announce: mavlink.MAVLink_message | None,
+        resend: bytes | None,
+    ) -> T:
         next_announce = 0.0
         period = self.resend_after
         next_resend = time.monotonic() + period
@@ -272,6 +292,12 @@ def link_counters(ctx, links: dict[str, MavlinkUdp]) -> Iterator[None]:
         )
         ctx.log(f"links: {counts}")
         ctx.log("links resent: " + ", ".join(f"{n} {u.resent}" for n, u in links.items()))
+        waits = (
+            f"{n} {u.waits} x {u.waited:.3f} s (cpu {u.wait_cpu:.3f} s)"
+            for n, u in links.items()
+            if u.waits
+        )
+        ctx.log("links waited: " + ", ".join(waits))
         for n, u in links.items():
             for direction, f in (("out", u.faults_out), ("in", u.faults_in)):
                 if f is not None:

@@ -61,6 +61,7 @@ class Inbox:
         self.key = KEYS[record.__name__]
         self.rejected = 0  # payloads that are not a valid record
         self.lost = 0  # LOST markers held over
+        self.waited = 0.0  # wall time spent in next() [s]: how long lockstep waited for it
         self.holds_lost = holds_lost
         self._last: Record | None = None
         self._queue: queue.Queue = queue.Queue()
@@ -97,7 +98,13 @@ class Inbox:
 
     def next(self, timeout: float):
         """The next record (LinkTimeoutError after ``timeout`` s)."""
-        deadline = time.monotonic() + timeout
+        start = time.monotonic()
+        try:
+            return self._next(start + timeout, timeout)
+        finally:
+            self.waited += time.monotonic() - start
+
+    def _next(self, deadline: float, timeout: float):
         while True:
             left = deadline - time.monotonic()
             if left <= 0:
@@ -268,7 +275,10 @@ class ZenohLinks:
         for out in self.outboxes:
             out.close()
         for box in self.inboxes:
-            self.ctx.log(f"zenoh: {box.key} {box.rejected} rejected {box.lost} lost")
+            self.ctx.log(
+                f"zenoh: {box.key} {box.rejected} rejected {box.lost} lost, "
+                f"waited {box.waited:.3f} s"
+            )
         for out in self.outboxes:
             if out.faults is not None and out.faults.loss > 0:
                 self.ctx.log(f"zenoh: {out.key} {out.lost} dropped by the loss fault")
