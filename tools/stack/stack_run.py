@@ -25,6 +25,10 @@ from tools.run_log import finish_run_logs, recovered_summary
 from tools.stack.launcher import Component, Launcher, LaunchResult
 
 COMPONENTS = ("sim", "firmware", "winch", "supervisor")
+#: The components' environment. OpenBLAS on one thread: with its default (a thread per core) the
+#: flight software's main thread spun in exec_blas_async_wait for its worker, a tenth of the
+#: samples of a lockstep run (perf); the flight is byte-identical either way.
+COMPONENT_ENV = {"OPENBLAS_NUM_THREADS": "1"}
 
 
 def component_argv(
@@ -134,7 +138,7 @@ def run_stack(
             print(("\n" if sys.stderr.isatty() else "") + f"awe-sitl: {text}", file=sys.stderr)
 
     start = time.monotonic()
-    with Launcher(components, logs) as launcher:
+    with Launcher(components, logs, env=COMPONENT_ENV) as launcher:
         result = launcher.wait(on_poll=show, on_fault=on_fault)
     show.end()
     wall = time.monotonic() - start
