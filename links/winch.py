@@ -15,7 +15,7 @@ from __future__ import annotations
 
 import math
 import struct
-from dataclasses import astuple, dataclass, fields
+from dataclasses import dataclass, fields
 from typing import ClassVar
 
 from awe_core.params import LowForce, Params, WinchControl, with_group
@@ -57,7 +57,17 @@ class Record:
         return self._struct.pack(VERSION, self.TYPE, *self._flat())
 
     def _flat(self) -> tuple:
-        return astuple(self)  # type: ignore[call-overload]
+        # getattr, not dataclasses.astuple: astuple deep-copies every field (a third of a pack)
+        return tuple(getattr(self, name) for name in self._names())
+
+    @classmethod
+    def _names(cls) -> tuple[str, ...]:
+        """The dataclass's field names, in order (looked up once per class)."""
+        names = cls.__dict__.get("_field_names")
+        if names is None:
+            names = tuple(f.name for f in fields(cls))  # type: ignore[arg-type]
+            cls._field_names = names  # type: ignore[attr-defined]
+        return names
 
     @classmethod
     def unpack(cls, data: bytes):
@@ -73,12 +83,12 @@ class Record:
         if values[0] < 0:
             raise RecordError(f"{cls.__name__}: time {values[0]} us is negative")
         rec = cls._build(values)
-        for f in fields(rec):  # type: ignore[arg-type]
-            lo, hi = cls.LIMITS.get(f.name, (-math.inf, math.inf))
-            value = getattr(rec, f.name)
+        for name in cls._names():
+            lo, hi = cls.LIMITS.get(name, (-math.inf, math.inf))
+            value = getattr(rec, name)
             for v in value if isinstance(value, tuple) else (value,):
                 if not lo <= v <= hi:
-                    raise RecordError(f"{cls.__name__}: {f.name} {v:g} outside [{lo:g}, {hi:g}]")
+                    raise RecordError(f"{cls.__name__}: {name} {v:g} outside [{lo:g}, {hi:g}]")
         return rec
 
     @classmethod

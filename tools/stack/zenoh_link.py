@@ -64,7 +64,9 @@ class Inbox:
         self.waited = 0.0  # wall time spent in next() [s]: how long lockstep waited for it
         self.holds_lost = holds_lost
         self._last: Record | None = None
-        self._queue: queue.Queue = queue.Queue()
+        # SimpleQueue: put and get in C, no Python-level condition (the callback runs on Zenoh's
+        # thread with the GIL); its blocking get is interruptible by signals like Queue's
+        self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._sub = session.declare_subscriber(key(prefix, record), self._on_sample)
 
     def _on_sample(self, sample: zenoh.Sample) -> None:
