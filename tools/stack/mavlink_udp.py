@@ -9,6 +9,7 @@ receive wakes up for them."""
 from __future__ import annotations
 
 import contextlib
+import select
 import socket
 import time
 from collections import deque
@@ -32,6 +33,7 @@ RECEIVE_BUFFER = 4 << 20
 #: duplicate request, which the peer answers again and the waiter ignores.
 RESEND_FIRST = 0.002
 RESEND_MAX = 0.2
+SEND_WAIT = 0.1  # s, the longest wait for room in a full send buffer
 
 Address = tuple[str, int]
 
@@ -71,6 +73,10 @@ class MavlinkUdp:
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         enlarge_receive_buffer(self.sock)
         self.sock.bind(bind)
+        # non-blocking for good, waits by poll: a settimeout per receive cost a syscall of its own
+        self.sock.setblocking(False)
+        self._poll = select.poll()
+        self._poll.register(self.sock, select.POLLIN)
         self.peer = peer
         self.mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
         self.mav.robust_parsing = True
@@ -101,31 +107,57 @@ class MavlinkUdp:
         for :meth:`send_datagram` to send again."""
         if self.peer is None:
             return b""
+        data = b"".join(self.pack(*msgs))
+        self.send_datagram(data)
+        return data
+
+    def pack(self, *msgs: mavlink.MAVLink_message) -> list[bytes]:
+        """The frames of the messages, numbered in sequence, for :meth:`send_datagram` (a
+        datagram holds whole frames: any run of them is a datagram too)."""
         frames = []
         for m in msgs:
             frames.append(m.pack(self.mav))
             self.mav.seq = (self.mav.seq + 1) % 256
             if self.tap_sent is not None:
                 self.tap_sent(frames[-1])
-        data = b"".join(frames)
-        self.send_datagram(data)
-        return data
+        return frames
 
     def send_datagram(self, data: bytes) -> None:
         """Send one datagram as it is (through the injected faults)."""
         if self.peer is None or not data:
             return
         if self.faults_out is None:
-            self.sock.sendto(data, self.peer)
+            self._sendto(data)
             return
         for d in self.faults_out.submit(data, self._clock()):
-            self.sock.sendto(d, self.peer)
+            self._sendto(d)
+
+    def _sendto(self, data: bytes) -> None:
+        try:
+            self.sock.sendto(data, self.peer)
+        except BlockingIOError:  # the send buffer is full (the socket never blocks): wait for it
+            select.select([], [self.sock], [], SEND_WAIT)
+            self.sock.sendto(data, self.peer)
+
+    def _recvfrom(self, timeout: float | None) -> tuple[bytes, Address] | None:
+        """The next datagram as it arrived, or None after ``timeout`` s (None: block, 0: poll)."""
+        try:
+            return self.sock.recvfrom(65535)
+        except BlockingIOError:
+            if timeout is not None and timeout <= 0.0:
+                return None
+        if not self._poll.poll(None if timeout is None else timeout * 1e3):  # ms
+            return None
+        try:
+            return self.sock.recvfrom(65535)
+        except BlockingIOError:
+            return None
 
     def _flush(self) -> None:
         """Send the delayed datagrams that are due, and take in the received ones that are."""
         if self.faults_out is not None and self.peer is not None:
             for d in self.faults_out.due(self._clock()):
-                self.sock.sendto(d, self.peer)
+                self._sendto(d)
         if self.faults_in is not None:
             self._inbox.extend(self.faults_in.due(self._clock()))
 
@@ -138,11 +170,7 @@ class MavlinkUdp:
         """The next datagram delivered (None on timeout); ``timeout`` None blocks, 0 polls.
         Meanwhile delayed datagrams go out when they are due."""
         if self.faults_out is None and self.faults_in is None:
-            self.sock.settimeout(timeout)
-            try:
-                return self.sock.recvfrom(65535)
-            except (TimeoutError, BlockingIOError):
-                return None
+            return self._recvfrom(timeout)
         end = None if timeout is None else self._clock() + timeout
         while True:
             self._flush()
@@ -153,10 +181,8 @@ class MavlinkUdp:
             wake = self._next_wakeup()
             if wake is not None:
                 wait = max(0.0, wake - now) if wait is None else min(wait, max(0.0, wake - now))
-            self.sock.settimeout(wait)
-            try:
-                got = self.sock.recvfrom(65535)
-            except (TimeoutError, BlockingIOError):
+            got = self._recvfrom(wait)
+            if got is None:
                 if end is not None and self._clock() >= end:
                     self._flush()
                     return self._inbox.popleft() if self._inbox else None
@@ -202,7 +228,6 @@ class MavlinkUdp:
                     break
                 msgs += self._parse(*got)
             return msgs
-        self.sock.setblocking(False)
         for _ in range(max_datagrams):
             try:
                 data, addr = self.sock.recvfrom(65535)
