@@ -1,6 +1,6 @@
 """``awe-sitl sim``: the plant process. Owns simulated time; MAVLink HIL endpoint (sends
-HIL_STATE_QUATERNION + HIL_SENSOR at every flight-software instant and HIL_GPS at 10 Hz, receives
-HIL_ACTUATOR_CONTROLS); the winch drive on Zenoh
+HIL_STATE_QUATERNION + HIL_SENSOR at every flight-software instant, with HIL_GPS at 10 Hz, in one
+datagram; receives HIL_ACTUATOR_CONTROLS); the winch drive on Zenoh
 (publishes the drive state, takes the torque command); the anemometer and the ground truth.
 
 Lockstep: after sending what a step's instants need, it waits for the actuator controls and the
@@ -112,9 +112,10 @@ def run_sim(ctx: ComponentContext) -> None:
             # the HIL sample first: the flight software's round trip is the longest
             if fsw_tick:
                 sample = sim.hil_sample()
-                sent = hil.send(*hil_messages(hil.mav, sample))
-                if k % gps_period == 0:
-                    hil.send(gps_message(hil.mav, sample))
+                msgs = hil_messages(hil.mav, sample)
+                if k % gps_period == 0:  # in the same datagram: one wake-up of the firmware
+                    msgs = (*msgs, gps_message(hil.mav, sample))
+                sent = hil.send(*msgs)
             if winch_tick:
                 drive_out.put(sim.drive_state())
             if k % s.mission == 0:
