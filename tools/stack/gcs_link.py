@@ -205,6 +205,7 @@ class GroundToolLink:
         self._said: list[tuple[str, int]] = []  # STATUSTEXT to send after the COMMAND_ACK
         self._after_ack: list[mavlink.MAVLink_message] = []  # replies that follow the ACK
         self._named_due: dict[str, int] = {}  # NAMED_VALUE_FLOAT name -> next time [ms] to relay
+        self._relayed: list[mavlink.MAVLink_message] = []  # to pass on at the next update()
 
     # --- streams ----------------------------------------------------------------------------
 
@@ -233,6 +234,8 @@ class GroundToolLink:
         if mission_shown != self._mission_shown:
             self._due["MISSION_CURRENT"] = 0
             self._mission_shown = mission_shown
+        if self._relayed:
+            self._send_relayed()
         msgs = []
         for name, interval in self.intervals.items():
             if interval > 0 and time_usec >= self._due[name]:
@@ -391,11 +394,22 @@ class GroundToolLink:
             if m.time_boot_ms < due:
                 return
             self._named_due[m.name] = m.time_boot_ms + NAMED_VALUE_PERIOD_MS
+        # sent by update(), all in one datagram per tool: relay() runs while the lockstep loop
+        # waits for the supervisor, update() after the step, while the simulator integrates
+        self._relayed.append(m)
+
+    def _send_relayed(self) -> None:
         for ep in self.endpoints:
-            if kind == "STATUSTEXT":
-                ep.send(ep.mav.statustext_encode(m.severity, m.text.encode()))
-            elif kind == "NAMED_VALUE_FLOAT":
-                ep.send(ep.mav.named_value_float_encode(m.time_boot_ms, m.name.encode(), m.value))
+            msgs = []
+            for m in self._relayed:
+                if m.get_type() == "STATUSTEXT":
+                    msgs.append(ep.mav.statustext_encode(m.severity, m.text.encode()))
+                else:
+                    msgs.append(
+                        ep.mav.named_value_float_encode(m.time_boot_ms, m.name.encode(), m.value)
+                    )
+            ep.send(*msgs)
+        self._relayed.clear()
 
     def _broadcast(self, *msgs: mavlink.MAVLink_message) -> None:
         """Send ``msgs`` to every tool (one datagram per link)."""

@@ -309,22 +309,28 @@ def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:
                         )
                     )
                 # for the operator: the vehicle relays these to the ground tools
-                ground.send(
+                operator = [
                     *_operator_messages(
                         ground.mav, tm, inputs.winch, out, tuple(numbers), requests
                     ),
                     *_param_answers(ground.mav, answers),
-                )
-                log.write(mission.log_row())
+                ]
                 if mission.done:  # goodbye: the flight software must not take it for a crash
+                    ground.send(*operator)
+                    log.write(mission.log_row())
                     for _ in range(GOODBYES):
                         ground.send(_heartbeat(ground, mavlink.MAV_STATE_POWEROFF))
                     break
-                # the answer: tc1 = our clock (never 0), ts1 = the request's stamp
-                answer = ground.send(
-                    ground.mav.timesync_encode(time.monotonic_ns(), tm.time_usec * 1000)
+                # the answer, after the operator's messages in the same datagram (one wake-up of
+                # the flight software, which handles them in order): tc1 = our clock (never 0),
+                # ts1 = the request's stamp. A repeated bundle gets the TIMESYNC frame alone.
+                frames = ground.pack(
+                    *operator, ground.mav.timesync_encode(time.monotonic_ns(), tm.time_usec * 1000)
                 )
+                ground.send_datagram(b"".join(frames))
+                answer = frames[-1]
                 answered = tm.time_usec
+                log.write(mission.log_row())
                 if owner.revision > 0 and tm.t >= winch_params_due:
                     params_out.put(WinchParams.of(owner.params, tm.time_usec, owner.revision))
                     winch_params_due = tm.t + WINCH_PARAMS_PERIOD
