@@ -66,7 +66,8 @@ def lockstep(keep: Path | None = None) -> None:
         f"flight only (completed: {s['completed']})"
     )
     sim_s = s["duration_s"]
-    cpu["all"] = tuple(sum(c[i] for c in cpu.values()) for i in range(3))
+    if cpu:  # components that do not log their CPU (an older stack) print none
+        cpu["all"] = tuple(sum(c[i] for c in cpu.values()) for i in range(3))
     for name, (user, system, main) in cpu.items():
         print(
             f"  {name:10s} cpu user {user:6.1f} s sys {system:5.1f} s (main thread {main:5.1f} s):"
