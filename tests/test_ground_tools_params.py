@@ -82,8 +82,11 @@ def test_tools_list_set_and_read_back_parameters(awe_stack):
     gcs.param_set_send("WC_MAX_FORCE", 1000.0, REAL32)
     value, texts = answer_and_texts(gcs, "WC_MAX_FORCE")
     assert value.param_value == pytest.approx(1000.0)
-    # only the supervisor says this (the vehicle relays it, just before the PARAM_VALUE)
-    assert "WC_MAX_FORCE: applies at next winch mode change" in texts
+    # only the supervisor says this; the vehicle relays it at its next ground-tool update, so it
+    # comes just before or just after the PARAM_VALUE
+    said = "WC_MAX_FORCE: applies at next winch mode change"
+    if said not in texts:
+        receive(gcs, "STATUSTEXT", 5, where=lambda m: m.text == said)
     gcs.mav.param_request_read_send(1, 1, b"WC_MAX_FORCE", -1)
     assert param_value(gcs, "WC_MAX_FORCE").param_value == pytest.approx(1000.0)
     # out of range: refused on the vehicle, the old value stays, and it says why

@@ -273,6 +273,22 @@ def test_find_free_instance_returns_bindable_ports():
         assert find_free_instance(instance) > instance
 
 
+def test_xdist_workers_take_instances_that_can_never_hear_each_other(monkeypatch):
+    """Worker K of 2 takes instances of parity K: two workers probing at once can neither pick the
+    same instance nor two whose tool ports overlap (n and n + 10)."""
+    from tools.stack.testing import free_instance
+
+    monkeypatch.setenv("PYTEST_XDIST_WORKER_COUNT", "2")
+    picked = {}
+    for k in (0, 1):
+        monkeypatch.setenv("PYTEST_XDIST_WORKER", f"gw{k}")
+        picked[k] = {free_instance() for _ in range(20)} | {
+            free_instance(start) for start in (31, 40)
+        }
+        assert all(n % 2 == k for n in picked[k]), picked[k]
+    assert all(abs(a - b) not in (0, 10) for a in picked[0] for b in picked[1])
+
+
 def test_find_free_instance_skips_an_instance_whose_tool_ports_a_running_stack_sends_to():
     # a private port range, so that nothing else on the machine decides the answer
     base = Ports(hil=41000, ground=41200, zenoh=41400, gcs=41610, api=41600)

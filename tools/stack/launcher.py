@@ -26,6 +26,8 @@ from dataclasses import dataclass, field
 from pathlib import Path
 
 ROLES = ("main", "service")
+DEATH_GRACE_S = 1.0  # SIGTERM to SIGKILL when a component died
+END_GRACE_S = 5.0  # SIGTERM to SIGKILL at the end of a run or on Ctrl-C (they exit in ~0.5 s)
 REAP_TIMEOUT_S = 0.5  # after SIGKILL: longest wait for the kernel to reap a group leader
 LOG_TAIL_LINES = 20
 # Called with every Popen right after it is spawned (tests/process_guard.py tracks its group).
@@ -298,7 +300,9 @@ class Launcher:
         finally:
             for sig, handler in previous.items():
                 signal.signal(sig, handler if handler is not None else signal.SIG_DFL)
-            self.stop()
+            # a death stops the others at once (issue 5: within 2 s); a finished or interrupted
+            # run gives them time to write their logs and exit lines on a loaded machine
+            self.stop(DEATH_GRACE_S if failed is not None else END_GRACE_S)
         codes = self.returncodes()
         done = tuple(faults)
         if interrupted:

@@ -67,17 +67,18 @@ def _running(instance: int, base: Ports) -> bool:
     return not all(_port_free(p) for p in (ports.hil, ports.ground, ports.zenoh))
 
 
-def find_free_instance(start: int = 10, base: Ports = DEFAULT_PORTS) -> int:
+def find_free_instance(start: int = 10, base: Ports = DEFAULT_PORTS, step: int = 1) -> int:
     """The first instance from ``start`` up to 99 whose ports are all free (UDP and TCP) and
     whose ground-tool ports no running stack sends to: instance n + k, k = gcs - api (10 by
     default), sends its API telemetry to n's GCS port, and n - k its GCS telemetry to n's API port.
 
     The ports are probed by binding and closing, so another process may still take them before the
-    caller does; good enough for tests, which use instances 10 and up by default.
+    caller does; good enough for tests, which use instances 10 and up by default. ``step``: try
+    only every step-th instance from ``start``.
     """
     _check_instance(start)
     shift = base.gcs - base.api
-    for instance in range(start, MAX_INSTANCE + 1):
+    for instance in range(start, MAX_INSTANCE + 1, step):
         ports = ports_for(instance, base)
         if not all(_port_free(getattr(ports, f.name)) for f in fields(Ports)):
             continue

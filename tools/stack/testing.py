@@ -34,7 +34,7 @@ import pytest
 from pymavlink import mavutil
 
 from tools.stack.mavlink_udp import enlarge_receive_buffer
-from tools.stack.ports import Ports, find_free_instance, ports_for
+from tools.stack.ports import DEFAULT_PORTS, Ports, find_free_instance, ports_for
 
 #: Longest wait for the stack's first HEARTBEAT [s] (its start-up loads the compiled plant).
 STARTUP_TIMEOUT = 120.0
@@ -42,8 +42,23 @@ STARTUP_TIMEOUT = 120.0
 
 def free_instance(start: int | None = None) -> int:
     """A stack instance whose ports are free, searched from a random start (other test sessions
-    on the same machine pick theirs too)."""
-    return find_free_instance(random.randrange(10, 80) if start is None else start)
+    on the same machine pick theirs too).
+
+    Under pytest-xdist, worker K of W takes only instances n with n % W == K. Two workers probing
+    at the same moment could otherwise both take n, or take n and n + 10, whose ground-tool ports
+    overlap (ports.find_free_instance): the stacks then hear each other. Residues apart by W never
+    differ by 0 or by the ports' shift of 10 when W divides it (W = 2 in CI)."""
+    first = random.randrange(10, 80) if start is None else start
+    worker, workers = (
+        os.environ.get("PYTEST_XDIST_WORKER"),
+        os.environ.get("PYTEST_XDIST_WORKER_COUNT"),
+    )
+    shift = DEFAULT_PORTS.gcs - DEFAULT_PORTS.api
+    if worker and workers and worker.startswith("gw") and shift % int(workers) == 0:
+        k, w = int(worker[2:]), int(workers)
+        first += (k - first) % w  # the first instance >= start of this worker's residue
+        return find_free_instance(first, step=w)
+    return find_free_instance(first)
 
 
 def mavlink_client(port: int):
