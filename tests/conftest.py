@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import os
+
 import pytest
 from hypothesis import settings
 
@@ -11,6 +13,10 @@ pytest_plugins = [
     "process_guard",  # fail the session if a test leaves processes running
     "tools.stack.testing",  # the awe_stack fixture for scripted mission tests
 ]
+
+# Test stacks run at normal priority: two at SCHED_FIFO (one per xdist worker) starved pytest and
+# the ground tools under test on two cores (tools/stack/component.py).
+os.environ["AWE_SITL_REALTIME_PRIORITY"] = "0"
 
 # The first call of a compiled kernel includes its compilation: no per-example deadline.
 settings.register_profile("awe", deadline=None)

@@ -62,12 +62,20 @@ class ComponentContext:
         print(f"{self.name}: {message}", file=sys.stderr, flush=True)
 
 
+#: Overrides stack.realtime_priority when set (the test suite sets 0: two test stacks at SCHED_FIFO,
+#: a real-time loop spinning the end of its period among them, starve pytest, the tools under test
+#: and each other on two cores).
+REALTIME_PRIORITY_ENV = "AWE_SITL_REALTIME_PRIORITY"
+
+
 def _realtime_priority(ctx: ComponentContext) -> None:
     """Ask for a real-time scheduling priority, if the OS allows it: a woken component then runs at
     once instead of queueing behind other work (lockstep hands off about 400 times per simulated
     second; +20 % real-time factor measured), and the real-time loop keeps its period. Every
     component blocks or sleeps between its steps, and the kernel's RT throttling bounds it anyway."""
     priority = ctx.params.stack.realtime_priority
+    if (override := os.environ.get(REALTIME_PRIORITY_ENV)) is not None:
+        priority = int(override)
     if priority <= 0 or not hasattr(os, "sched_setscheduler"):
         return
     try:
