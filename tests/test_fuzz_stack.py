@@ -1,4 +1,4 @@
-"""Bad input on every MAVLink link of a running stack (``awe-sitl up``): 100 000 random, truncated,
+"""Bad input on every MAVLink link of a running stack (``awe-sitl up``): 20 000 random, truncated,
 corrupted and well-formed-but-absurd frames (tools/stack/fuzzing.py) into each of the vehicle's
 ground-station and API links, its supervisor link and the simulator's HIL port. Nothing crashes, the
 vehicle keeps answering on the other ground-tool link, and it counts what it refused."""
@@ -15,7 +15,9 @@ from tools.stack.fuzzing import datagrams
 from tools.stack.mavlink_udp import MavlinkUdp
 from tools.stack.testing import stop_launcher
 
-FRAMES = 100_000
+#: per link; 100 000 passed the same checks (2026-12-14), but four such floods took over a minute
+#: of both cores in CI next to the real-time tests, and the stacks starved
+FRAMES = 20_000
 PACE = 400  # datagrams per second, 20 frames each
 
 

@@ -58,8 +58,12 @@ COMPONENT_ID = mavlink.MAV_COMP_ID_AUTOPILOT1
 RELAYED = ("STATUSTEXT", "NAMED_VALUE_FLOAT")
 #: Real time: the last part of each period is spun instead of slept [s]. On this 2-vCPU VM a sleep
 #: wakes up to ~1 ms late under load; spinning the last 1 ms of the 4 ms period took the p99 of the
-#: period's deviation from 1.06 ms to 0.11 ms (bench/stack.py), for a quarter of a core.
+#: period's deviation from 1.06 ms to 0.11 ms (bench/stack.py), for a quarter of a core. At
+#: --speed K the period is 4/K ms: the window shrinks with it, so that the spin stays a quarter of
+#: a core (1 ms of a 1.33 ms period at K = 3 burnt three quarters, and two such test stacks on two
+#: cores starved everything else).
 SPIN_WINDOW = 0.001
+SPIN_SHARE = 0.25
 
 
 class HilReceiver:
@@ -402,6 +406,7 @@ def _realtime_loop(ctx, node, receiver, ground, tools, log, sample, failsafes) -
     """Fixed-rate scheduler on the wall clock (absolute deadlines, so errors do not accumulate)."""
     s = ctx.schedule
     period = 1.0 / ctx.params.control.rate_hz / ctx.speed
+    spin = min(SPIN_WINDOW, SPIN_SHARE * period)  # s of each period spun instead of slept
     ticks_per_mission = s.mission // s.fsw
     ticks_per_log = s.log // s.fsw
     with TimeSeriesLog(ctx.out / "flight_timing.csv", ("tick", "wall_s", "period_s")) as timing:
@@ -427,8 +432,8 @@ def _realtime_loop(ctx, node, receiver, ground, tools, log, sample, failsafes) -
             tick += 1
             deadline = start + tick * period
             while (left := deadline - time.monotonic()) > 0:
-                if left > SPIN_WINDOW:
-                    time.sleep(left - SPIN_WINDOW)  # sleep most of it, spin the rest
+                if left > spin:
+                    time.sleep(left - spin)  # sleep most of it, spin the rest
             now = time.monotonic()
             timing.write((tick, now - start, now - last))
             last = now
