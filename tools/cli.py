@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import signal
 import sys
 from collections.abc import Sequence
 from pathlib import Path
@@ -419,6 +420,9 @@ def _cmd_sweep(args: argparse.Namespace, params: Params) -> int:
 
 
 def main(argv: Sequence[str] | None = None) -> int:
+    # Ctrl-C stops a run even when a shell started us in the background (which ignores SIGINT, and
+    # an ignored signal stays ignored across exec): the launcher and its tests rely on it
+    signal.signal(signal.SIGINT, signal.default_int_handler)
     args = build_parser().parse_args(argv)
     overrides = list(getattr(args, "overrides", []))
     overrides += [f"faults.{text}" for text in getattr(args, "faults", [])]
