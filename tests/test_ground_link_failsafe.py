@@ -40,8 +40,16 @@ def test_a_silent_ground_station_makes_the_vehicle_land(tmp_path):
         nan = float("nan")
         takeoff = mavlink.MAV_CMD_NAV_TAKEOFF
         assert command(gcs, takeoff, 0, 0, 0, nan, nan, nan, 488.0 + 6.0) == 0  # 6 m above home
+        # the ground station keeps its 1 Hz HEARTBEAT (here 4 Hz) until the drone is above 4 m,
+        # then falls silent: a take-off slower than TIMEOUT on a loaded machine is no failure
+        deadline = time.monotonic() + 30
+        while True:
+            gcs.mav.heartbeat_send(mavlink.MAV_TYPE_GCS, mavlink.MAV_AUTOPILOT_INVALID, 0, 0, 0)
+            m = gcs.recv_match(type="GLOBAL_POSITION_INT", blocking=True, timeout=0.25)
+            if m is not None and m.relative_alt > 4_000:
+                break
+            assert time.monotonic() < deadline, "no climb above 4 m within 30 s"
         silent_from = time.monotonic()  # the last thing the ground station says
-        receive(gcs, "GLOBAL_POSITION_INT", 30, where=lambda m: m.relative_alt > 4_000)
         texts: list[str] = []
 
         def said(m) -> bool:
