@@ -42,31 +42,6 @@ from sim.plant import (
 )
 from sim.wind import gust_speed, turbulence_modes, wind_velocity
 
-#: Diagnostics in the log rows, by index (the row is built every log instant).
-_AERO_COLUMNS = [D[n] for n in ("airspeed", "alpha", "beta", "cL", "cD")]
-_TETHER_COLUMNS = [
-    D[n]
-    for n in (
-        "tether_length",
-        "distance",
-        "tether_force",
-        "reel_speed",
-        "winch_torque",
-        "winch_power",
-    )
-]
-_LAST_COLUMNS = [
-    D[n]
-    for n in (
-        "rotor_power",
-        "ground_normal",
-        "wind_x",
-        "wind_y",
-        "wind_z",
-        "elongation",
-        "tether_intact",
-    )
-]
 _AIRSPEED, _TETHER_FORCE = D["airspeed"], D["tether_force"]
 
 #: Columns of the plant's log rows (F frame; angles in rad; rotor speeds in rpm).
@@ -113,6 +88,19 @@ PLANT_COLUMNS = (
     "elongation",
     "tether_intact",
 )
+
+
+def _diagnostic_run(first: str, last: str) -> list[int]:
+    """Indices in the diagnostics vector D of the log columns ``first`` .. ``last`` (one run of
+    PLANT_COLUMNS, so the row builder and the header cannot disagree)."""
+    names = PLANT_COLUMNS[PLANT_COLUMNS.index(first) : PLANT_COLUMNS.index(last) + 1]
+    return [D[n] for n in names]
+
+
+#: Diagnostics in the log rows, by index (the row is built every log instant).
+_AERO_COLUMNS = _diagnostic_run("airspeed", "cD")
+_TETHER_COLUMNS = _diagnostic_run("tether_length", "winch_power")
+_LAST_COLUMNS = _diagnostic_run("rotor_power", "tether_intact")
 
 
 class Simulator:
