@@ -13,7 +13,7 @@ import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
 from links.param_names import PARAM_TABLE
-from tools.stack.testing import receive
+from tools.stack.testing import receive, receive_saying
 
 REAL32 = mavlink.MAV_PARAM_TYPE_REAL32
 
@@ -24,15 +24,7 @@ def param_value(conn, param_id: str, timeout: float = 10.0):
 
 def answer_and_texts(conn, param_id: str, timeout: float = 10.0):
     """The PARAM_VALUE of ``param_id``, and the STATUSTEXT texts that came before it."""
-    texts: list[str] = []
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        m = conn.recv_match(type=["PARAM_VALUE", "STATUSTEXT"], blocking=True, timeout=0.5)
-        if m is not None and m.get_type() == "STATUSTEXT":
-            texts.append(m.text)
-        elif m is not None and m.param_id == param_id:
-            return m, texts
-    raise AssertionError(f"no PARAM_VALUE {param_id} within {timeout} s")
+    return receive_saying(conn, "PARAM_VALUE", timeout, where=lambda m: m.param_id == param_id)
 
 
 def until_logged(path: Path, line: str, timeout: float = 10.0) -> None:

@@ -12,7 +12,7 @@ from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
 from links.hil import lat_lon_of
-from tools.stack.testing import command, receive
+from tools.stack.testing import command, receive, receive_saying
 
 MISSION = mavlink.MAV_MISSION_TYPE_MISSION
 REL = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
@@ -57,15 +57,7 @@ def download(conn) -> list:
 
 def reached(conn, seq: int, timeout: float) -> None:
     """Wait for MISSION_ITEM_REACHED ``seq``; a failure tells what the vehicle said meanwhile."""
-    said = []
-    deadline = time.monotonic() + timeout
-    while time.monotonic() < deadline:
-        m = conn.recv_match(type=["MISSION_ITEM_REACHED", "STATUSTEXT"], blocking=True, timeout=0.5)
-        if m is not None and m.get_type() == "STATUSTEXT":
-            said.append(m.text)
-        elif m is not None and m.seq == seq:
-            return
-    raise AssertionError(f"item {seq} not reached in {timeout:g} s; the vehicle said {said}")
+    receive_saying(conn, "MISSION_ITEM_REACHED", timeout, where=lambda m: m.seq == seq)
 
 
 def fields(m) -> tuple:

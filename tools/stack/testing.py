@@ -70,6 +70,20 @@ def mavlink_client(port: int):
     return conn
 
 
+def receive_saying(conn, kind: str, timeout: float, where: Callable = lambda m: True):
+    """Like :func:`receive`, also collecting the STATUSTEXT texts that came meanwhile: (message,
+    texts); the AssertionError after ``timeout`` s tells what the vehicle said."""
+    texts: list[str] = []
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        m = conn.recv_match(type=[kind, "STATUSTEXT"], blocking=True, timeout=0.5)
+        if m is not None and m.get_type() == "STATUSTEXT":
+            texts.append(m.text)
+        elif m is not None and where(m):
+            return m, texts
+    raise AssertionError(f"no {kind} within {timeout:g} s; the vehicle said {texts}")
+
+
 def receive(conn, kind: str, timeout: float = 10.0, where: Callable = lambda m: True):
     """The next ``kind`` message for which ``where`` holds (AssertionError after ``timeout`` s)."""
     deadline = time.monotonic() + timeout
