@@ -10,13 +10,13 @@ import time
 from pymavlink.dialects.v20 import common as mavlink
 
 from links.hil import lat_lon_of
-from tools.stack.testing import command, receive
+from tools.stack.testing import command, receive, receive_saying
 
 
 def heartbeat_where(conn, test, timeout: float):
-    return receive(
-        conn, "HEARTBEAT", timeout, where=lambda m: m.get_srcComponent() == 1 and test(m)
-    )
+    """The vehicle's next HEARTBEAT for which ``test`` holds; a timeout tells what it said."""
+    where = lambda m: m.get_srcComponent() == 1 and test(m)  # noqa: E731
+    return receive_saying(conn, "HEARTBEAT", timeout, where=where)[0]
 
 
 def test_up_flies_what_a_ground_station_asks(awe_stack):
@@ -114,8 +114,10 @@ def test_a_ground_station_starts_power_generation_and_returns_it_from_traction(a
     shown = heartbeat_where(gcs, lambda m: m.custom_mode == traction, 120)
     assert mavutil.mode_string_v10(shown) == "MISSION"  # what MAVProxy shows: a name it knows
     assert receive(gcs, "CURRENT_MODE", 5).custom_mode == traction
-    pull = receive(gcs, "NAMED_VALUE_FLOAT", 10, where=lambda m: m.name == "TETHER_F")
-    assert pull.value > 50.0  # N: the tether pulls in traction
+    # N: the tether pulls in traction (at the hand-over from the transition it may still be slack)
+    pulls = lambda m: m.name == "TETHER_F" and m.value > 50.0  # noqa: E731
+    receive_saying(gcs, "NAMED_VALUE_FLOAT", 10, where=pulls)
+    assert heartbeat_where(gcs, lambda m: True, 5).custom_mode == traction  # still in traction
     assert command(gcs, mavlink.MAV_CMD_DO_SET_MODE, 1, 4, 3) == mavlink.MAV_RESULT_DENIED  # Hold
     rtl = mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH
     assert command(gcs, rtl) == mavlink.MAV_RESULT_ACCEPTED  # from taut-tether flight
