@@ -109,7 +109,7 @@ class VehicleView:
 @dataclass
 class FailsafeOutput:
     actions: list[Action] = field(default_factory=list)
-    messages: list[str] = field(default_factory=list)  # STATUSTEXT, <= 50 characters each
+    messages: list[str] = field(default_factory=list)  # STATUSTEXT (long ones go in chunks)
 
 
 class LandingSequence:

@@ -36,6 +36,7 @@ from dataclasses import dataclass, field
 from pymavlink.dialects.v20 import common as mavlink
 
 from firmware_py.mission_items import MissionItem, check_item
+from links.status_text import StatusTextChunker
 
 ITEM_TIMEOUT = 0.25  # s before an item request is sent again (mavlink.io: mission items; PX4)
 DEFAULT_TIMEOUT = 1.5  # s (mavlink.io: other messages)
@@ -109,6 +110,8 @@ class MissionProtocol:
         self.transfer: _Transfer | None = None
         # the partner and item count of the last upload accepted, to ACK a resent last item again
         self._last_upload: tuple[tuple[int, int], int] | None = None
+        #: numbers the long texts; the vehicle shares one among all its senders
+        self.texts = StatusTextChunker()
 
     # --- messages -------------------------------------------------------------------------------
 
@@ -140,7 +143,7 @@ class MissionProtocol:
             result, text = self.set_current(m.seq)
             if result == mavlink.MAV_RESULT_ACCEPTED:
                 return [(None, self.mission_current())]
-            return [(None, _statustext(text or "", mavlink.MAV_SEVERITY_WARNING))]
+            return self._say(None, text or "")
         return []
 
     def update(self, now: float) -> list[Outgoing]:
@@ -159,7 +162,7 @@ class MissionProtocol:
             self.transfer = None
             return [
                 (t.channel, self._ack(t.partner, mavlink.MAV_MISSION_OPERATION_CANCELLED)),
-                (t.channel, _statustext("Mission upload timed out", mavlink.MAV_SEVERITY_WARNING)),
+                *self._say(t.channel, "Mission upload timed out"),
             ]
         return [(t.channel, self._ask(t, now))]
 
@@ -308,11 +311,8 @@ class MissionProtocol:
         return mavlink.MAVLink_mission_ack_message(*partner, result, mtype)
 
     def _refuse(self, partner, channel, result: int, text: str, mtype: int = MISSION):
-        return [
-            (channel, self._ack(partner, result, mtype)),
-            (channel, _statustext(text, mavlink.MAV_SEVERITY_WARNING)),
-        ]
+        return [(channel, self._ack(partner, result, mtype)), *self._say(channel, text)]
 
-
-def _statustext(text: str, severity: int) -> mavlink.MAVLink_statustext_message:
-    return mavlink.MAVLink_statustext_message(severity, text[:50].encode())
+    def _say(self, channel, text: str) -> list[Outgoing]:
+        """A warning for ``channel`` (None: every tool), in chunks if it is long."""
+        return [(channel, m) for m in self.texts.messages(text, mavlink.MAV_SEVERITY_WARNING)]

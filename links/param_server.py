@@ -25,11 +25,10 @@ from pymavlink.dialects.v20 import common as mavlink
 
 from awe_core.params import ConfigError, Params, with_field
 from links.param_names import BY_ID, PARAM_TABLE, ParamEntry, decode_value, encode_value
+from links.status_text import StatusTextChunker
 
 #: The messages this server answers.
 PARAM_MESSAGES = ("PARAM_REQUEST_LIST", "PARAM_REQUEST_READ", "PARAM_SET")
-#: STATUSTEXT.text holds this many characters; longer texts go in chunks (MAVLink 2 ``id``).
-STATUSTEXT_LENGTH = 50
 
 
 @dataclass(frozen=True)
@@ -48,18 +47,6 @@ class WriteAnswer:
 ParamWriter = Callable[[ParamEntry, Params], WriteAnswer]
 
 
-def statustext(text: str, severity: int, chunk_id: int = 0) -> list[mavlink.MAVLink_message]:
-    """STATUSTEXT of ``text``: one message, or chunks sharing ``chunk_id`` (> 0) if too long."""
-    raw = text.encode()
-    if len(raw) <= STATUSTEXT_LENGTH:
-        return [mavlink.MAVLink_statustext_message(severity, raw, 0, 0)]
-    pieces = [raw[i : i + STATUSTEXT_LENGTH] for i in range(0, len(raw), STATUSTEXT_LENGTH)]
-    return [
-        mavlink.MAVLink_statustext_message(severity, piece, chunk_id, seq)
-        for seq, piece in enumerate(pieces)
-    ]
-
-
 class ParamServer:
     def __init__(
         self, params: Params, writer: ParamWriter, system_id: int = 1, component_id: int = 1
@@ -69,7 +56,8 @@ class ParamServer:
         self.writer = writer
         self.system_id = system_id
         self.component_id = component_id
-        self._chunk_id = 0
+        #: numbers this server's long texts; the vehicle shares one among all its senders
+        self.texts = StatusTextChunker()
 
     @property
     def count(self) -> int:
@@ -161,5 +149,4 @@ class ParamServer:
 
     def _say(self, text: str, ok: bool = False) -> list[mavlink.MAVLink_message]:
         severity = mavlink.MAV_SEVERITY_INFO if ok else mavlink.MAV_SEVERITY_WARNING
-        self._chunk_id = self._chunk_id % 65535 + 1
-        return statustext(text, severity, self._chunk_id)
+        return self.texts.messages(text, severity)

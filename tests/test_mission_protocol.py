@@ -305,8 +305,9 @@ def test_upload_and_clear_are_denied_while_the_mission_flies():
     s.upload([takeoff(), land(1)])
     s.plan.mode_active = True
     assert s.upload([takeoff()]).type == mavlink.MAV_MISSION_DENIED
-    (ack, text) = s.send(mavlink.MAVLink_mission_clear_all_message(1, 1, MISSION))
-    assert ack.type == mavlink.MAV_MISSION_DENIED and "Hold" in text.text
+    (ack, *said) = s.send(mavlink.MAVLink_mission_clear_all_message(1, 1, MISSION))
+    text = "".join(m.text for m in said)  # 57 characters: two chunks
+    assert ack.type == mavlink.MAV_MISSION_DENIED and text.endswith("(Hold first)")
     assert len(s.plan.items) == 2
 
 

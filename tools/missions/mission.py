@@ -52,7 +52,7 @@ class MissionInputs:
 class MissionOutput:
     commands: list[DroneCommand] = field(default_factory=list)
     winch: WinchSetpoint | None = None
-    events: list[str] = field(default_factory=list)  # for the operator (STATUSTEXT), <= 50 chars
+    events: list[str] = field(default_factory=list)  # for the operator (STATUSTEXT)
     #: the MAV_RESULT for each of the bundle's operator requests (drone.operator), in order; the
     #: supervisor process answers UNSUPPORTED for the ones a mission leaves out
     answers: list[int] = field(default_factory=list)

@@ -280,7 +280,7 @@ class PumpingMission:
         if out.first_entry:
             events.append(f"Phase {out.phase.name} (cycle {out.cycle})")
         if self.failure is not None:
-            events.append(f"Failed: {self.failure}"[:50])
+            events.append(f"Failed: {self.failure}")
         return MissionOutput(commands, winch, events, answers, int(out.phase), out.cycle)
 
     def _measure(self, out: SupervisorOutput, inputs: MissionInputs) -> None:

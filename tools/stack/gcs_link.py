@@ -58,6 +58,7 @@ from links.ground import (
 from links.hil import HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG
 from links.param_server import PARAM_MESSAGES
 from links.signing import enable_signing, keep_timestamp_current, signing_counts
+from links.status_text import StatusTextAssembler, StatusTextChunker
 from tools.stack.mavlink_udp import MavlinkUdp, link_faults
 
 #: Default stream rates [Hz of simulated time] (PX4's GCS-link defaults, attitude a little faster).
@@ -196,6 +197,13 @@ class GroundToolLink:
         self.missions = MissionProtocol(
             self.plan, system_id, component_id, generation_available=generation is not None
         )
+        # one numbering of long STATUSTEXT for everything the vehicle says (a tool puts chunks
+        # together by sender and id)
+        self.texts = StatusTextChunker()
+        self.missions.texts = self.texts
+        if self.param_server is not None:
+            self.param_server.texts = self.texts
+        self._heard_texts = StatusTextAssembler()  # the supervisor's, put together to relay
         self.runner: MissionRunner | None = None
         if self.commander is not None:
             self.runner = MissionRunner(self.commander, self.plan, generation)
@@ -205,7 +213,8 @@ class GroundToolLink:
         self._said: list[tuple[str, int]] = []  # STATUSTEXT to send after the COMMAND_ACK
         self._after_ack: list[mavlink.MAVLink_message] = []  # replies that follow the ACK
         self._named_due: dict[str, int] = {}  # NAMED_VALUE_FLOAT name -> next time [ms] to relay
-        self._relayed: list[mavlink.MAVLink_message] = []  # to pass on at the next update()
+        # to pass on at the next update(): NAMED_VALUE_FLOAT, and (text, severity) to say
+        self._relayed: list[mavlink.MAVLink_message | tuple[str, int]] = []
 
     # --- streams ----------------------------------------------------------------------------
 
@@ -396,19 +405,22 @@ class GroundToolLink:
             self._named_due[m.name] = m.time_boot_ms + NAMED_VALUE_PERIOD_MS
         # sent by update(), all in one datagram per tool: relay() runs while the lockstep loop
         # waits for the supervisor, update() after the step, while the simulator integrates
-        self._relayed.append(m)
+        if kind != "STATUSTEXT":
+            self._relayed.append(m)
+        elif (text := self._heard_texts.feed(m)) is not None:  # a long text: all its chunks
+            self._relayed.append((text, m.severity))
 
     def _send_relayed(self) -> None:
-        for ep in self.endpoints:
-            msgs = []
-            for m in self._relayed:
-                if m.get_type() == "STATUSTEXT":
-                    msgs.append(ep.mav.statustext_encode(m.severity, m.text.encode()))
-                else:
-                    msgs.append(
-                        ep.mav.named_value_float_encode(m.time_boot_ms, m.name.encode(), m.value)
-                    )
-            ep.send(*msgs)
+        msgs = []
+        for m in self._relayed:
+            if isinstance(m, tuple):
+                msgs += self.texts.messages(*m)
+            else:
+                name = m.name.encode()
+                msgs.append(
+                    mavlink.MAVLink_named_value_float_message(m.time_boot_ms, name, m.value)
+                )
+        self._broadcast(*msgs)
         self._relayed.clear()
 
     def _broadcast(self, *msgs: mavlink.MAVLink_message) -> None:
@@ -425,9 +437,8 @@ class GroundToolLink:
                 channel.send(m)
 
     def status(self, text: str, severity: int = mavlink.MAV_SEVERITY_INFO) -> None:
-        """STATUSTEXT to every tool (at most 50 characters, as the message holds)."""
-        for ep in self.endpoints:
-            ep.send(ep.mav.statustext_encode(severity, text[:50].encode()))
+        """STATUSTEXT to every tool (a text of more than 50 characters in chunks)."""
+        self._broadcast(*self.texts.messages(text, severity))
 
     def _handle(self, ep: MavlinkUdp, m: mavlink.MAVLink_message) -> None:
         self.received += 1

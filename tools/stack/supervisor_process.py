@@ -39,6 +39,7 @@ from groundstation.supervisor import WinchMode
 from links.command_sequence import CommandReceiver, CommandSender, numbered_params
 from links.ground import AWE_FLIGHT_COMMAND, DroneTelemetry, TelemetryAssembler
 from links.param_names import PARAM_TABLE, encode_value
+from links.status_text import StatusTextChunker
 from links.winch import Anemometer, Truth, WinchParams, WinchReport, WinchSetpoint
 from tools.missions.mission import (
     MISSION_COLUMNS,
@@ -110,6 +111,7 @@ def _operator_messages(
     out: MissionOutput,
     numbers: tuple[int | None, ...],
     requests: CommandReceiver,
+    texts: StatusTextChunker,
 ) -> list:
     """Tether and winch telemetry and the generation's phase and cycle (NAMED_VALUE_FLOAT), the
     mission's events (STATUSTEXT) and its answers to the operator's requests (COMMAND_ACK, with
@@ -125,9 +127,8 @@ def _operator_messages(
         (b"WINCH_MODE", float(winch.mode)),
     )
     msgs = [mav.named_value_float_encode(ms, name, value) for name, value in values]
-    msgs += [
-        mav.statustext_encode(mavlink.MAV_SEVERITY_NOTICE, e[:50].encode()) for e in out.events
-    ]
+    for event in out.events:
+        msgs += texts.messages(event, mavlink.MAV_SEVERITY_NOTICE)
     # a job that does not take operator requests answers UNSUPPORTED
     answers = out.answers + [mavlink.MAV_RESULT_UNSUPPORTED] * (len(tm.operator) - len(out.answers))
     for request, result, seq in zip(tm.operator, answers, numbers, strict=True):
@@ -136,7 +137,7 @@ def _operator_messages(
     return msgs
 
 
-def _param_answers(mav, answers: list[ParamAnswer]) -> list:
+def _param_answers(mav, answers: list[ParamAnswer], texts: StatusTextChunker) -> list:
     """PARAM_VALUE of the value in force for each forwarded set, and a STATUSTEXT with the reason
     (refused) or when it applies (the vehicle relays it to the ground tools)."""
     msgs = []
@@ -154,7 +155,7 @@ def _param_answers(mav, answers: list[ParamAnswer]) -> list:
             text, severity = f"{e.param_id}: {a.note}", mavlink.MAV_SEVERITY_INFO
         else:
             continue
-        msgs.append(mav.statustext_encode(severity, text[:50].encode()))
+        msgs += texts.messages(text, severity)
     return msgs
 
 
@@ -179,6 +180,7 @@ def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:
     assembler = TelemetryAssembler()
     sender = CommandSender()  # our commands to the vehicle, repeated until acknowledged
     requests = CommandReceiver()  # the operator's requests, each handled once
+    texts = StatusTextChunker()  # numbers the long texts the vehicle relays
     cfg = session_config(ctx.host, ctx.ports.zenoh, True, st.zenoh_protocol, st.zenoh_config_file)
     transport = "realtime" if ctx.realtime else "lockstep"
     try:
@@ -293,7 +295,7 @@ def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:
                 out = mission.update(inputs)
                 out.events[:0] = events
                 for command, reason, seq in assembler.refused:  # requests that did not decode
-                    out.events.append(f"Refused: {reason}"[:50])
+                    out.events.append(f"Refused: {reason}")
                     ground.send(
                         ground.mav.command_ack_encode(
                             command, mavlink.MAV_RESULT_DENIED, 0, seq or 0, 0, 0
@@ -313,9 +315,9 @@ def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:
                 # for the operator: the vehicle relays these to the ground tools
                 operator = [
                     *_operator_messages(
-                        ground.mav, tm, inputs.winch, out, tuple(numbers), requests
+                        ground.mav, tm, inputs.winch, out, tuple(numbers), requests, texts
                     ),
-                    *_param_answers(ground.mav, answers),
+                    *_param_answers(ground.mav, answers, texts),
                 ]
                 if mission.done:  # goodbye: the flight software must not take it for a crash
                     ground.send(*operator)

@@ -33,6 +33,7 @@ from pathlib import Path
 import pytest
 from pymavlink import mavutil
 
+from links.status_text import StatusTextAssembler
 from tools.stack.mavlink_udp import enlarge_receive_buffer
 from tools.stack.ports import DEFAULT_PORTS, Ports, find_free_instance, ports_for
 
@@ -71,14 +72,17 @@ def mavlink_client(port: int):
 
 
 def receive_saying(conn, kind: str, timeout: float, where: Callable = lambda m: True):
-    """Like :func:`receive`, also collecting the STATUSTEXT texts that came meanwhile: (message,
-    texts); the AssertionError after ``timeout`` s tells what the vehicle said."""
+    """Like :func:`receive`, also collecting the STATUSTEXT texts that came meanwhile (long ones
+    put together from their chunks): (message, texts); the AssertionError after ``timeout`` s
+    tells what the vehicle said."""
     texts: list[str] = []
+    chunks = StatusTextAssembler()
     deadline = time.monotonic() + timeout
     while time.monotonic() < deadline:
         m = conn.recv_match(type=[kind, "STATUSTEXT"], blocking=True, timeout=0.5)
         if m is not None and m.get_type() == "STATUSTEXT":
-            texts.append(m.text)
+            if (text := chunks.feed(m)) is not None:
+                texts.append(text)
         elif m is not None and where(m):
             return m, texts
     raise AssertionError(f"no {kind} within {timeout:g} s; the vehicle said {texts}")
