@@ -582,6 +582,14 @@ class Stack:
     lockstep_timeout: float = spec(
         10.0, "s", "lockstep: longest wait for a peer's message before giving up", gt=0
     )
+    realtime_max_command_age: float = spec(
+        0.02,
+        "s",
+        "real time: the plant waits for a late flight software (simulated time slips behind the "
+        "wall clock) while its newest actuator command is older than this in simulated time "
+        "(0: never waits, the plant runs on the last command)",
+        ge=0,
+    )
     realtime_priority: int = spec(
         10,
         "-",

@@ -5,8 +5,12 @@ datagram; receives HIL_ACTUATOR_CONTROLS); the winch drive on Zenoh
 
 Lockstep: after sending what a step's instants need, it waits for the actuator controls and the
 torque of the same time stamp, then integrates. Real time: it paces to the wall clock and holds the
-newest inputs that arrived. A lockstep wait sends the HIL sample again when its answer does not
-come (a lost datagram, docs/links.md "Lockstep over a lossy link").
+newest inputs that arrived; but it does not run ahead of a late flight software: while the newest
+actuator command answers a sample older than ``stack.realtime_max_command_age`` of simulated time
+it waits for a newer one, and the same for the winch torque; simulated time slips behind the wall
+clock by the wait (tools/stack/realtime_inputs.py; counted and logged). A lockstep wait sends the
+HIL sample again when its answer does not come (a lost datagram, docs/links.md "Lockstep over a
+lossy link").
 
 Winch controller lost (its liveliness token gone; in real time also no torque for
 failsafe.winch_timeout): the drive stops waiting for torque and holds the tether on its own
@@ -21,7 +25,7 @@ import time
 import zenoh
 from pymavlink.dialects.v20 import common as mavlink
 
-from links.hil import GPS_RATE, ActuatorControls, actuators_from_message, gps_message, hil_messages
+from links.hil import GPS_RATE, ActuatorControls, gps_message, hil_messages
 from links.winch import Anemometer, DriveCommand, DriveState, Truth
 from sim.drive_failsafe import DriveFailsafe
 from sim.simulator import PLANT_COLUMNS, Simulator
@@ -29,6 +33,7 @@ from tools.run_folder import TimeSeriesLog, per_second
 from tools.stack.component import ComponentContext
 from tools.stack.liveliness import Liveliness, record_at
 from tools.stack.mavlink_udp import MavlinkUdp, link_counters, link_faults
+from tools.stack.realtime_inputs import LatePeers, checked_actuators
 from tools.stack.zenoh_link import ZenohLinks, session_config
 
 COMPONENT_ID = mavlink.MAV_COMP_ID_USER1  # the simulator's MAVLink component id
@@ -47,28 +52,11 @@ def _actuators_at(
     def controls(msgs: list) -> ActuatorControls | None:
         for m in msgs:
             if m.get_type() == "HIL_ACTUATOR_CONTROLS" and m.time_usec == time_usec:
-                return _checked(hil, m)
+                return checked_actuators(hil, m)
         return None
 
     what = f"HIL_ACTUATOR_CONTROLS for t = {time_usec} us"
     return hil.wait_for(controls, timeout, what, resend=sample)
-
-
-def _newest_actuators(hil: MavlinkUdp):
-    newest = None
-    for m in hil.pending():
-        if m.get_type() == "HIL_ACTUATOR_CONTROLS":
-            newest = _checked(hil, m) or newest
-    return newest
-
-
-def _checked(hil: MavlinkUdp, m) -> ActuatorControls | None:
-    """The message's actuator commands, or None (counted as rejected) if they are not valid."""
-    try:
-        return actuators_from_message(m)
-    except ValueError:
-        hil.rejected += 1
-        return None
 
 
 def _say(ctx: ComponentContext, message: str | None) -> None:
@@ -107,54 +95,62 @@ def run_sim(ctx: ComponentContext) -> None:
         timeout = st.startup_timeout  # the first replies may wait for the peers' imports
         wall0 = time.monotonic()
         gps_period = round(params.simulation.physics_rate / GPS_RATE)
-        while True:
-            k = sim.step_count
-            t_us = sim.time_usec
-            fsw_tick, winch_tick = k % s.fsw == 0, k % s.winch == 0
-            # the HIL sample first: the flight software's round trip is the longest
-            if fsw_tick:
-                sample = sim.hil_sample()
-                msgs = hil_messages(hil.mav, sample)
-                if k % gps_period == 0:  # in the same datagram: one wake-up of the firmware
-                    msgs = (*msgs, gps_message(hil.mav, sample))
-                sent = hil.send(*msgs)
-            if winch_tick:
-                drive_out.put(sim.drive_state())
-            if k % s.mission == 0:
-                truth_out.put(sim.truth())
-                wind_out.put(sim.anemometer())
-            if ctx.realtime:
-                lag = wall0 + sim.t / ctx.speed - time.monotonic()
-                if lag > 0:
-                    time.sleep(lag)
-                actuators = _newest_actuators(hil)
-                if actuators is not None:
-                    sim.apply_actuators(actuators)
-                torque = torque_in.latest()
-                if torque is not None:
-                    _say(ctx, drive_failsafe.commanded(sim.t))
-                    sim.apply_torque(torque)
-                if winch_tick:
-                    _say(ctx, drive_failsafe.check(sim.t, winch_alive.lost))
-                    if drive_failsafe.lost:
-                        sim.apply_torque(drive_failsafe.torque(sim.drive_state()))
-            else:
+        f = params.faults
+        # real time: waits for a late flight software or winch controller
+        late = LatePeers(st.realtime_max_command_age, ctx.speed, f.hil_delay, f.zenoh_delay)
+        try:
+            while True:
+                k = sim.step_count
+                t_us = sim.time_usec
+                fsw_tick, winch_tick = k % s.fsw == 0, k % s.winch == 0
+                # the HIL sample first: the flight software's round trip is the longest
                 if fsw_tick:
-                    sim.apply_actuators(_actuators_at(hil, t_us, timeout, sent))
+                    sample = sim.hil_sample()
+                    msgs = hil_messages(hil.mav, sample)
+                    if k % gps_period == 0:  # in the same datagram: one wake-up of the firmware
+                        msgs = (*msgs, gps_message(hil.mav, sample))
+                    sent = hil.send(*msgs)
                 if winch_tick:
-                    torque = None
-                    if not drive_failsafe.lost:
-                        torque = record_at(torque_in, t_us, timeout, winch_alive)
-                        if torque is None:  # the controller is gone: the drive's own law
-                            _say(ctx, drive_failsafe.check(sim.t, controller_gone=True))
-                    elif winch_alive.alive and torque_in.latest() is not None:
-                        # a restarted controller answers the drive states: lockstep from the
-                        # next winch instant on (this one is held still)
+                    drive_out.put(sim.drive_state())
+                if k % s.mission == 0:
+                    truth_out.put(sim.truth())
+                    wind_out.put(sim.anemometer())
+                if ctx.realtime:
+                    lag = wall0 + late.slipped + sim.t / ctx.speed - time.monotonic()
+                    if lag > 0:
+                        time.sleep(lag)
+                    actuators = late.actuators(hil, t_us, fsw_tick)
+                    if actuators is not None:
+                        sim.apply_actuators(actuators)
+                    waits_for_winch = winch_tick and not drive_failsafe.lost
+                    torque = late.torque(torque_in, t_us, waits_for_winch, winch_alive)
+                    if torque is not None:
                         _say(ctx, drive_failsafe.commanded(sim.t))
-                    if torque is None:
-                        torque = drive_failsafe.torque(sim.drive_state())
-                    sim.apply_torque(torque)
-                timeout = st.lockstep_timeout
-            if k % s.log == 0:
-                log.write(sim.log_row())
-            sim.advance(s.next_event(k))
+                        sim.apply_torque(torque)
+                    if winch_tick:
+                        _say(ctx, drive_failsafe.check(sim.t, winch_alive.lost))
+                        if drive_failsafe.lost:
+                            sim.apply_torque(drive_failsafe.torque(sim.drive_state()))
+                else:
+                    if fsw_tick:
+                        sim.apply_actuators(_actuators_at(hil, t_us, timeout, sent))
+                    if winch_tick:
+                        torque = None
+                        if not drive_failsafe.lost:
+                            torque = record_at(torque_in, t_us, timeout, winch_alive)
+                            if torque is None:  # the controller is gone: the drive's own law
+                                _say(ctx, drive_failsafe.check(sim.t, controller_gone=True))
+                        elif winch_alive.alive and torque_in.latest() is not None:
+                            # a restarted controller answers the drive states: lockstep from the
+                            # next winch instant on (this one is held still)
+                            _say(ctx, drive_failsafe.commanded(sim.t))
+                        if torque is None:
+                            torque = drive_failsafe.torque(sim.drive_state())
+                        sim.apply_torque(torque)
+                    timeout = st.lockstep_timeout
+                if k % s.log == 0:
+                    log.write(sim.log_row())
+                sim.advance(s.next_event(k))
+        finally:
+            if ctx.realtime:
+                ctx.log(late.report())

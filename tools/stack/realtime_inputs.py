@@ -1,0 +1,142 @@
+"""The plant's inputs in real time: the newest actuator controls and winch torque that arrived, but
+never older than ``stack.realtime_max_command_age`` of simulated time while their sender is alive.
+
+On a loaded machine a starved flight software (or winch controller) would let the plant fly on a
+command computed long ago: a 0.2 s stall at ``--speed 3`` is 0.6 s of simulated time on frozen rotor
+speeds, enough to tip the drone over. Instead the plant waits for a newer command (at most
+LATE_WAIT_MAX of wall time) and simulated time slips behind the wall clock by the wait, as
+Gazebo's real-time factor drops below 1 when PX4 lags in lockstep. Each wait is counted; the
+simulator logs the count and the wall time they took. A latency injected on a link
+(``faults.hil_delay``, ``faults.zenoh_delay``; wall time, each way) adds its round trip to that
+sender's budget: the injected lag is a test condition, not lateness.
+"""
+
+from __future__ import annotations
+
+import time
+from collections.abc import Callable
+
+from links.hil import ActuatorControls, actuators_from_message
+from links.winch import DriveCommand
+from tools.stack.errors import LinkTimeoutError
+from tools.stack.liveliness import POLL, Liveliness
+from tools.stack.mavlink_udp import MavlinkUdp
+from tools.stack.zenoh_link import Inbox
+
+#: Longest wall-clock wait for one late command [s]; then the plant runs on with what it has (a
+#: dead component is the launcher's to handle, a lost winch controller the drive failsafe's).
+LATE_WAIT_MAX = 1.0
+
+
+def checked_actuators(hil: MavlinkUdp, m) -> ActuatorControls | None:
+    """The message's actuator commands, or None (counted as rejected) if they are not valid."""
+    try:
+        return actuators_from_message(m)
+    except ValueError:
+        hil.rejected += 1
+        return None
+
+
+def _newest_actuators(hil: MavlinkUdp, oldest_usec: int = -1) -> Callable:
+    """An ``accept`` for MavlinkUdp: the newest valid actuator controls of a sample at
+    ``oldest_usec`` or later among the messages, or None."""
+
+    def newest(msgs: list) -> ActuatorControls | None:
+        found = None
+        for m in msgs:
+            if m.get_type() == "HIL_ACTUATOR_CONTROLS" and m.time_usec >= oldest_usec:
+                found = checked_actuators(hil, m) or found
+        return found
+
+    return newest
+
+
+def torque_since(
+    inbox: Inbox, oldest_usec: int, timeout: float, peer: Liveliness
+) -> DriveCommand | None:
+    """The newest torque command for a drive state at ``oldest_usec`` or later, waited for at most
+    ``timeout`` s; None on timeout or as soon as ``peer`` is lost."""
+    deadline = time.monotonic() + timeout
+    while (left := deadline - time.monotonic()) > 0:
+        try:
+            rec = inbox.next(min(POLL, left))
+        except LinkTimeoutError:
+            if peer.lost:
+                return None
+            continue
+        if rec.time_usec >= oldest_usec:
+            return inbox.latest() or rec
+    return None
+
+
+class LatePeers:
+    """Real time: takes the newest commands, waits for a late sender (see the module)."""
+
+    def __init__(
+        self, max_age: float, speed: float = 1.0, hil_delay: float = 0.0, zenoh_delay: float = 0.0
+    ) -> None:
+        """``max_age``: oldest command the plant flies on [s of simulated time], 0: never wait;
+        ``speed``: simulated over wall time; the links' injected latencies [wall s, each way]."""
+        self.max_age_us = round(max_age * 1e6)
+        self.budget_us = {  # per sender: max_age plus the injected round trip in simulated time
+            "flight software": round((max_age + 2 * hil_delay * speed) * 1e6),
+            "winch controller": round((max_age + 2 * zenoh_delay * speed) * 1e6),
+        }
+        self.actuators_us = 0  # the sample time the actuator command in force answers [us]
+        self.torque_us = 0  # the drive-state time the torque in force answers [us]
+        self.waits = {"flight software": [0, 0.0], "winch controller": [0, 0.0]}  # count, wall s
+
+    @property
+    def slipped(self) -> float:
+        """Wall time spent waiting [s]: how far simulated time is behind the wall clock's pace."""
+        return sum(w[1] for w in self.waits.values())
+
+    def _late(self, who: str, t_us: int, newest_us: int) -> bool:
+        return self.max_age_us > 0 and t_us - newest_us > self.budget_us[who]
+
+    def _count(self, who: str, since: float) -> None:
+        w = self.waits[who]
+        w[0] += 1
+        w[1] += time.monotonic() - since
+
+    def actuators(self, hil: MavlinkUdp, t_us: int, due: bool) -> ActuatorControls | None:
+        """The newest actuator controls that arrived (None: none); at a flight-software instant
+        (``due``) a late flight software is waited for."""
+        got = _newest_actuators(hil)(hil.pending())
+        if got is not None:
+            self.actuators_us = max(self.actuators_us, got.time_usec)
+        who = "flight software"
+        if due and self._late(who, t_us, self.actuators_us):
+            since = time.monotonic()
+            oldest = t_us - self.budget_us[who]
+            try:
+                late = hil.wait_for(_newest_actuators(hil, oldest), LATE_WAIT_MAX, "late actuators")
+            except LinkTimeoutError:
+                late = None
+            self._count(who, since)
+            # silent for LATE_WAIT_MAX: run on, with a new budget from here
+            self.actuators_us = t_us if late is None else late.time_usec
+            got = late or got
+        return got
+
+    def torque(self, inbox: Inbox, t_us: int, due: bool, peer: Liveliness) -> DriveCommand | None:
+        """The newest torque command that arrived (None: none); at a winch instant (``due``:
+        the drive follows the controller) a late controller that is alive is waited for."""
+        got = inbox.latest()
+        if got is not None:
+            self.torque_us = max(self.torque_us, got.time_usec)
+        who = "winch controller"
+        if due and not peer.lost and self._late(who, t_us, self.torque_us):
+            since = time.monotonic()
+            late = torque_since(inbox, t_us - self.budget_us[who], LATE_WAIT_MAX, peer)
+            self._count(who, since)
+            self.torque_us = t_us if late is None else late.time_usec
+            got = late or got
+        return got
+
+    def report(self) -> str:
+        parts = [f"{n} times for the {who} ({s:.3f} s)" for who, (n, s) in self.waits.items()]
+        return (
+            f"real time: waited {' and '.join(parts)} of wall time for late commands "
+            "(simulated time slipped by it)"
+        )
