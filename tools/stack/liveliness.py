@@ -55,15 +55,9 @@ def record_at(inbox: Inbox, time_usec: int, timeout: float, peer: Liveliness):
     newer record shows that lockstep is lost."""
     deadline = time.monotonic() + timeout
     while True:
-        left = deadline - time.monotonic()
-        if left <= 0:
-            raise LinkTimeoutError(f"no {inbox.record.__name__} for {timeout:g} s")
-        try:
-            rec = inbox.next(min(POLL, left))
-        except LinkTimeoutError:
-            if peer.lost:
-                return None
-            continue
+        rec = _next_while_alive(inbox, deadline, timeout, peer)
+        if rec is None:
+            return None
         if rec.time_usec == time_usec:
             return rec
         if rec.time_usec > time_usec:
@@ -71,3 +65,30 @@ def record_at(inbox: Inbox, time_usec: int, timeout: float, peer: Liveliness):
                 f"{inbox.record.__name__} at {rec.time_usec} us while waiting for "
                 f"{time_usec} us: lockstep lost"
             )
+
+
+def record_since(inbox: Inbox, oldest_usec: int, timeout: float, peer: Liveliness):
+    """The newest record stamped ``oldest_usec`` or later (older ones dropped), waited for at most
+    ``timeout`` s; None on timeout or as soon as ``peer`` is lost and nothing more is queued."""
+    deadline = time.monotonic() + timeout
+    while True:
+        try:
+            rec = _next_while_alive(inbox, deadline, timeout, peer)
+        except LinkTimeoutError:
+            return None
+        if rec is None:
+            return None
+        if rec.time_usec >= oldest_usec:
+            return inbox.latest() or rec
+
+
+def _next_while_alive(inbox: Inbox, deadline: float, timeout: float, peer: Liveliness):
+    """The next record before ``deadline`` (monotonic s); None once ``peer`` is lost and nothing
+    more is queued; LinkTimeoutError at the deadline (``timeout``: its length, for the message)."""
+    while (left := deadline - time.monotonic()) > 0:
+        try:
+            return inbox.next(min(POLL, left))
+        except LinkTimeoutError:
+            if peer.lost:
+                return None
+    raise LinkTimeoutError(f"no {inbox.record.__name__} for {timeout:g} s")

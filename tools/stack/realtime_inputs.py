@@ -19,7 +19,7 @@ from collections.abc import Callable
 from links.hil import ActuatorControls, actuators_from_message
 from links.winch import DriveCommand
 from tools.stack.errors import LinkTimeoutError
-from tools.stack.liveliness import POLL, Liveliness
+from tools.stack.liveliness import Liveliness, record_since
 from tools.stack.mavlink_udp import MavlinkUdp
 from tools.stack.zenoh_link import Inbox
 
@@ -49,24 +49,6 @@ def _newest_actuators(hil: MavlinkUdp, oldest_usec: int = -1) -> Callable:
         return found
 
     return newest
-
-
-def torque_since(
-    inbox: Inbox, oldest_usec: int, timeout: float, peer: Liveliness
-) -> DriveCommand | None:
-    """The newest torque command for a drive state at ``oldest_usec`` or later, waited for at most
-    ``timeout`` s; None on timeout or as soon as ``peer`` is lost."""
-    deadline = time.monotonic() + timeout
-    while (left := deadline - time.monotonic()) > 0:
-        try:
-            rec = inbox.next(min(POLL, left))
-        except LinkTimeoutError:
-            if peer.lost:
-                return None
-            continue
-        if rec.time_usec >= oldest_usec:
-            return inbox.latest() or rec
-    return None
 
 
 class LatePeers:
@@ -128,7 +110,7 @@ class LatePeers:
         who = "winch controller"
         if due and not peer.lost and self._late(who, t_us, self.torque_us):
             since = time.monotonic()
-            late = torque_since(inbox, t_us - self.budget_us[who], LATE_WAIT_MAX, peer)
+            late = record_since(inbox, t_us - self.budget_us[who], LATE_WAIT_MAX, peer)
             self._count(who, since)
             self.torque_us = t_us if late is None else late.time_usec
             got = late or got
