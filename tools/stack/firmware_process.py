@@ -64,6 +64,9 @@ RELAYED = ("STATUSTEXT", "NAMED_VALUE_FLOAT")
 #: cores starved everything else).
 SPIN_WINDOW = 0.001
 SPIN_SHARE = 0.25
+#: Real time: ticks that step the controllers on a sample already used (clock jitter) before the
+#: last command is held instead (a late simulator).
+STALE_TICKS = 2
 
 
 class HilReceiver:
@@ -403,37 +406,65 @@ def run_firmware(ctx: ComponentContext) -> None:
 
 
 def _realtime_loop(ctx, node, receiver, ground, tools, log, sample, failsafes) -> None:
-    """Fixed-rate scheduler on the wall clock (absolute deadlines, so errors do not accumulate)."""
+    """Fixed-rate scheduler on the wall clock (absolute deadlines, so errors do not accumulate).
+
+    A tick that finds no new sample steps on the last one (the jitter between the two clocks: the
+    controllers' time stays the wall clock's) for at most STALE_TICKS ticks; after that (a late
+    simulator) it sends the last command again instead of stepping the controllers on a frozen
+    state, whose integrators would wind up. After a stall of more than a period the missed ticks
+    are skipped, not run in a burst."""
     s = ctx.schedule
     period = 1.0 / ctx.params.control.rate_hz / ctx.speed
     spin = min(SPIN_WINDOW, SPIN_SHARE * period)  # s of each period spun instead of slept
     ticks_per_mission = s.mission // s.fsw
     ticks_per_log = s.log // s.fsw
+    held = 0  # ticks that sent the last command again
+    stale = 0  # ticks since the last new sample
+    skipped = 0  # ticks missed in a stall and not run
+    command = b""  # the datagram of the last actuator command
+    node.receive(sample)
     with TimeSeriesLog(ctx.out / "flight_timing.csv", ("tick", "wall_s", "period_s")) as timing:
         start = time.monotonic()
         last = start
         tick = 0
-        while True:
-            newest = receiver.newest()
-            sample = newest or sample
-            node.receive(sample)
-            if msgs := ground.udp.pending():
-                ground.handle(msgs)
-            if failsafes.step(sample.time_usec * 1e-6):
-                log.write(node.log_row())
-                ctx.log("failsafe landing done, the supervisor still silent: exiting")
-                return
-            if tick % ticks_per_mission == 0:
-                ground.send_telemetry(sample.time_usec)
-            receiver.hil.send(actuator_message(receiver.hil.mav, node.step(), lockstep=False))
-            tools.update(sample.time_usec)
-            if tick % ticks_per_log == 0:
-                log.write(node.log_row())
-            tick += 1
-            deadline = start + tick * period
-            while (left := deadline - time.monotonic()) > 0:
-                if left > spin:
-                    time.sleep(left - spin)  # sleep most of it, spin the rest
-            now = time.monotonic()
-            timing.write((tick, now - start, now - last))
-            last = now
+        try:
+            while True:
+                if (newest := receiver.newest()) is not None:
+                    sample, stale = newest, 0
+                    node.receive(sample)
+                if msgs := ground.udp.pending():
+                    ground.handle(msgs)
+                if failsafes.step(sample.time_usec * 1e-6):
+                    log.write(node.log_row())
+                    ctx.log("failsafe landing done, the supervisor still silent: exiting")
+                    return
+                if tick % ticks_per_mission == 0:
+                    ground.send_telemetry(sample.time_usec)
+                if stale <= STALE_TICKS or not command:
+                    command = receiver.hil.send(
+                        actuator_message(receiver.hil.mav, node.step(), lockstep=False)
+                    )
+                else:
+                    receiver.hil.send_datagram(command)
+                    held += 1
+                stale += 1
+                tools.update(sample.time_usec)
+                if tick % ticks_per_log == 0:
+                    log.write(node.log_row())
+                tick += 1
+                deadline = start + tick * period
+                if (behind := time.monotonic() - deadline) > period:
+                    # stalled (starved, stopped): skip the ticks missed rather than run them in a
+                    # burst on one old sample
+                    missed = int(behind / period)
+                    tick, skipped = tick + missed, skipped + missed
+                    deadline += missed * period
+                while (left := deadline - time.monotonic()) > 0:
+                    if left > spin:
+                        time.sleep(left - spin)  # sleep most of it, spin the rest
+                now = time.monotonic()
+                timing.write((tick, now - start, now - last))
+                last = now
+        finally:
+            ctx.log(f"real time: {held} of {tick} ticks held the last command (no new sample for "
+                    f"more than {STALE_TICKS} ticks), {skipped} skipped in stalls")  # fmt: skip
