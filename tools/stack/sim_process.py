@@ -20,7 +20,9 @@ torque has come, the drive waits for its torque again from the next winch instan
 
 from __future__ import annotations
 
+import contextlib
 import time
+from collections.abc import Iterator
 
 import zenoh
 from pymavlink.dialects.v20 import common as mavlink
@@ -59,6 +61,16 @@ def _actuators_at(
     return hil.wait_for(controls, timeout, what, resend=sample)
 
 
+@contextlib.contextmanager
+def _report_at_exit(ctx: ComponentContext, late: LatePeers) -> Iterator[None]:
+    """Real time: log the waits for late components on the way out (also when stopped)."""
+    try:
+        yield
+    finally:
+        if ctx.realtime:
+            ctx.log(late.report())
+
+
 def _say(ctx: ComponentContext, message: str | None) -> None:
     if message is not None:
         ctx.log(message)
@@ -73,6 +85,9 @@ def run_sim(ctx: ComponentContext) -> None:
         faults_out=link_faults(params.faults, "hil", "hil/sim"),
     )  # fmt: skip
     cfg = session_config(ctx.host, ctx.ports.zenoh, False, st.zenoh_protocol, st.zenoh_config_file)
+    f = params.faults
+    # real time: waits for a late flight software or winch controller
+    late = LatePeers(st.realtime_max_command_age, ctx.speed, f.hil_delay, f.zenoh_delay)
     with (
         zenoh.open(cfg) as session,
         TimeSeriesLog(
@@ -80,6 +95,7 @@ def run_sim(ctx: ComponentContext) -> None:
         ) as log,
         link_counters(ctx, {"hil": hil}),
         ZenohLinks(ctx, session) as z,
+        _report_at_exit(ctx, late),
     ):
         _token = session.liveliness().declare_token(f"{st.key_prefix}/sim/alive")
         drive_out = z.outbox(DriveState)
@@ -95,62 +111,55 @@ def run_sim(ctx: ComponentContext) -> None:
         timeout = st.startup_timeout  # the first replies may wait for the peers' imports
         wall0 = time.monotonic()
         gps_period = round(params.simulation.physics_rate / GPS_RATE)
-        f = params.faults
-        # real time: waits for a late flight software or winch controller
-        late = LatePeers(st.realtime_max_command_age, ctx.speed, f.hil_delay, f.zenoh_delay)
-        try:
-            while True:
-                k = sim.step_count
-                t_us = sim.time_usec
-                fsw_tick, winch_tick = k % s.fsw == 0, k % s.winch == 0
-                # the HIL sample first: the flight software's round trip is the longest
-                if fsw_tick:
-                    sample = sim.hil_sample()
-                    msgs = hil_messages(hil.mav, sample)
-                    if k % gps_period == 0:  # in the same datagram: one wake-up of the firmware
-                        msgs = (*msgs, gps_message(hil.mav, sample))
-                    sent = hil.send(*msgs)
-                if winch_tick:
-                    drive_out.put(sim.drive_state())
-                if k % s.mission == 0:
-                    truth_out.put(sim.truth())
-                    wind_out.put(sim.anemometer())
-                if ctx.realtime:
-                    lag = wall0 + late.slipped + sim.t / ctx.speed - time.monotonic()
-                    if lag > 0:
-                        time.sleep(lag)
-                    actuators = late.actuators(hil, t_us, fsw_tick)
-                    if actuators is not None:
-                        sim.apply_actuators(actuators)
-                    waits_for_winch = winch_tick and not drive_failsafe.lost
-                    torque = late.torque(torque_in, t_us, waits_for_winch, winch_alive)
-                    if torque is not None:
-                        _say(ctx, drive_failsafe.commanded(sim.t))
-                        sim.apply_torque(torque)
-                    if winch_tick:
-                        _say(ctx, drive_failsafe.check(sim.t, winch_alive.lost))
-                        if drive_failsafe.lost:
-                            sim.apply_torque(drive_failsafe.torque(sim.drive_state()))
-                else:
-                    if fsw_tick:
-                        sim.apply_actuators(_actuators_at(hil, t_us, timeout, sent))
-                    if winch_tick:
-                        torque = None
-                        if not drive_failsafe.lost:
-                            torque = record_at(torque_in, t_us, timeout, winch_alive)
-                            if torque is None:  # the controller is gone: the drive's own law
-                                _say(ctx, drive_failsafe.check(sim.t, controller_gone=True))
-                        elif winch_alive.alive and torque_in.latest() is not None:
-                            # a restarted controller answers the drive states: lockstep from the
-                            # next winch instant on (this one is held still)
-                            _say(ctx, drive_failsafe.commanded(sim.t))
-                        if torque is None:
-                            torque = drive_failsafe.torque(sim.drive_state())
-                        sim.apply_torque(torque)
-                    timeout = st.lockstep_timeout
-                if k % s.log == 0:
-                    log.write(sim.log_row())
-                sim.advance(s.next_event(k))
-        finally:
+        while True:
+            k = sim.step_count
+            t_us = sim.time_usec
+            fsw_tick, winch_tick = k % s.fsw == 0, k % s.winch == 0
+            # the HIL sample first: the flight software's round trip is the longest
+            if fsw_tick:
+                sample = sim.hil_sample()
+                msgs = hil_messages(hil.mav, sample)
+                if k % gps_period == 0:  # in the same datagram: one wake-up of the firmware
+                    msgs = (*msgs, gps_message(hil.mav, sample))
+                sent = hil.send(*msgs)
+            if winch_tick:
+                drive_out.put(sim.drive_state())
+            if k % s.mission == 0:
+                truth_out.put(sim.truth())
+                wind_out.put(sim.anemometer())
             if ctx.realtime:
-                ctx.log(late.report())
+                lag = wall0 + late.slipped + sim.t / ctx.speed - time.monotonic()
+                if lag > 0:
+                    time.sleep(lag)
+                actuators = late.actuators(hil, t_us, fsw_tick)
+                if actuators is not None:
+                    sim.apply_actuators(actuators)
+                waits_for_winch = winch_tick and not drive_failsafe.lost
+                torque = late.torque(torque_in, t_us, waits_for_winch, winch_alive)
+                if torque is not None:
+                    _say(ctx, drive_failsafe.commanded(sim.t))
+                    sim.apply_torque(torque)
+                if winch_tick:
+                    _say(ctx, drive_failsafe.check(sim.t, winch_alive.lost))
+                    if drive_failsafe.lost:
+                        sim.apply_torque(drive_failsafe.torque(sim.drive_state()))
+            else:
+                if fsw_tick:
+                    sim.apply_actuators(_actuators_at(hil, t_us, timeout, sent))
+                if winch_tick:
+                    torque = None
+                    if not drive_failsafe.lost:
+                        torque = record_at(torque_in, t_us, timeout, winch_alive)
+                        if torque is None:  # the controller is gone: the drive's own law
+                            _say(ctx, drive_failsafe.check(sim.t, controller_gone=True))
+                    elif winch_alive.alive and torque_in.latest() is not None:
+                        # a restarted controller answers the drive states: lockstep from the
+                        # next winch instant on (this one is held still)
+                        _say(ctx, drive_failsafe.commanded(sim.t))
+                    if torque is None:
+                        torque = drive_failsafe.torque(sim.drive_state())
+                    sim.apply_torque(torque)
+                timeout = st.lockstep_timeout
+            if k % s.log == 0:
+                log.write(sim.log_row())
+            sim.advance(s.next_event(k))
