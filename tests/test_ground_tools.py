@@ -98,10 +98,17 @@ def test_the_run_folder_holds_a_tlog(stack):
     gcs.wait_heartbeat(timeout=STARTUP_TIMEOUT)
     gcs.mav.ping_send(99, 99, 0, 0)
     receive(gcs, "PING", where=lambda m: m.seq == 99)
-    log = mavutil.mavlink_connection(str(out / "ground.tlog"), dialect="common")
-    kinds = Counter()
-    while (m := log.recv_match()) is not None:
-        kinds[m.get_type()] += 1
+    # the writer flushes every 0.5 s of wall time: read until the frames just sent are in
+    deadline = time.monotonic() + 10.0
+    while True:
+        log = mavutil.mavlink_connection(str(out / "ground.tlog"), dialect="common")
+        kinds = Counter()
+        while (m := log.recv_match()) is not None:
+            kinds[m.get_type()] += 1
+        log.close()
+        if kinds["PING"] >= 2 or time.monotonic() > deadline:
+            break
+        time.sleep(0.2)
     assert kinds["HEARTBEAT"] > 0 and kinds["GLOBAL_POSITION_INT"] > 0
     assert kinds["PING"] >= 2  # our request and the vehicle's answer
 
