@@ -75,6 +75,8 @@ class Commander:
         self.pending_takeoff: float | None = None  # asked while disarmed: climbs when armed
         self.returning = False
         self._climb: object | None = None  # the take-off's set-point while it climbs (Takeoff)
+        #: the sensor samples are coming (the process says; pre-arm check, PX4's sensor timeout)
+        self.sensors_ok = True
 
     def _hovering(self) -> bool:
         return self.fsw.mode in (FlightMode.HOVER, FlightMode.LAND)
@@ -161,6 +163,8 @@ class Commander:
             return ACCEPTED
         if not fsw.landed:
             return _denied("Arming refused: not on the ground")
+        if not self.sensors_ok:
+            return _denied("Arming refused: no sensor data (the simulator is silent)")
         fsw.arm()
         if self.pending_takeoff is not None:
             self._take_off(state, self.pending_takeoff)

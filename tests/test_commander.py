@@ -61,6 +61,21 @@ def test_takeoff_asked_while_disarmed_starts_when_armed():
     assert fsw.setpoint.position[2] == PARAMS.supervisor.takeoff_altitude
 
 
+def test_arming_is_refused_while_the_sensor_samples_do_not_come():
+    """The pre-arm check: no HIL samples (the process clears sensors_ok), no arming; a take-off
+    asked meanwhile waits for the arming that follows once they come again."""
+    cmd, fsw = on_pad()
+    s = state()
+    assert cmd.command(mavlink.MAV_CMD_NAV_TAKEOFF, params7(-1, 0, 0), s)[0] == OK
+    cmd.sensors_ok = False
+    result, text = cmd.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, params7(1), s)
+    assert result == DENIED and "no sensor data" in text and not fsw.armed
+    assert fsw.mode == FlightMode.IDLE
+    cmd.sensors_ok = True
+    assert cmd.command(mavlink.MAV_CMD_COMPONENT_ARM_DISARM, params7(1), s) == (OK, "Armed")
+    assert fsw.mode == FlightMode.HOVER
+
+
 def test_takeoff_altitude_is_above_mean_sea_level_as_px4():
     cmd, fsw = on_pad()
     fsw.arm()

@@ -1,7 +1,8 @@
-"""Real time: the plant waits for a late flight software or winch controller instead of flying on an
-old command (tools/stack/realtime_inputs.py), over real loopback sockets and a fake Zenoh inbox;
-and a flight software stopped (SIGSTOP) for half a second in the air: the stack waits for it and
-the drone hovers on."""
+"""Real time with a late component: the plant waits for a late flight software or winch controller
+instead of flying on an old command (tools/stack/realtime_inputs.py), over real loopback sockets
+and a fake Zenoh inbox; a flight software stopped (SIGSTOP) for half a second in the air: the stack
+waits for it and the drone hovers on; a simulator stopped on the pad: the vehicle reports its
+sensors unhealthy and refuses to arm until the samples come again."""
 
 from __future__ import annotations
 
@@ -24,7 +25,7 @@ from tools.run_folder import read_log
 from tools.stack.errors import LinkTimeoutError
 from tools.stack.mavlink_udp import MavlinkUdp
 from tools.stack.realtime_inputs import LatePeers
-from tools.stack.testing import _children, command, receive, stack_up
+from tools.stack.testing import _children, command, receive, receive_saying, stack_up
 
 AGE = 0.02  # s of simulated time: the default stack.realtime_max_command_age
 
@@ -145,11 +146,7 @@ def test_a_stopped_flight_software_in_the_air_stops_the_plant_and_the_drone_hove
         assert command(gcs, mavlink.MAV_CMD_COMPONENT_ARM_DISARM, 1) == mavlink.MAV_RESULT_ACCEPTED
         receive(gcs, "GLOBAL_POSITION_INT", 60, where=lambda m: m.relative_alt > 29_000)
         time.sleep(3.0)  # settled in hover at 30 m
-        firmware = next(
-            pid
-            for pid, _ in _children(stack.proc.pid)
-            if b"\0firmware\0" in Path(f"/proc/{pid}/cmdline").read_bytes()
-        )
+        firmware = component_pid(stack, "firmware")
         before = receive(gcs, "GLOBAL_POSITION_INT", 5).relative_alt / 1000.0
         os.kill(firmware, signal.SIGSTOP)
         try:
@@ -172,3 +169,46 @@ def test_a_stopped_flight_software_in_the_air_stops_the_plant_and_the_drone_hove
     )  # fmt: skip
     wall = float(report.split("flight software (")[1].split(" s)")[0])
     assert wall >= 0.45, report
+
+
+def component_pid(stack, name: str) -> int:
+    """The pid of the stack's ``name`` process (a child of the launcher)."""
+    return next(
+        pid
+        for pid, _ in _children(stack.proc.pid)
+        if f"\0{name}\0".encode() in Path(f"/proc/{pid}/cmdline").read_bytes()
+    )
+
+
+def test_a_silent_simulator_makes_the_sensors_unhealthy_and_arming_is_refused(tmp_path):
+    """``up --speed 3`` on the pad, the simulator stopped (SIGSTOP): after 0.5 s of wall time the
+    vehicle says "Sensors lost", SYS_STATUS clears the sensor and pre-arm health bits (MAVSDK's
+    "armable", QGroundControl's "Not Ready"), and arming is refused with the reason; once the
+    simulator runs again, "Sensors back", healthy, and arming is accepted."""
+    gyro, prearm = mavlink.MAV_SYS_STATUS_SENSOR_3D_GYRO, mavlink.MAV_SYS_STATUS_PREARM_CHECK
+    arm = mavlink.MAV_CMD_COMPONENT_ARM_DISARM
+    with stack_up(tmp_path) as stack:
+        gcs = stack.client
+        healthy = receive(gcs, "SYS_STATUS", 10).onboard_control_sensors_health
+        assert healthy & gyro and healthy & prearm
+        sim = component_pid(stack, "sim")
+        os.kill(sim, signal.SIGSTOP)
+        try:
+            # sent at once on the change (the streams wait: they run on the frozen sample time)
+            lost = lambda m: not m.onboard_control_sensors_health & gyro  # noqa: E731
+            status, texts = receive_saying(gcs, "SYS_STATUS", 5, where=lost)
+            assert not status.onboard_control_sensors_health & prearm
+            assert status.onboard_control_sensors_present & gyro  # present, not healthy
+            gcs.mav.command_long_send(1, 1, arm, 0, 1, 0, 0, 0, 0, 0, 0)
+            ack, more = receive_saying(gcs, "COMMAND_ACK", 5, where=lambda m: m.command == arm)
+            assert ack.result == mavlink.MAV_RESULT_DENIED
+            time.sleep(0.5)
+        finally:
+            os.kill(sim, signal.SIGCONT)
+        _, later = receive_saying(
+            gcs, "SYS_STATUS", 10, where=lambda m: m.onboard_control_sensors_health & prearm
+        )
+        said = texts + more + later
+        assert "Sensors lost: no HIL sample" in said and "Sensors back: HIL samples again" in said
+        assert any("no sensor data" in t for t in said)
+        assert command(gcs, arm, 1) == mavlink.MAV_RESULT_ACCEPTED

@@ -67,6 +67,10 @@ SPIN_SHARE = 0.25
 #: Real time: ticks that step the controllers on a sample already used (clock jitter) before the
 #: last command is held instead (a late simulator).
 STALE_TICKS = 2
+#: Real time: wall time without a new sample after which the sensors count as lost (SYS_STATUS
+#: health, arming refused) [s]. On the wall clock, so that at --speed K a scheduling hiccup of a
+#: loaded machine (tens of ms) is not taken for a silent simulator.
+SENSOR_TIMEOUT = 0.5
 
 
 class HilReceiver:
@@ -418,6 +422,7 @@ def _realtime_loop(ctx, node, receiver, ground, tools, log, sample, failsafes) -
     spin = min(SPIN_WINDOW, SPIN_SHARE * period)  # s of each period spun instead of slept
     ticks_per_mission = s.mission // s.fsw
     ticks_per_log = s.log // s.fsw
+    sensor_timeout_ticks = round(SENSOR_TIMEOUT / period)
     held = 0  # ticks that sent the last command again
     stale = 0  # ticks since the last new sample
     skipped = 0  # ticks missed in a stall and not run
@@ -448,6 +453,7 @@ def _realtime_loop(ctx, node, receiver, ground, tools, log, sample, failsafes) -
                     receiver.hil.send_datagram(command)
                     held += 1
                 stale += 1
+                tools.sensors_ok = stale <= sensor_timeout_ticks
                 tools.update(sample.time_usec)
                 if tick % ticks_per_log == 0:
                     log.write(node.log_row())

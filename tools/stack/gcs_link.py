@@ -99,6 +99,8 @@ SENSORS = (
     | mavlink.MAV_SYS_STATUS_AHRS
     | mavlink.MAV_SYS_STATUS_PREARM_CHECK
 )
+#: Healthy only while HIL samples come (SYS_STATUS health without these when they stop).
+SAMPLED = SENSORS & ~mavlink.MAV_SYS_STATUS_SENSOR_MOTOR_OUTPUTS
 CAPABILITIES = (
     mavlink.MAV_PROTOCOL_CAPABILITY_MAVLINK2
     | mavlink.MAV_PROTOCOL_CAPABILITY_MISSION_INT
@@ -183,6 +185,9 @@ class GroundToolLink:
         self.intervals = {name: round(1e6 / rate) for name, rate in DEFAULT_RATES.items()}
         self._due = dict.fromkeys(DEFAULT_RATES, 0)
         self.received = 0
+        #: HIL samples are coming (the process says): SYS_STATUS health and the pre-arm check
+        self.sensors_ok = True
+        self._sensors_shown = True
         fsw = node.fsw
         self.generation = generation
         self.commander = None
@@ -221,7 +226,15 @@ class GroundToolLink:
     def update(self, time_usec: int) -> None:
         """Step the commander, send every stream that is due (a HEARTBEAT at once when the armed
         state or the mode changed), then handle what the tools sent."""
+        if self.sensors_ok != self._sensors_shown:  # at once: a tool shows "not ready" / ready
+            self._sensors_shown = self.sensors_ok
+            self._due["SYS_STATUS"] = 0
+            if self.sensors_ok:
+                self.status("Sensors back: HIL samples again")
+            else:
+                self.status("Sensors lost: no HIL sample", mavlink.MAV_SEVERITY_WARNING)
         if self.commander is not None and self.node.state is not None:
+            self.commander.sensors_ok = self.sensors_ok
             text = self.commander.step(self.node.state)
             if text:
                 self.status(text)
@@ -345,8 +358,9 @@ class GroundToolLink:
             # errors_count1: of those, the frames refused for want of a good signature
             errors = min(65535, sum(ep.rejected for ep in self.endpoints))
             unsigned = min(65535, self.signing_refused())
+            health = SENSORS if self.sensors_ok else SENSORS & ~SAMPLED
             return mav.sys_status_encode(
-                SENSORS, SENSORS, SENSORS, 0, 65535, -1, -1, 0, errors, unsigned, 0, 0, 0
+                SENSORS, SENSORS, health, 0, 65535, -1, -1, 0, errors, unsigned, 0, 0, 0
             )
         if name == "EXTENDED_SYS_STATE":
             return extended_sys_state(mav, tm.mode, landed)
