@@ -28,6 +28,8 @@ from tools.stack.realtime_inputs import LatePeers
 from tools.stack.testing import _children, command, receive, receive_saying, stack_up
 
 AGE = 0.02  # s of simulated time: the default stack.realtime_max_command_age
+STOP_S = 0.5  # s of wall time the flight software is stopped in the air
+SPEED = float(os.environ.get("AWE_SITL_TEST_SPEED", "3"))  # of the test stacks (stack_up)
 
 
 @pytest.fixture
@@ -135,7 +137,7 @@ def test_a_late_winch_controller_is_waited_for_a_lost_one_is_not():
 def test_a_stopped_flight_software_in_the_air_stops_the_plant_and_the_drone_hovers_on(tmp_path):
     """``up --speed 3``: take off to 30 m, hold, then SIGSTOP the flight software for 0.5 s of wall
     time (1.5 s of simulated time at 3x, on rotor commands frozen mid-air without the wait). The
-    plant waits for it: the flight software's log has no gap in simulated time, the simulator logs
+    plant waits for it: the flight software's log has no gap of the stop's length, the simulator logs
     a wait of at least the stop, and the drone stays within 1 m of its height (frozen hover
     commands alone would keep it there too: the gap is what tells the wait happened)."""
     with stack_up(tmp_path) as stack:
@@ -150,7 +152,7 @@ def test_a_stopped_flight_software_in_the_air_stops_the_plant_and_the_drone_hove
         before = receive(gcs, "GLOBAL_POSITION_INT", 5).relative_alt / 1000.0
         os.kill(firmware, signal.SIGSTOP)
         try:
-            time.sleep(0.5)
+            time.sleep(STOP_S)
         finally:
             os.kill(firmware, signal.SIGCONT)
         heights = []
@@ -158,17 +160,21 @@ def test_a_stopped_flight_software_in_the_air_stops_the_plant_and_the_drone_hove
         while time.monotonic() < deadline:
             heights.append(receive(gcs, "GLOBAL_POSITION_INT", 5).relative_alt / 1000.0)
         assert max(abs(h - before) for h in heights) < 1.0, (before, min(heights), max(heights))
-    # the flight software logs at 50 Hz of the samples it takes: it missed none while stopped
-    # (without the wait the plant ran on for 1.5 s, and the first sample after it was 1.5 s on)
+    # The flight software logs every 5th tick the sample it took: the plant did not run on
+    # through the stop (1.5 s of simulated time). Without the wait the gap is about the stop
+    # (1.04 s and 1.61 s measured, realtime_max_command_age=0). With it, what is left is the
+    # catch-up of a starved simulator, in steps of the command age bound: 0.04 s on a quiet
+    # machine, 0.136 s with the suite and two busy processes on two cores. The bound is half
+    # the stop.
     t = np.asarray(read_log(tmp_path / "flight.csv")["t"])
     t = t[t > 5.0]  # in the air (the start-up has gaps of its own)
-    assert np.diff(t).max() < 0.1
+    assert np.diff(t).max() < 0.5 * STOP_S * SPEED
     report = next(
         line for line in (tmp_path / "logs" / "sim.log").read_text().splitlines()
         if "real time: waited" in line
     )  # fmt: skip
     wall = float(report.split("flight software (")[1].split(" s)")[0])
-    assert wall >= 0.45, report
+    assert wall >= 0.9 * STOP_S, report
 
 
 def component_pid(stack, name: str) -> int:
