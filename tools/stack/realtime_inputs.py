@@ -26,6 +26,7 @@ from tools.stack.zenoh_link import Inbox
 #: Longest wall-clock wait for one late command [s]; then the plant runs on with what it has (a
 #: dead component is the launcher's to handle, a lost winch controller the drive failsafe's).
 LATE_WAIT_MAX = 1.0
+FLIGHT_SOFTWARE, WINCH_CONTROLLER = "flight software", "winch controller"  # the late senders
 
 
 def checked_actuators(hil: MavlinkUdp, m) -> ActuatorControls | None:
@@ -59,62 +60,59 @@ class LatePeers:
     ) -> None:
         """``max_age``: oldest command the plant flies on [s of simulated time], 0: never wait;
         ``speed``: simulated over wall time; the links' injected latencies [wall s, each way]."""
-        self.max_age_us = round(max_age * 1e6)
+        self.waiting = max_age > 0
         self.budget_us = {  # per sender: max_age plus the injected round trip in simulated time
-            "flight software": round((max_age + 2 * hil_delay * speed) * 1e6),
-            "winch controller": round((max_age + 2 * zenoh_delay * speed) * 1e6),
+            FLIGHT_SOFTWARE: round((max_age + 2 * hil_delay * speed) * 1e6),
+            WINCH_CONTROLLER: round((max_age + 2 * zenoh_delay * speed) * 1e6),
         }
-        self.actuators_us = 0  # the sample time the actuator command in force answers [us]
-        self.torque_us = 0  # the drive-state time the torque in force answers [us]
-        self.waits = {"flight software": [0, 0.0], "winch controller": [0, 0.0]}  # count, wall s
+        #: per sender, the time stamp of the sample (drive state) its command in force answers [us]
+        self.newest_us = dict.fromkeys(self.budget_us, 0)
+        self.waits = {who: [0, 0.0] for who in self.budget_us}  # count, wall s
 
     @property
     def slipped(self) -> float:
         """Wall time spent waiting [s]: how far simulated time is behind the wall clock's pace."""
         return sum(w[1] for w in self.waits.values())
 
-    def _late(self, who: str, t_us: int, newest_us: int) -> bool:
-        return self.max_age_us > 0 and t_us - newest_us > self.budget_us[who]
-
-    def _count(self, who: str, since: float) -> None:
+    def _take(self, who: str, got, t_us: int, due: bool, wait: Callable):
+        """``got`` (the newest arrived, or None), or at an instant of ``who`` (``due``) where it
+        is late, what ``wait(oldest_us)`` brings within LATE_WAIT_MAX (None: silent)."""
+        if got is not None:
+            self.newest_us[who] = max(self.newest_us[who], got.time_usec)
+        if not (due and self.waiting and t_us - self.newest_us[who] > self.budget_us[who]):
+            return got
+        since = time.monotonic()
+        late = wait(t_us - self.budget_us[who])
         w = self.waits[who]
         w[0] += 1
         w[1] += time.monotonic() - since
+        # silent for LATE_WAIT_MAX: run on, with a new budget from here
+        self.newest_us[who] = t_us if late is None else late.time_usec
+        return late or got
 
     def actuators(self, hil: MavlinkUdp, t_us: int, due: bool) -> ActuatorControls | None:
         """The newest actuator controls that arrived (None: none); at a flight-software instant
         (``due``) a late flight software is waited for."""
-        got = _newest_actuators(hil)(hil.pending())
-        if got is not None:
-            self.actuators_us = max(self.actuators_us, got.time_usec)
-        who = "flight software"
-        if due and self._late(who, t_us, self.actuators_us):
-            since = time.monotonic()
-            oldest = t_us - self.budget_us[who]
+
+        def wait(oldest_us: int) -> ActuatorControls | None:
             try:
-                late = hil.wait_for(_newest_actuators(hil, oldest), LATE_WAIT_MAX, "late actuators")
+                return hil.wait_for(
+                    _newest_actuators(hil, oldest_us), LATE_WAIT_MAX, "late actuators"
+                )
             except LinkTimeoutError:
-                late = None
-            self._count(who, since)
-            # silent for LATE_WAIT_MAX: run on, with a new budget from here
-            self.actuators_us = t_us if late is None else late.time_usec
-            got = late or got
-        return got
+                return None
+
+        got = _newest_actuators(hil)(hil.pending())
+        return self._take(FLIGHT_SOFTWARE, got, t_us, due, wait)
 
     def torque(self, inbox: Inbox, t_us: int, due: bool, peer: Liveliness) -> DriveCommand | None:
         """The newest torque command that arrived (None: none); at a winch instant (``due``:
         the drive follows the controller) a late controller that is alive is waited for."""
-        got = inbox.latest()
-        if got is not None:
-            self.torque_us = max(self.torque_us, got.time_usec)
-        who = "winch controller"
-        if due and not peer.lost and self._late(who, t_us, self.torque_us):
-            since = time.monotonic()
-            late = record_since(inbox, t_us - self.budget_us[who], LATE_WAIT_MAX, peer)
-            self._count(who, since)
-            self.torque_us = t_us if late is None else late.time_usec
-            got = late or got
-        return got
+
+        def wait(oldest_us: int) -> DriveCommand | None:
+            return record_since(inbox, oldest_us, LATE_WAIT_MAX, peer)
+
+        return self._take(WINCH_CONTROLLER, inbox.latest(), t_us, due and not peer.lost, wait)
 
     def report(self) -> str:
         parts = [f"{n} times for the {who} ({s:.3f} s)" for who, (n, s) in self.waits.items()]
