@@ -148,7 +148,34 @@ def build_parser() -> argparse.ArgumentParser:
     )
     keygen.add_argument("--force", action="store_true", help="replace an existing file")
     _sweep_parser(sub)
+    _compare_parser(sub)
     return parser
+
+
+def _compare_parser(sub) -> None:
+    compare = sub.add_parser(
+        "compare",
+        help="fly the pumping mission once per reentry strategy and compare them (the paper's "
+        "bar figure and a table)",
+    )
+    compare.add_argument(
+        "--strategy",
+        dest="strategies",
+        default="all",
+        help="reentry strategies: all (default), or a comma-separated list",
+    )
+    compare.add_argument("--cycles", type=int, help="cycles before landing (= supervisor.cycles)")
+    compare.add_argument(
+        "--wind", type=float, help="mean wind speed [m/s] (= --set wind.speed=...)"
+    )
+    compare.add_argument(
+        "--max-time", type=float, default=900.0, help="give up a mission after S simulated s"
+    )
+    compare.add_argument(
+        "--workers", type=int, default=2, help="strategies flown at once (one process each)"
+    )
+    compare.add_argument("--quiet", action="store_true", help="no progress on stderr")
+    _common(compare)
 
 
 def _sweep_parser(sub) -> None:
@@ -419,6 +446,12 @@ def _cmd_sweep(args: argparse.Namespace, params: Params) -> int:
     return sweep_command(args, params)
 
 
+def _cmd_compare(args: argparse.Namespace, params: Params) -> int:
+    from tools.compare_command import compare_command
+
+    return compare_command(args, params)
+
+
 def main(argv: Sequence[str] | None = None) -> int:
     # Ctrl-C stops a run even when a shell started us in the background (which ignores SIGINT, and
     # an ignored signal stays ignored across exec): the launcher and its tests rely on it
@@ -455,11 +488,15 @@ def main(argv: Sequence[str] | None = None) -> int:
         "log": _cmd_log,
         "plot": _cmd_plot,
         "sweep": _cmd_sweep,
+        "compare": _cmd_compare,
         "keygen": _cmd_keygen,
     }
     handlers.update(dict.fromkeys(COMPONENT_HELP, _cmd_component))
     try:
         return handlers[args.command](args, params)
+    except ConfigError as exc:  # a command's own option checks (sweep, compare)
+        print(f"awe-sitl: error: {exc}", file=sys.stderr)
+        return 2
     except KeyboardInterrupt:
         print("awe-sitl: interrupted", file=sys.stderr)
         return 130

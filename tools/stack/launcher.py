@@ -129,7 +129,8 @@ def _stop_all(procs: list[_Proc], grace: float) -> None:
             pass
 
 
-def _tail(path: Path, lines: int = LOG_TAIL_LINES) -> str:
+def tail_of_log(path: Path, lines: int = LOG_TAIL_LINES) -> str:
+    """The last ``lines`` lines of a log (of its last 64 kB), decoded leniently."""
     try:
         with path.open("rb") as f:
             f.seek(max(0, f.seek(0, os.SEEK_END) - 64 * 1024))
@@ -319,7 +320,7 @@ class Launcher:
         died = failed.component.role != "main" or (rc is not None and rc < 0)
         name, verb = failed.component.name, "died" if died else "failed"
         reason = f"{name} {verb} ({_describe(rc)}); see {failed.log}"
-        return LaunchResult(False, reason, name, codes, False, _tail(failed.log), done)
+        return LaunchResult(False, reason, name, codes, False, tail_of_log(failed.log), done)
 
     def stop(self, grace: float = 1.0) -> None:
         """SIGTERM each component's process group, SIGKILL it after ``grace`` s, reap everything.

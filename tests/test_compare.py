@@ -1,0 +1,202 @@
+"""``awe-sitl compare``: the comparison's rows, ranking, table and figure on hand-made summaries,
+and the command end to end (two strategies, one cycle each, flown by child processes)."""
+
+from __future__ import annotations
+
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from awe_core.params import load_params
+from tools.strategy_comparison import (
+    comparison_markdown,
+    comparison_row,
+    plot_comparison,
+    ranking,
+    ranking_verdict,
+)
+
+
+def _cycle(traction_j, traction_s, reentry_j, reentry_s, transition_j=0.0, transition_s=0.0):
+    return {
+        "traction_energy_j": traction_j,
+        "traction_duration_s": traction_s,
+        "reentry_energy_j": reentry_j,
+        "reentry_duration_s": reentry_s,
+        "transition_energy_j": transition_j,
+        "transition_duration_s": transition_s,
+    }
+
+
+def _summary(efficiency: float, cycles=None) -> dict:
+    return {
+        "completed": True,
+        "landed": True,
+        "completed_cycles": 2,
+        "cycles": cycles or [_cycle(1000.0, 10.0, -100.0, 5.0)],
+        "mean_traction_power_w": 100.0,
+        "mean_cycle_power_w": 100.0 * efficiency,
+        "cycle_efficiency": efficiency,
+        "max_tether_force_n": 300.0,
+        "touchdown_speed_m_s": 0.3,
+    }
+
+
+def test_the_reentry_power_is_the_reentry_and_transition_energy_over_their_time():
+    cycles = [_cycle(9000.0, 60.0, -600.0, 10.0, 300.0, 3.0), _cycle(9000.0, 60.0, -1200.0, 9.0)]
+    row = comparison_row("free-flight", _summary(0.7, cycles))
+    # (-600 + 300 - 1200) J over (10 + 3 + 9) s
+    assert row["mean_reentry_power_w"] == pytest.approx(-1500.0 / 22.0)
+    assert row["mean_traction_power_w"] == 100.0 and row["cycle_efficiency"] == 0.7
+    assert row["completed"] and row["completed_cycles"] == 2
+
+
+def test_a_run_without_summary_or_cycles_is_a_row_of_nans_not_completed():
+    for summary in (None, {"completed": False, "failure": "RuntimeError: boom", "cycles": []}):
+        row = comparison_row("rotation", summary)
+        assert not row["completed"] and row["completed_cycles"] == 0
+        assert math.isnan(row["mean_reentry_power_w"]) and math.isnan(row["cycle_efficiency"])
+    assert comparison_row("rotation", {"failure": "RuntimeError: boom"})["failure"] == (
+        "RuntimeError: boom"
+    )
+
+
+def test_the_ranking_is_checked_against_the_papers():
+    def rows(ff, rot, cd):
+        return [
+            comparison_row(s, _summary(e))
+            for s, e in (("free-flight", ff), ("rotation", rot), ("climb-descend", cd))
+        ]
+
+    ok, text = ranking_verdict(rows(0.7, 0.55, 0.3))
+    assert ok is True and text.startswith("as in the paper")
+    assert ranking(rows(0.79, 0.37, 0.52)) == ["free-flight", "climb-descend", "rotation"]
+    ok, text = ranking_verdict(rows(0.79, 0.37, 0.52))
+    assert ok is False and "climb-descend 0.52 > rotation 0.37" in text
+    assert ranking_verdict(rows(0.7, 0.5, -0.1))[0] is False  # the last must still be positive
+    partial = [*rows(0.7, 0.55, 0.3)[:2], comparison_row("climb-descend", None)]
+    ok, text = ranking_verdict(partial)
+    assert ok is None and "climb-descend" in text
+
+
+def test_the_table_and_the_figure(tmp_path):
+    rows = [comparison_row("free-flight", _summary(0.8)), comparison_row("rotation", None)]
+    table = comparison_markdown(rows, 7.0)
+    lines = table.splitlines()
+    ff = next(line for line in lines if line.startswith("| free-flight"))
+    assert "| 2 | yes | 100 | -20 | 80 | 0.80 | 909 | 541 | 0.60 |" in ff  # paper beside ours
+    assert any(line.startswith("| rotation | 0 | no | - |") for line in lines)
+    assert "rotation: not completed (no summary)" in table
+    path = plot_comparison(rows, tmp_path / "c.png", 7.0)
+    assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+
+
+def _compare(*args: str, cwd) -> subprocess.Popen:
+    return subprocess.Popen(
+        [sys.executable, "-m", "tools.cli", "compare", *args],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+        cwd=cwd,
+        start_new_session=True,
+    )
+
+
+def test_compare_flies_each_strategy_in_the_same_conditions(tmp_path):
+    out = tmp_path / "cmp"
+    proc = _compare(
+        "--strategy", "rotation,free-flight", "--cycles", "1", "--set", "wind.speed=7.5",
+        "--out", str(out), "--json", cwd=tmp_path,
+    )  # fmt: skip
+    try:
+        stdout, stderr = proc.communicate(timeout=300)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    # one cycle each: no efficiency ranking of three, but every strategy completed
+    assert proc.returncode == 0, stderr
+    result = json.loads(stdout)
+    assert [r["strategy"] for r in result["rows"]] == ["rotation", "free-flight"]
+    assert result["ranking_as_paper"] is None and result["wind_speed_m_s"] == 7.5
+    assert "rotation: flying" in stderr and "free-flight: done, 1 cycles" in stderr
+    for row in result["rows"]:
+        s = row["strategy"]
+        summary = json.loads((out / s / "summary.json").read_text())
+        assert result["summaries"][s] == summary
+        assert summary["strategy"] == s and summary["completed_cycles"] == 1
+        assert row["mean_traction_power_w"] == summary["mean_traction_power_w"]
+        assert row["cycle_efficiency"] == summary["cycle_efficiency"]
+        params = load_params(out / s / "params.toml")  # the comparison's tree, its strategy
+        assert params.wind.speed == 7.5 and params.supervisor.cycles == 1
+        assert params.supervisor.strategy == s
+        assert (out / s / "pumping.png").stat().st_size > 0
+    for name in ("comparison.png", "comparison.md", "comparison.json", "params.toml"):
+        assert (out / name).stat().st_size > 0
+
+
+def test_ctrl_c_stops_the_strategies_in_flight(tmp_path):
+    out = tmp_path / "cmp"
+    proc = _compare("--out", str(out), "--workers", "2", cwd=tmp_path)
+    try:
+        logs = [out / "logs" / f"{s}.log" for s in ("free-flight", "rotation")]
+        deadline = time.monotonic() + 60
+        while not all(p.exists() and "pumping: t =" in p.read_text() for p in logs):
+            assert time.monotonic() < deadline and proc.poll() is None, "no flight started"
+            time.sleep(0.2)
+        children = _children_flying(out)
+        assert len(children) == 2
+        os.kill(proc.pid, signal.SIGINT)
+        _, stderr = proc.communicate(timeout=15)
+    finally:
+        if proc.poll() is None:
+            os.killpg(proc.pid, signal.SIGKILL)
+            proc.wait()
+    assert proc.returncode == 130, stderr
+    assert "interrupted" in stderr
+    assert not _children_flying(out)  # stopped and reaped: their pids are gone
+    assert not (out / "climb-descend").exists()  # the third never started
+
+
+def _children_flying(out) -> list[int]:
+    """Pids of the processes whose command line flies into ``out`` (our own children)."""
+    pids = []
+    for entry in os.listdir("/proc"):
+        if not entry.isdigit():
+            continue
+        try:
+            cmdline = Path(f"/proc/{entry}/cmdline").read_bytes().split(b"\0")
+        except OSError:
+            continue
+        if b"--in-process" in cmdline and str(out / "params.toml").encode() in cmdline:
+            pids.append(int(entry))
+    return pids
+
+
+@pytest.mark.parametrize(
+    ("args", "message"),
+    [
+        (("compare", "--strategy", "glide"), "compare: 'glide': not a strategy"),
+        (("compare", "--workers", "0"), "compare: --workers must be >= 1"),
+        (("sweep", "--workers", "0"), "sweep: --samples must be >= 0 and --workers >= 1"),
+    ],
+)
+def test_bad_options_end_with_one_line_and_status_2(tmp_path, args, message):
+    proc = subprocess.run(
+        [sys.executable, "-m", "tools.cli", *args, "--out", str(tmp_path / "x")],
+        capture_output=True,
+        text=True,
+        cwd=tmp_path,
+        timeout=60,
+    )
+    assert proc.returncode == 2
+    (line,) = proc.stderr.strip().splitlines()  # no traceback
+    assert line.startswith(f"awe-sitl: error: {message}")
+    assert not (tmp_path / "x").exists()  # nothing written for a command that did not start
