@@ -118,6 +118,20 @@ class Simulator:
         w = params.wind
         self._modes = turbulence_modes(w)
 
+    def load_kernels(self) -> None:
+        """Load every compiled kernel the simulation calls from the cache, or compile it (the
+        first run after an install or a change of sim/: about half a minute), by flying a copy
+        one controller period (this simulator is unchanged). A real-time plant must do this
+        before its first sample: compiling inside the loop froze simulated time at 0 while the
+        peers ran on."""
+        twin = Simulator(self.params, self.x)
+        twin.hil_sample()
+        twin.drive_state()
+        twin.truth()
+        twin.anemometer()
+        twin.log_row()
+        twin.advance(twin.schedule.next_event(0))
+
     @property
     def t(self) -> float:
         return self.step_count * self.plant.dt

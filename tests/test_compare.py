@@ -113,7 +113,7 @@ def test_compare_flies_each_strategy_in_the_same_conditions(tmp_path):
     out = tmp_path / "cmp"
     proc = _compare(
         "--strategy", "rotation,free-flight", "--cycles", "1", "--set", "wind.speed=7.5",
-        "--out", str(out), "--json", cwd=tmp_path,
+        "--workers", "1", "--out", str(out), "--json", cwd=tmp_path,
     )  # fmt: skip
     try:
         stdout, stderr = proc.communicate(timeout=300)
@@ -121,7 +121,8 @@ def test_compare_flies_each_strategy_in_the_same_conditions(tmp_path):
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
-    # one cycle each: no efficiency ranking of three, but every strategy completed
+    # one at a time (the other xdist worker may fly a real-time stack); one cycle each: no
+    # efficiency ranking of three, but every strategy completed
     assert proc.returncode == 0, stderr
     result = json.loads(stdout)
     assert [r["strategy"] for r in result["rows"]] == ["rotation", "free-flight"]

@@ -80,6 +80,10 @@ def run_sim(ctx: ComponentContext) -> None:
     params, s = ctx.params, ctx.schedule
     st = params.stack
     sim = Simulator(params)
+    loading = time.monotonic()
+    sim.load_kernels()  # before the first sample: never compile inside the loop
+    if (took := time.monotonic() - loading) > 2.0:
+        ctx.log(f"compiled the plant kernels in {took:.1f} s (later runs load them from the cache)")
     hil = MavlinkUdp(
         st.system_id, COMPONENT_ID, bind=(ctx.host, ctx.ports.hil), only_peer=True,
         faults_out=link_faults(params.faults, "hil", "hil/sim"),

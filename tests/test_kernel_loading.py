@@ -1,0 +1,61 @@
+"""The simulator loads (or compiles) its compiled kernels before it flies: after
+``Simulator.load_kernels`` the simulation loop compiles nothing more. A plant process that compiled
+inside its real-time loop froze simulated time at 0 for the half minute of a first compile while
+the flight software and the ground tools ran on (seen in CI: the HIL port never read a datagram)."""
+
+from __future__ import annotations
+
+import json
+import subprocess
+import sys
+
+#: In a fresh interpreter (this one may hold every kernel compiled already): the compiled
+#: signatures of every kernel in sim/ after load_kernels, then after one simulated second flown
+#: the way the simulator process flies (awe-sitl sim: HIL sample, drive state, truth, wind,
+#: actuators, torque, log row, integration to the next controller instant).
+SCRIPT = """
+import importlib, json, pkgutil
+import numpy as np
+from numba.core.registry import CPUDispatcher
+import sim
+from awe_core.params import load_params
+from links.hil import ActuatorControls
+from links.winch import DriveCommand
+from sim.simulator import Simulator
+
+def signatures():
+    n = 0
+    for info in pkgutil.iter_modules(sim.__path__):
+        module = importlib.import_module(f"sim.{info.name}")
+        n += sum(len(f.signatures) for f in vars(module).values() if isinstance(f, CPUDispatcher))
+    return n
+
+params = load_params()
+s = Simulator(params)
+before = signatures()
+x0 = s.x.copy()
+s.load_kernels()
+loaded = signatures()
+untouched = bool(np.array_equal(x0, s.x)) and s.step_count == 0
+hover = np.full(4, 500.0)
+while s.t < 1.0:
+    k = s.step_count
+    s.hil_sample(); s.drive_state(); s.truth(); s.anemometer()
+    s.apply_actuators(ActuatorControls.encode(s.time_usec, hover, np.zeros(3), True, params))
+    s.apply_torque(DriveCommand(s.time_usec, 1.0))
+    s.log_row()
+    s.advance(s.schedule.next_event(k))
+print(json.dumps([before, loaded, signatures(), untouched]))
+"""
+
+
+def test_after_load_kernels_the_simulation_compiles_nothing():
+    proc = subprocess.run(
+        [sys.executable, "-c", SCRIPT], capture_output=True, text=True, timeout=300
+    )
+    assert proc.returncode == 0, proc.stderr
+    before, loaded, flown, untouched = json.loads(proc.stdout)
+    assert before == 0  # a fresh interpreter: nothing loaded yet, so the check can fail
+    assert loaded > 0
+    assert flown == loaded  # the loop found every kernel it called ready
+    assert untouched  # the warm-up flew a copy: the simulator still starts from its x0
