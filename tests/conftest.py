@@ -23,6 +23,16 @@ settings.register_profile("awe", deadline=None)
 settings.load_profile("awe")
 
 
+def pytest_configure(config: pytest.Config) -> None:
+    """Compile the plant kernels once, in the xdist controller before its workers start (or in
+    a run without workers): on a cold cache every worker and every test stack's simulator would
+    otherwise compile them at the same time, half a minute of both cores each."""
+    if not hasattr(config, "workerinput"):
+        from sim.simulator import Simulator
+
+        Simulator(load_params()).load_kernels()
+
+
 def make_params(*overrides: str) -> Params:
     return load_params(overrides=overrides)
 
