@@ -3,6 +3,7 @@ and the command end to end (two strategies, one cycle each, flown by child proce
 
 from __future__ import annotations
 
+import contextlib
 import json
 import math
 import os
@@ -10,6 +11,7 @@ import signal
 import subprocess
 import sys
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 import pytest
@@ -98,8 +100,10 @@ def test_the_table_and_the_figure(tmp_path):
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 
 
-def _compare(*args: str, cwd) -> subprocess.Popen:
-    return subprocess.Popen(
+@contextlib.contextmanager
+def _compare(*args: str, cwd) -> Iterator[subprocess.Popen]:
+    """``awe-sitl compare`` in its own session; its group is killed if a check fails first."""
+    proc = subprocess.Popen(
         [sys.executable, "-m", "tools.cli", "compare", *args],
         stdout=subprocess.PIPE,
         stderr=subprocess.PIPE,
@@ -107,20 +111,21 @@ def _compare(*args: str, cwd) -> subprocess.Popen:
         cwd=cwd,
         start_new_session=True,
     )
-
-
-def test_compare_flies_each_strategy_in_the_same_conditions(tmp_path):
-    out = tmp_path / "cmp"
-    proc = _compare(
-        "--strategy", "rotation,free-flight", "--cycles", "1", "--set", "wind.speed=7.5",
-        "--workers", "1", "--out", str(out), "--json", cwd=tmp_path,
-    )  # fmt: skip
     try:
-        stdout, stderr = proc.communicate(timeout=300)
+        yield proc
     finally:
         if proc.poll() is None:
             os.killpg(proc.pid, signal.SIGKILL)
             proc.wait()
+
+
+def test_compare_flies_each_strategy_in_the_same_conditions(tmp_path):
+    out = tmp_path / "cmp"
+    with _compare(
+        "--strategy", "rotation,free-flight", "--cycles", "1", "--set", "wind.speed=7.5",
+        "--workers", "1", "--out", str(out), "--json", cwd=tmp_path,
+    ) as proc:  # fmt: skip
+        stdout, stderr = proc.communicate(timeout=300)
     # one at a time (the other xdist worker may fly a real-time stack); one cycle each: no
     # efficiency ranking of three, but every strategy completed
     assert proc.returncode == 0, stderr
@@ -145,8 +150,7 @@ def test_compare_flies_each_strategy_in_the_same_conditions(tmp_path):
 
 def test_ctrl_c_stops_the_strategies_in_flight(tmp_path):
     out = tmp_path / "cmp"
-    proc = _compare("--out", str(out), "--workers", "2", cwd=tmp_path)
-    try:
+    with _compare("--out", str(out), "--workers", "2", cwd=tmp_path) as proc:
         logs = [out / "logs" / f"{s}.log" for s in ("free-flight", "rotation")]
         deadline = time.monotonic() + 60
         while not all(p.exists() and "pumping: t =" in p.read_text() for p in logs):
@@ -156,10 +160,6 @@ def test_ctrl_c_stops_the_strategies_in_flight(tmp_path):
         assert len(children) == 2
         os.kill(proc.pid, signal.SIGINT)
         _, stderr = proc.communicate(timeout=15)
-    finally:
-        if proc.poll() is None:
-            os.killpg(proc.pid, signal.SIGKILL)
-            proc.wait()
     assert proc.returncode == 130, stderr
     assert "interrupted" in stderr
     assert not _children_flying(out)  # stopped and reaped: their pids are gone

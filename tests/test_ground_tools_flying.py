@@ -10,7 +10,15 @@ import time
 from pymavlink.dialects.v20 import common as mavlink
 
 from links.hil import lat_lon_of
-from tools.stack.testing import command, receive, receive_saying
+from tools.run_folder import read_log
+from tools.stack.testing import command, receive, receive_saying, stack_speed, stop_launcher
+
+#: Simulated seconds of traction flown before Return is asked for.
+TRACTION_S = 10.0
+#: Mean change of a rotor's speed between two plant-log rows (50 Hz) in those first seconds of
+#: traction [rpm]: lockstep 100, real time 117 at 4x and 137 at 3x (2026-12-15); 355-831 when the
+#: real-time flight software stepped its controllers again on samples it had used (clock jitter).
+MAX_TRACTION_ROTOR_JUMP = 250.0
 
 
 def heartbeat_where(conn, test, timeout: float):
@@ -118,6 +126,7 @@ def test_a_ground_station_starts_power_generation_and_returns_it_from_traction(a
     pulls = lambda m: m.name == "TETHER_F" and m.value > 50.0  # noqa: E731
     receive_saying(gcs, "NAMED_VALUE_FLOAT", 10, where=pulls)
     assert heartbeat_where(gcs, lambda m: True, 5).custom_mode == traction  # still in traction
+    time.sleep(TRACTION_S / stack_speed())
     assert command(gcs, mavlink.MAV_CMD_DO_SET_MODE, 1, 4, 3) == mavlink.MAV_RESULT_DENIED  # Hold
     rtl = mavlink.MAV_CMD_NAV_RETURN_TO_LAUNCH
     assert command(gcs, rtl) == mavlink.MAV_RESULT_ACCEPTED  # from taut-tether flight
@@ -128,3 +137,23 @@ def test_a_ground_station_starts_power_generation_and_returns_it_from_traction(a
     assert math.hypot(position.x, position.y) < 2.0  # on the pad
     ready = tool_custom_mode(FlightMode.IDLE)
     heartbeat_where(gcs, lambda m: m.custom_mode == ready, 10)  # generation over: flight mode
+    # the real-time flight software steps once per sample: the rotor commands in traction are
+    # as smooth as in lockstep (the logs read whole once the stack has stopped)
+    stop_launcher(awe_stack.proc)
+    jump = rotor_speed_jump(awe_stack.out, Phase.TRACTION, TRACTION_S)
+    assert jump < MAX_TRACTION_ROTOR_JUMP, jump
+
+
+def rotor_speed_jump(run, phase, seconds: float) -> float:
+    """Mean |change| of the rotor speeds between plant-log rows [rpm] over the first ``seconds``
+    of ``phase`` (its times from the supervisor's log, which the launcher has not merged yet)."""
+    mission = read_log(run / "mission.csv")
+    start = next(t for t, p in zip(mission["t"], mission["phase"], strict=True) if p == phase)
+    plant = read_log(run / "plant.csv")
+    rows = [i for i, t in enumerate(plant["t"]) if start <= t < start + seconds]
+    jumps = [
+        abs(plant[f"rotor{r}_rpm"][i + 1] - plant[f"rotor{r}_rpm"][i])
+        for i in rows[:-1]
+        for r in range(1, 5)
+    ]
+    return sum(jumps) / len(jumps)

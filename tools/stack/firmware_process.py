@@ -64,9 +64,6 @@ RELAYED = ("STATUSTEXT", "NAMED_VALUE_FLOAT")
 #: cores starved everything else).
 SPIN_WINDOW = 0.001
 SPIN_SHARE = 0.25
-#: Real time: ticks that step the controllers on a sample already used (clock jitter) before the
-#: last command is held instead (a late simulator).
-STALE_TICKS = 2
 #: Real time: wall time without a new sample after which the sensors count as lost (SYS_STATUS
 #: health, arming refused) [s]. On the wall clock, so that at --speed K a scheduling hiccup of a
 #: loaded machine (tens of ms) is not taken for a silent simulator.
@@ -89,8 +86,9 @@ class HilReceiver:
         """Remember the datagram that answered the last sample."""
         self.last_answer = datagram
 
-    def feed(self, msgs: list) -> HilSample | None:
-        sample = None
+    def feed_all(self, msgs: list) -> list[HilSample]:
+        """The samples among ``msgs`` newer than the last one taken, oldest first."""
+        samples = []
         for m in msgs:
             kind = m.get_type()
             if kind == "HIL_STATE_QUATERNION":
@@ -101,13 +99,17 @@ class HilReceiver:
                 and self._state.time_usec == m.time_usec
             ):
                 if m.time_usec > self.last_time:
-                    sample = hil_sample_from_messages(self._state, m)
+                    samples.append(hil_sample_from_messages(self._state, m))
+                    self.last_time = m.time_usec
+                    self.last_answer = b""
                 elif m.time_usec == self.last_time and self.answer_repeats:
                     self.hil.send_datagram(self.last_answer)  # our answer was lost
-        if sample is not None:
-            self.last_time = sample.time_usec
-            self.last_answer = b""
-        return sample
+        return samples
+
+    def feed(self, msgs: list) -> HilSample | None:
+        """The newest sample among ``msgs`` newer than the last one taken (None: none)."""
+        samples = self.feed_all(msgs)
+        return samples[-1] if samples else None
 
     def next(self, timeout: float, announce: bool) -> HilSample:
         """The next sample; with ``announce``, heartbeats tell the simulator where we are."""
@@ -122,9 +124,10 @@ class HilReceiver:
             )
         return self.hil.wait_for(self.feed, timeout, "HIL sample from the simulator", hello)
 
-    def newest(self) -> HilSample | None:
+    def new_samples(self) -> list[HilSample]:
+        """Real time: every sample that arrived since the last call, oldest first."""
         self.answer_repeats = False  # real time: every tick answers anyway
-        return self.feed(self.hil.pending())
+        return self.feed_all(self.hil.pending())
 
 
 class GroundLink:
@@ -412,30 +415,39 @@ def run_firmware(ctx: ComponentContext) -> None:
 def _realtime_loop(ctx, node, receiver, ground, tools, log, sample, failsafes) -> None:
     """Fixed-rate scheduler on the wall clock (absolute deadlines, so errors do not accumulate).
 
-    A tick that finds no new sample steps on the last one (the jitter between the two clocks: the
-    controllers' time stays the wall clock's) for at most STALE_TICKS ticks; after that (a late
-    simulator) it sends the last command again instead of stepping the controllers on a frozen
-    state, whose integrators would wind up. After a stall of more than a period the missed ticks
-    are skipped, not run in a burst."""
+    The controllers step once per sample, as in lockstep, so that their time is simulated time
+    (PX4's controllers run on sensor updates the same way). A tick that finds no new sample sends
+    the last command again; one that finds several (it ran late) steps on each in turn and sends
+    the newest's command. Stepping on a sample already used instead (the jitter between the two
+    clocks) fed the controllers' finite differences and integrators a time that was not the
+    plant's: in real time the rotor speed commands jumped from step to step (rotor power in
+    traction 0.24-2.4 kW against 0.32 kW in lockstep). After a stall of more than a period the
+    missed ticks are skipped, not run in a burst."""
     s = ctx.schedule
     period = 1.0 / ctx.params.control.rate_hz / ctx.speed
     spin = min(SPIN_WINDOW, SPIN_SHARE * period)  # s of each period spun instead of slept
     ticks_per_mission = s.mission // s.fsw
     ticks_per_log = s.log // s.fsw
     sensor_timeout_ticks = round(SENSOR_TIMEOUT / period)
-    held = 0  # ticks that sent the last command again
+    held = 0  # ticks without a new sample (the last command sent again)
+    caught_up = 0  # steps on samples that were not the newest of their tick
     stale = 0  # ticks since the last new sample
     skipped = 0  # ticks missed in a stall and not run
     command = b""  # the datagram of the last actuator command
     node.receive(sample)
+    fresh = True  # the sample has not been stepped on yet
     with TimeSeriesLog(ctx.out / "flight_timing.csv", ("tick", "wall_s", "period_s")) as timing:
         start = time.monotonic()
         last = start
         tick = 0
         try:
             while True:
-                if (newest := receiver.newest()) is not None:
-                    sample, stale = newest, 0
+                if samples := receiver.new_samples():
+                    for late in samples[:-1]:  # the tick ran late: one step per sample
+                        node.receive(late)
+                        node.step()
+                    caught_up += len(samples) - 1
+                    sample, stale, fresh = samples[-1], 0, True
                     node.receive(sample)
                 if msgs := ground.udp.pending():
                     ground.handle(msgs)
@@ -445,10 +457,11 @@ def _realtime_loop(ctx, node, receiver, ground, tools, log, sample, failsafes) -
                     return
                 if tick % ticks_per_mission == 0:
                     ground.send_telemetry(sample.time_usec)
-                if stale <= STALE_TICKS or not command:
+                if fresh:
                     command = receiver.hil.send(
                         actuator_message(receiver.hil.mav, node.step(), lockstep=False)
                     )
+                    fresh = False
                 else:
                     receiver.hil.send_datagram(command)
                     held += 1
@@ -472,5 +485,6 @@ def _realtime_loop(ctx, node, receiver, ground, tools, log, sample, failsafes) -
                 timing.write((tick, now - start, now - last))
                 last = now
         finally:
-            ctx.log(f"real time: {held} of {tick} ticks held the last command (no new sample for "
-                    f"more than {STALE_TICKS} ticks), {skipped} skipped in stalls")  # fmt: skip
+            ctx.log(f"real time: {held} of {tick} ticks held the last command (no new sample), "
+                    f"{caught_up} steps caught up on late ticks, {skipped} ticks skipped in "
+                    "stalls")  # fmt: skip

@@ -156,6 +156,11 @@ class StackUnderTest:
     client: object  # pymavlink connection on the ground-station port
 
 
+def stack_speed() -> float:
+    """Simulated over wall time of the test stacks (AWE_SITL_TEST_SPEED, default 3)."""
+    return float(os.environ.get("AWE_SITL_TEST_SPEED", "3"))
+
+
 @contextlib.contextmanager
 def stack_up(out: Path, *options: str) -> Iterator[StackUnderTest]:
     """``awe-sitl up [options]`` on a free instance with its run folder in ``out``, and a
@@ -163,8 +168,7 @@ def stack_up(out: Path, *options: str) -> Iterator[StackUnderTest]:
     instance = free_instance()
     ports = ports_for(instance)
     client = mavlink_client(ports.gcs)  # listening before the vehicle starts sending
-    speed = os.environ.get("AWE_SITL_TEST_SPEED", "3")
-    argv = [sys.executable, "-m", "tools.cli", "up", "--speed", speed, "--instance",
+    argv = [sys.executable, "-m", "tools.cli", "up", "--speed", f"{stack_speed():g}", "--instance",
             str(instance), "--out", str(out), "--quiet", *options]  # fmt: skip
     proc = subprocess.Popen(argv, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE)
     try:
