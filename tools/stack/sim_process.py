@@ -80,6 +80,7 @@ def run_sim(ctx: ComponentContext) -> None:
     params, s = ctx.params, ctx.schedule
     st = params.stack
     sim = Simulator(params)
+    ctx.log("loading the plant kernels (the first run after an install compiles them: ~30 s)")
     loading = time.monotonic()
     sim.load_kernels()  # before the first sample: never compile inside the loop
     if (took := time.monotonic() - loading) > 2.0:

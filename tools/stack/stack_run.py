@@ -74,6 +74,13 @@ def make_component(name: str, argv: list[str], params: Params) -> Component:
     )
 
 
+def _last_line(path: Path) -> str:
+    if not path.exists():
+        return ""
+    lines = path.read_text(errors="replace").splitlines()
+    return lines[-1] if lines else ""
+
+
 class Progress:
     """A live line on stderr (wall time and the supervisor's last progress line); also notes when
     the simulation started (the components' start-up time)."""
@@ -97,10 +104,7 @@ class Progress:
         if not self.enabled or elapsed < self._next:
             return
         self._next = elapsed + 0.5
-        last = ""
-        if self.log.exists():
-            lines = self.log.read_text(errors="replace").splitlines()
-            last = lines[-1] if lines else ""
+        last = _last_line(self.log) or _last_line(self.sim_log)  # the sim's before the flight
         if self._tty:  # one live line
             print(f"\r\033[Kawe-sitl: {elapsed:6.1f} s wall | {last[:90]}", end="", file=sys.stderr)
         elif last != self._last:  # a log: one line per change
