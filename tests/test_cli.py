@@ -74,6 +74,38 @@ def test_summary_table_lists_every_key_aligned():
     assert "0.322" in table and "-" in lines[2] and "[2.1, 3.9]" in table
 
 
+def test_summary_table_shows_phases_and_cycles_as_tables():
+    from tools.cli import summary_table
+
+    table = summary_table(
+        {
+            "completed": True,
+            "phases": [
+                {"name": "TAKEOFF", "start_s": 0.04, "end_s": 9.68},
+                {"name": "HOVER_TO_START", "start_s": 9.68, "end_s": 63.0},
+                {"name": "LANDED", "start_s": 282.8, "end_s": None},
+            ],
+            "cycles": [
+                {"traction_energy_j": 15684.0, "reentry_energy_j": -1193.04, "efficiency": 0.78},
+                {"traction_energy_j": 16456.0, "reentry_energy_j": -688.0, "efficiency": 0.81},
+            ],
+        }
+    )
+    lines = table.splitlines()
+    assert lines[0].split() == ["completed", "True"]
+    # few keys, many records: a row per phase under its keys
+    at = lines.index("  phases")
+    assert lines[at + 1].split() == ["name", "start_s", "end_s"]
+    assert lines[at + 2].split() == ["TAKEOFF", "0.04", "9.68"]
+    assert lines[at + 4].split() == ["LANDED", "283", "-"]
+    # many keys, few records: a row per key, a column per cycle
+    at = lines.index("  cycles")
+    assert lines[at + 1].split() == ["1", "2"]
+    assert lines[at + 2].split() == ["traction_energy_j", "15684", "16456"]
+    assert lines[at + 3].split() == ["reentry_energy_j", "-1193", "-688"]
+    assert len({len(line) for line in lines[at + 1 : at + 5]}) == 1  # right-aligned columns
+
+
 def test_pumping_run_writes_summary_and_plots(tmp_path):
     out = tmp_path / "pumping"
     proc = awe_sitl(

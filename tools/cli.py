@@ -372,18 +372,29 @@ def _cmd_component(args: argparse.Namespace, params: Params) -> int:
 
 
 def summary_table(summary: dict) -> str:
-    """The summary as an aligned two-column table for the terminal."""
+    """The summary as an aligned two-column table for the terminal; a list of records (phases,
+    cycles, commands) as a table of its own after it."""
 
     def fmt(v: object) -> str:
         if isinstance(v, float):
-            return f"{v:.3g}" if abs(v) < 1e4 else f"{v:.0f}"
+            return f"{v:.3g}" if abs(v) < 100 else f"{v:.0f}"  # no 1.19e+03
         if isinstance(v, list):
             return "[" + ", ".join(fmt(x) for x in v) + "]"
+        if isinstance(v, dict):
+            return ", ".join(f"{k} {fmt(x)}" for k, x in v.items())
         return "-" if v is None else str(v)
 
-    rows = {k: v for k, v in summary.items() if k != "scores"}
-    width = max(len(k) for k in rows)
+    records = {
+        k: v
+        for k, v in summary.items()
+        if isinstance(v, list) and v and all(isinstance(r, dict) for r in v)
+    }
+    rows = {k: v for k, v in summary.items() if k != "scores" and k not in records}
+    width = max((len(k) for k in rows), default=0)
     lines = [f"  {k:<{width}}  {fmt(v)}" for k, v in rows.items()]
+    for name, items in records.items():
+        lines.append(f"  {name}")
+        lines += ["    " + line for line in _records_table(items, fmt)]
     scores = summary.get("scores") or {}
     if scores:
         lines.append("  scores (0 good .. 1 bad; > 1 fails)")
@@ -391,6 +402,26 @@ def summary_table(summary: dict) -> str:
         for name, s in scores.items():
             lines.append(f"    {name:<{w}}  {fmt(s['score']):>6}  (value {fmt(s['value'])})")
     return "\n".join(lines)
+
+
+def _records_table(items: list[dict], fmt) -> list[str]:
+    """Records as aligned lines: one per record under a header of their keys when they have
+    fewer keys than there are records (the phases), else one per key with a column per record
+    (the cycles, numbered from 1)."""
+    keys = list(dict.fromkeys(k for r in items for k in r))
+    if len(keys) <= len(items):
+        cells = [keys] + [[fmt(r.get(k)) for k in keys] for r in items]
+    else:
+        cells = [["", *(str(i) for i in range(1, len(items) + 1))]]
+        cells += [[k, *(fmt(r.get(k)) for r in items)] for k in keys]
+    widths = [max(len(row[c]) for row in cells) for c in range(len(cells[0]))]
+    return [
+        "  ".join(
+            cell.ljust(w) if c == 0 else cell.rjust(w)
+            for c, (cell, w) in enumerate(zip(row, widths, strict=True))
+        ).rstrip()
+        for row in cells
+    ]
 
 
 def _cmd_steering(args: argparse.Namespace, params: Params) -> int:
