@@ -95,7 +95,9 @@ def test_a_late_flight_software_is_waited_for_and_the_wait_is_the_slip(hil):
     waited = time.monotonic() - start
     assert got.time_usec == 36_000
     count, wall = late.waits["flight software"]
-    assert count == 1 and 0.15 <= wall <= waited + 1e-6 and late.slipped == wall
+    # the timer runs from a moment before the wait begins: its 0.15 s bound the wait from below
+    # less that moment (the winch test's twin measured 0.09993 s of 0.1 in CI)
+    assert count == 1 and 0.14 <= wall <= waited + 1e-6 and late.slipped == wall
     # between flight-software instants nothing is waited for
     assert late.actuators(sim, 80_000, due=False) is None and late.waits["flight software"][0] == 1
 
@@ -126,8 +128,11 @@ def test_a_late_winch_controller_is_waited_for_a_lost_one_is_not():
     inbox.q.put(DriveCommand(0, 10.0))
     assert late.torque(inbox, 16_000, True, peer).torque == 10.0
     threading.Timer(0.1, inbox.q.put, (DriveCommand(32_000, 12.0),)).start()
+    called = time.monotonic()  # the timer runs from a moment before the wait begins
     assert late.torque(inbox, 40_000, True, peer).torque == 12.0
-    assert late.waits["winch controller"][0] == 1 and late.waits["winch controller"][1] >= 0.1
+    took = time.monotonic() - called
+    count, waited = late.waits["winch controller"]
+    assert count == 1 and 0.09 <= waited <= took  # 0.09993 s in CI: the timer started first
     peer.lost = True  # the drive failsafe's case: no waiting for a controller that is gone
     start = time.monotonic()
     assert late.torque(inbox, 200_000, True, peer) is None
