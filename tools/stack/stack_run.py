@@ -22,7 +22,7 @@ from typing import Any
 from awe_core.params import Params, load_params
 from tools.run_folder import write_json
 from tools.run_log import finish_run_logs, recovered_summary
-from tools.stack.launcher import Component, Launcher, LaunchResult
+from tools.stack.launcher import Component, Launcher, LaunchResult, tail_of_log
 
 COMPONENTS = ("sim", "firmware", "winch", "supervisor")
 #: The components' environment. OpenBLAS on one thread: with its default (a thread per core) the
@@ -75,10 +75,7 @@ def make_component(name: str, argv: list[str], params: Params) -> Component:
 
 
 def _last_line(path: Path) -> str:
-    if not path.exists():
-        return ""
-    lines = path.read_text(errors="replace").splitlines()
-    return lines[-1] if lines else ""
+    return tail_of_log(path, 1) if path.exists() else ""
 
 
 class Progress:
