@@ -85,7 +85,9 @@ def test_the_ranking_is_checked_against_the_papers():
     assert ranking_verdict(rows(0.7, 0.5, -0.1))[0] is False  # the last must still be positive
     partial = [*rows(0.7, 0.55, 0.3)[:2], comparison_row("climb-descend", None)]
     ok, text = ranking_verdict(partial)
-    assert ok is None and "climb-descend" in text
+    assert ok is None and text == "no ranking: no completed cycle of climb-descend"
+    ok, text = ranking_verdict(partial[:2])
+    assert ok is None and text == "no ranking: climb-descend not compared"
 
 
 def test_the_table_and_the_figure(tmp_path):

@@ -65,10 +65,10 @@ def ranking_verdict(rows: Sequence[Row]) -> tuple[bool | None, str]:
     > 0), and a sentence saying so; None when not all three strategies flew a cycle."""
     order = ranking(rows)
     if sorted(order) != sorted(PAPER_RANKING):
-        missing = sorted(set(PAPER_RANKING) - set(order))
-        return None, "no ranking: " + (
-            f"no completed cycle of {', '.join(missing)}" if missing else "not the three strategies"
-        )
+        compared = {r["strategy"] for r in rows}
+        why = [f"{s} not compared" for s in PAPER_RANKING if s not in compared]
+        why += [f"no completed cycle of {s}" for s in PAPER_RANKING if s in compared - set(order)]
+        return None, "no ranking: " + ", ".join(why)
     efficiency = {r["strategy"]: r["cycle_efficiency"] for r in rows}
     text = " > ".join(f"{s} {efficiency[s]:.2f}" for s in order)
     ok = tuple(order) == PAPER_RANKING and efficiency[order[-1]] > 0.0
