@@ -65,12 +65,13 @@ def _stack_options(p: argparse.ArgumentParser, realtime_flag: bool = True) -> No
     )
 
 
-def _mission_options(p: argparse.ArgumentParser) -> None:
-    p.add_argument(
-        "--strategy",
-        choices=("free-flight", "rotation", "climb-descend"),
-        help="pumping: the reentry strategy (= --set supervisor.strategy=...)",
-    )
+def _mission_options(p: argparse.ArgumentParser, strategy: bool = True) -> None:
+    if strategy:
+        p.add_argument(
+            "--strategy",
+            choices=("free-flight", "rotation", "climb-descend"),
+            help="pumping: the reentry strategy (= --set supervisor.strategy=...)",
+        )
     p.add_argument(
         "--cycles", type=int, help="pumping: cycles before landing (= supervisor.cycles)"
     )
@@ -164,13 +165,7 @@ def _compare_parser(sub) -> None:
         default="all",
         help="reentry strategies: all (default), or a comma-separated list",
     )
-    compare.add_argument("--cycles", type=int, help="cycles before landing (= supervisor.cycles)")
-    compare.add_argument(
-        "--wind", type=float, help="mean wind speed [m/s] (= --set wind.speed=...)"
-    )
-    compare.add_argument(
-        "--max-time", type=float, default=900.0, help="give up a mission after S simulated s"
-    )
+    _mission_options(compare, strategy=False)
     compare.add_argument(
         "--workers", type=int, default=2, help="strategies flown at once (one process each)"
     )
