@@ -431,11 +431,10 @@ def _realtime_loop(ctx, node, receiver, ground, tools, log, sample, failsafes) -
     sensor_timeout_ticks = round(SENSOR_TIMEOUT / period)
     held = 0  # ticks without a new sample (the last command sent again)
     caught_up = 0  # steps on samples that were not the newest of their tick
-    stale = 0  # ticks since the last new sample
+    stale = 0  # ticks since the last new sample (0: this tick's sample is not stepped on yet)
     skipped = 0  # ticks missed in a stall and not run
     command = b""  # the datagram of the last actuator command
     node.receive(sample)
-    fresh = True  # the sample has not been stepped on yet
     with TimeSeriesLog(ctx.out / "flight_timing.csv", ("tick", "wall_s", "period_s")) as timing:
         start = time.monotonic()
         last = start
@@ -447,7 +446,7 @@ def _realtime_loop(ctx, node, receiver, ground, tools, log, sample, failsafes) -
                         node.receive(late)
                         node.step()
                     caught_up += len(samples) - 1
-                    sample, stale, fresh = samples[-1], 0, True
+                    sample, stale = samples[-1], 0
                     node.receive(sample)
                 if msgs := ground.udp.pending():
                     ground.handle(msgs)
@@ -457,11 +456,10 @@ def _realtime_loop(ctx, node, receiver, ground, tools, log, sample, failsafes) -
                     return
                 if tick % ticks_per_mission == 0:
                     ground.send_telemetry(sample.time_usec)
-                if fresh:
+                if stale == 0:
                     command = receiver.hil.send(
                         actuator_message(receiver.hil.mav, node.step(), lockstep=False)
                     )
-                    fresh = False
                 else:
                     receiver.hil.send_datagram(command)
                     held += 1
