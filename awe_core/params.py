@@ -539,8 +539,60 @@ class Supervisor:
         ge=1,
         le=1000,
     )
+    # the gates' thresholds (docs/supervisor.md, "Gates"), each named after what it bounds
+    altitude_tolerance: float = spec(
+        1.0,
+        "m",
+        "gate ALTITUDE_REACHED: the take-off altitude counts as reached this far below",
+        ge=0,
+    )
+    start_radius: float = spec(
+        5.0, "m", "gate AT_START_POINT: largest distance from the generation start point", gt=0
+    )
+    hold_max_speed: float = spec(
+        1.0,
+        "m/s",
+        "gates AT_START_POINT, ABOVE_PAD: largest speed for a position to count as held",
+        gt=0,
+    )
+    slack_max_force: float = spec(
+        20.0, "N", "gate TETHER_SLACK_OK: largest tether force of a slack tether", ge=0
+    )
+    slack_length_tolerance: float = spec(
+        2.0,
+        "m",
+        "gate TETHER_SLACK_OK: the tether may exceed the drone's distance by "
+        "low_force.extra_length plus this",
+        ge=0,
+    )
+    taut_min_force: float = spec(
+        50.0,
+        "N",
+        "gate TETHER_TAUT and the tether-break watch: smallest force of a taut tether (above "
+        "slack_max_force, below winch_control.min_force)",
+        gt=0,
+    )
+    glide_end_margin: float = spec(
+        5.0,
+        "m",
+        "gate GLIDE_ALTITUDE_REACHED (and the aborts from flight): the landing glide ends this "
+        "far above landing_glide_altitude",
+        ge=0,
+    )
+    pad_radius: float = spec(
+        2.0, "m", "gate ABOVE_PAD: largest horizontal distance from the pad", gt=0
+    )
+    wind_abort_time: float = spec(
+        10.0,
+        "s",
+        "the mission aborts once the ground station's wind has stayed outside the cut-in/cut-out "
+        "window this long (one gust sample does not end it)",
+        ge=0,
+    )
 
     def check(self) -> None:
+        if self.slack_max_force >= self.taut_min_force:
+            raise ConfigError("supervisor.slack_max_force: must be < supervisor.taut_min_force")
         if self.cut_in_wind >= self.cut_out_wind:
             raise ConfigError("supervisor.cut_in_wind: must be < supervisor.cut_out_wind")
         if self.reentry_end_length >= self.traction_end_length:

@@ -39,31 +39,6 @@ from groundstation.tether_break import TetherBreakDetector
 Vec3 = tuple[float, float, float]
 
 # --------------------------------------------------------------------------------------------------
-# Thresholds not (yet) in the parameter tree. Each is named after the gate it belongs to.
-
-#: ALTITUDE_REACHED: the take-off altitude counts as reached this far below it [m].
-ALTITUDE_TOLERANCE = 1.0
-#: AT_START_POINT: largest distance from the generation start point [m] ("within a few m").
-START_POINT_RADIUS = 5.0
-#: AT_START_POINT, ABOVE_PAD: largest speed |v_F| for a position to count as held ("slow") [m/s].
-HOLD_MAX_SPEED = 1.0
-#: TETHER_SLACK_OK: largest tether force of a slack tether [N].
-SLACK_MAX_FORCE = 20.0
-#: TETHER_SLACK_OK: the tether may exceed |p| by at most low_force.extra_length plus this [m].
-SLACK_LENGTH_TOLERANCE = 2.0
-#: TETHER_TAUT: smallest tether force of a taut tether [N] (well below the generation law's lower
-#: force limit winch_control.min_force = 150 N, well above a slack tether's ~0 N).
-TAUT_MIN_FORCE = 50.0
-#: GLIDE_ALTITUDE_REACHED: the glide ends at supervisor.landing_glide_altitude plus this [m].
-LANDING_GLIDE_MARGIN = 5.0
-#: ABOVE_PAD: largest horizontal distance from the pad (the origin of F) [m].
-PAD_RADIUS = 2.0
-#: Wind abort: the ground-station wind must stay outside the cut-in/cut-out window this long [s]
-#: (a single gust sample does not end a mission; the take-off gate WIND_IN_WINDOW is instantaneous).
-WIND_ABORT_TIME = 10.0
-
-
-# --------------------------------------------------------------------------------------------------
 # Enumerations (all append-only: their values are logged)
 
 
@@ -98,17 +73,17 @@ class Gate(IntFlag):
     ARMED_ON_PAD = 1 << 0  # the drone reports armed and landed
     WIND_IN_WINDOW = 1 << 1  # cut_in_wind <= ground-station wind <= cut_out_wind
     LAND_NOT_REQUESTED = 1 << 2  # no land request latched
-    ALTITUDE_REACHED = 1 << 3  # z >= takeoff_altitude - ALTITUDE_TOLERANCE
+    ALTITUDE_REACHED = 1 << 3  # z >= takeoff_altitude - altitude_tolerance
     HOVER_ENGAGED = 1 << 4  # the drone reports its hover cascade engaged
-    AT_START_POINT = 1 << 5  # |p - p_start| <= START_POINT_RADIUS and |v| <= HOLD_MAX_SPEED
-    TETHER_SLACK_OK = 1 << 6  # force <= SLACK_MAX_FORCE, L - |p| <= extra_length + tolerance
+    AT_START_POINT = 1 << 5  # |p - p_start| <= start_radius and |v| <= hold_max_speed
+    TETHER_SLACK_OK = 1 << 6  # force <= slack_max_force, L - |p| <= extra_length + tolerance
     AIRSPEED_OK = 1 << 7  # airspeed >= tethered_min_airspeed
-    TETHER_TAUT = 1 << 8  # force >= TAUT_MIN_FORCE
+    TETHER_TAUT = 1 << 8  # force >= taut_min_force
     TETHERED_FLIGHT = 1 << 9  # the drone reports its taut-tether controller engaged
     TETHER_AT_MAX_LENGTH = 1 << 10  # L >= traction_end_length
     TETHER_AT_START_LENGTH = 1 << 11  # L <= reentry_end_length
-    GLIDE_ALTITUDE_REACHED = 1 << 12  # z <= landing_glide_altitude + LANDING_GLIDE_MARGIN
-    ABOVE_PAD = 1 << 13  # horizontal distance <= PAD_RADIUS and |v| <= HOLD_MAX_SPEED
+    GLIDE_ALTITUDE_REACHED = 1 << 12  # z <= landing_glide_altitude + glide_end_margin
+    ABOVE_PAD = 1 << 13  # horizontal distance <= pad_radius and |v| <= hold_max_speed
     TOUCHED_DOWN = 1 << 14  # the drone reports landed
 
 
@@ -352,7 +327,7 @@ def abort_target(phase: Phase, inputs: SupervisorInputs, params: Params) -> Phas
     * TRANSITION_TO_GENERATION: HOVER_TO_PAD while the drone still reports hovering, else
       TRANSITION_TO_HOVER.
     * TRACTION, REENTRY, TRANSITION_TO_TRACTION (flight): the paper's landing manoeuvre, i.e.
-      LANDING_GLIDE when above the glide altitude (landing_glide_altitude + LANDING_GLIDE_MARGIN),
+      LANDING_GLIDE when above the glide altitude (landing_glide_altitude + glide_end_margin),
       else straight to TRANSITION_TO_HOVER.
     """
     if phase not in ABORTABLE_PHASES:
@@ -363,7 +338,8 @@ def abort_target(phase: Phase, inputs: SupervisorInputs, params: Params) -> Phas
         return Phase.HOVER_TO_PAD
     if phase is Phase.TRANSITION_TO_GENERATION:
         return Phase.HOVER_TO_PAD if inputs.hovering else Phase.TRANSITION_TO_HOVER
-    glide_end = params.supervisor.landing_glide_altitude + LANDING_GLIDE_MARGIN
+    s = params.supervisor
+    glide_end = s.landing_glide_altitude + s.glide_end_margin
     return Phase.LANDING_GLIDE if inputs.position[2] > glide_end else Phase.TRANSITION_TO_HOVER
 
 
@@ -489,18 +465,18 @@ def evaluate_gates(inputs: SupervisorInputs, params: Params, land_requested: boo
         Gate.ARMED_ON_PAD: inputs.armed and inputs.landed,
         Gate.WIND_IN_WINDOW: wind_in_window(inputs.wind_speed, params),
         Gate.LAND_NOT_REQUESTED: not land_requested,
-        Gate.ALTITUDE_REACHED: p[2] >= s.takeoff_altitude - ALTITUDE_TOLERANCE,
+        Gate.ALTITUDE_REACHED: p[2] >= s.takeoff_altitude - s.altitude_tolerance,
         Gate.HOVER_ENGAGED: inputs.hovering,
-        Gate.AT_START_POINT: to_start <= START_POINT_RADIUS and speed <= HOLD_MAX_SPEED,
-        Gate.TETHER_SLACK_OK: inputs.tether_force <= SLACK_MAX_FORCE
-        and excess <= params.low_force.extra_length + SLACK_LENGTH_TOLERANCE,
+        Gate.AT_START_POINT: to_start <= s.start_radius and speed <= s.hold_max_speed,
+        Gate.TETHER_SLACK_OK: inputs.tether_force <= s.slack_max_force
+        and excess <= params.low_force.extra_length + s.slack_length_tolerance,
         Gate.AIRSPEED_OK: inputs.airspeed >= s.tethered_min_airspeed,
-        Gate.TETHER_TAUT: inputs.tether_force >= TAUT_MIN_FORCE,
+        Gate.TETHER_TAUT: inputs.tether_force >= s.taut_min_force,
         Gate.TETHERED_FLIGHT: inputs.in_tethered_flight,
         Gate.TETHER_AT_MAX_LENGTH: inputs.tether_length >= s.traction_end_length,
         Gate.TETHER_AT_START_LENGTH: inputs.tether_length <= s.reentry_end_length,
-        Gate.GLIDE_ALTITUDE_REACHED: p[2] <= s.landing_glide_altitude + LANDING_GLIDE_MARGIN,
-        Gate.ABOVE_PAD: math.hypot(p[0], p[1]) <= PAD_RADIUS and speed <= HOLD_MAX_SPEED,
+        Gate.GLIDE_ALTITUDE_REACHED: p[2] <= s.landing_glide_altitude + s.glide_end_margin,
+        Gate.ABOVE_PAD: math.hypot(p[0], p[1]) <= s.pad_radius and speed <= s.hold_max_speed,
         Gate.TOUCHED_DOWN: inputs.landed,
     }
     mask = Gate.NONE
@@ -538,7 +514,7 @@ class Supervisor:
         self._phase_start = 0.0
         self._log: list[PhaseRecord] = []
         self._abort_reason: str | None = None
-        self._tether_break = TetherBreakDetector(params, TAUT_MIN_FORCE)
+        self._tether_break = TetherBreakDetector(params, params.supervisor.taut_min_force)
         self._next_params: Params | None = None  # a ground tool's tree, for the next phase
 
     def take_params(self, params: Params) -> bool:
@@ -680,7 +656,10 @@ class Supervisor:
             return "land requested"
         if self.tether_broken:
             return "tether break"
-        if self._wind_out_since is not None and t - self._wind_out_since >= WIND_ABORT_TIME:
+        if (
+            self._wind_out_since is not None
+            and t - self._wind_out_since >= self.params.supervisor.wind_abort_time
+        ):
             s = self.params.supervisor
             return (
                 f"wind {inputs.wind_speed:.1f} m/s outside [{s.cut_in_wind:g}, "
@@ -715,6 +694,7 @@ class Supervisor:
         old = self._phase
         if self._next_params is not None:  # a ground tool's values, from this phase on
             self.params, self._next_params = self._next_params, None
+            self._tether_break.taut_force = self.params.supervisor.taut_min_force
         notes: list[str] = []
         if note is not None:
             notes.append(note)

@@ -17,14 +17,12 @@ from typing import Any
 
 import pytest
 
-from awe_core.params import Params, load_params
+from awe_core.params import ConfigError, Params, load_params
 from awe_core.params import Supervisor as SupervisorParams
 from groundstation.supervisor import (
     ABORTABLE_PHASES,
     ALL_GATES,
     DRONE_CONTROLLER,
-    LANDING_GLIDE_MARGIN,
-    WIND_ABORT_TIME,
     DroneRequest,
     Gate,
     Phase,
@@ -33,6 +31,7 @@ from groundstation.supervisor import (
     SupervisorInputs,
     SupervisorOutput,
     WinchMode,
+    evaluate_gates,
     gate_names,
     start_point,
 )
@@ -471,7 +470,8 @@ def abort_destination(phase: Phase, fields: dict[str, Any], params: Params) -> P
     if phase is P.TRANSITION_TO_GENERATION:
         return P.HOVER_TO_PAD if fields["hovering"] else P.TRANSITION_TO_HOVER
     if phase in (P.TRACTION, P.REENTRY, P.TRANSITION_TO_TRACTION):
-        high = fields["position"][2] > params.supervisor.landing_glide_altitude + 5.0
+        s = params.supervisor
+        high = fields["position"][2] > s.landing_glide_altitude + s.glide_end_margin
         return P.LANDING_GLIDE if high else P.TRANSITION_TO_HOVER
     return expected_next(phase, params.supervisor.strategy, last_cycle=True)  # already landing
 
@@ -531,8 +531,93 @@ def test_abort_from_transition_to_generation_after_leaving_hover():
     assert sup.update(make_inputs(t, **fields)).phase is P.TRANSITION_TO_HOVER
 
 
-def test_landing_glide_margin_matches_the_spec():
-    assert LANDING_GLIDE_MARGIN == 5.0  # abort_destination above uses the same number
+def _at_start(p: Params) -> dict[str, Any]:
+    """Held at the generation start point, slack tether."""
+    start = start_point(p)
+    return {"position": start, "tether_length": norm(start) + p.low_force.extra_length}
+
+
+def _above_pad(p: Params) -> dict[str, Any]:
+    """Held 30 m above the pad, slack tether."""
+    return {"position": (0.0, 0.0, 30.0), "tether_length": 30.0 + p.low_force.extra_length}
+
+
+def _up(p: Params, dz: float) -> dict[str, Any]:
+    x, y, z = start_point(p)
+    return {"position": (x, y, z + dz)}
+
+
+#: Each gate threshold of the parameter tree: (field, gate, held state, the state moved to the
+#: threshold value v, moved just past it). The gate holds at the one and not at the other.
+THRESHOLDS = [
+    ("altitude_tolerance", G.ALTITUDE_REACHED, _above_pad,
+     lambda p, v: {"position": (0.0, 0.0, p.supervisor.takeoff_altitude - v)},
+     lambda p, v: {"position": (0.0, 0.0, p.supervisor.takeoff_altitude - v - 0.01)}),
+    ("start_radius", G.AT_START_POINT, _at_start,
+     lambda p, v: _up(p, v - 0.01), lambda p, v: _up(p, v + 0.01)),
+    ("hold_max_speed", G.AT_START_POINT, _at_start,
+     lambda p, v: {"velocity": (0.0, v, 0.0)}, lambda p, v: {"velocity": (0.0, v + 0.01, 0.0)}),
+    ("hold_max_speed", G.ABOVE_PAD, _above_pad,
+     lambda p, v: {"velocity": (0.0, v, 0.0)}, lambda p, v: {"velocity": (0.0, v + 0.01, 0.0)}),
+    ("slack_max_force", G.TETHER_SLACK_OK, _above_pad,
+     lambda p, v: {"tether_force": v}, lambda p, v: {"tether_force": v + 0.1}),
+    ("slack_length_tolerance", G.TETHER_SLACK_OK, _above_pad,
+     lambda p, v: {"tether_length": 30.0 + p.low_force.extra_length + v},
+     lambda p, v: {"tether_length": 30.0 + p.low_force.extra_length + v + 0.01}),
+    ("taut_min_force", G.TETHER_TAUT, _above_pad,
+     lambda p, v: {"tether_force": v}, lambda p, v: {"tether_force": v - 0.1}),
+    ("glide_end_margin", G.GLIDE_ALTITUDE_REACHED, _above_pad,
+     lambda p, v: {"position": (0.0, 0.0, p.supervisor.landing_glide_altitude + v)},
+     lambda p, v: {"position": (0.0, 0.0, p.supervisor.landing_glide_altitude + v + 0.01)}),
+    ("pad_radius", G.ABOVE_PAD, _above_pad,
+     lambda p, v: {"position": (v - 0.01, 0.0, 30.0)},
+     lambda p, v: {"position": (v + 0.01, 0.0, 30.0)}),
+]  # fmt: skip
+
+
+@pytest.mark.parametrize(
+    ("name", "gate", "held", "at", "past"),
+    THRESHOLDS,
+    ids=[f"{t[0]}-{t[1].name}" for t in THRESHOLDS],
+)
+@pytest.mark.parametrize("scale", [1.0, 1.7], ids=["default", "changed"])
+def test_each_gate_threshold_is_a_parameter(name, gate, held, at, past, scale):
+    default = getattr(SupervisorParams(), name)
+    params = load_params(overrides=(f"supervisor.{name}={default * scale}",))
+    v = getattr(params.supervisor, name)
+    for moved, holds in ((at(params, v), True), (past(params, v), False)):
+        inputs = make_inputs(0.0, **(held(params) | moved))
+        mask = evaluate_gates(inputs, params, land_requested=False)
+        assert bool(mask & gate) is holds, (v, moved)
+
+
+def test_the_wind_abort_waits_the_time_in_the_tree():
+    params = load_params(overrides=("supervisor.wind_abort_time=3.0",))
+    sup, _, t = drive_to(P.TRACTION, 1, params)
+    fields = _hold(P.TRACTION, exit_fields(P.TRACTION, params), params) | {"wind_speed": 15.0}
+    assert sup.update(make_inputs(t, **fields)).phase is P.TRACTION
+    assert sup.update(make_inputs(t + 2.9, **fields)).phase is P.TRACTION
+    assert sup.update(make_inputs(t + 3.0, **fields)).phase is P.LANDING_GLIDE
+
+
+def test_the_flight_aborts_use_the_glide_end_margin():
+    for margin in (5.0, 12.0):
+        params = load_params(overrides=(f"supervisor.glide_end_margin={margin}",))
+        glide_end = params.supervisor.landing_glide_altitude + margin
+        for z, expected in (
+            (glide_end + 0.5, P.LANDING_GLIDE),
+            (glide_end - 0.5, P.TRANSITION_TO_HOVER),
+        ):
+            sup, _, t = drive_to(P.TRACTION, 1, params)
+            fields = exit_fields(P.TRACTION, params)
+            fields = _hold(P.TRACTION, fields, params) | {"position": (150.0, 0.0, z)}
+            sup.request_land()
+            assert sup.update(make_inputs(t, **fields)).phase is expected, (margin, z)
+
+
+def test_slack_max_force_must_stay_below_the_taut_force():
+    with pytest.raises(ConfigError, match=r"supervisor\.slack_max_force"):
+        load_params(overrides=("supervisor.slack_max_force=60",))
 
 
 @pytest.mark.parametrize("wind", [15.0, 3.0], ids=["above-cut-out", "below-cut-in"])
@@ -547,11 +632,12 @@ def test_wind_outside_the_window_aborts_after_the_persistence_time(case, wind):
     sup, _, t = drive_to(phase, cycle, params)
     fields = exit_fields(phase, params) | {"wind_speed": wind}
     fields = _hold(phase, fields, params)
-    for dt in (0.0, 0.5 * WIND_ABORT_TIME, WIND_ABORT_TIME - 0.1):
+    abort_time = params.supervisor.wind_abort_time
+    for dt in (0.0, 0.5 * abort_time, abort_time - 0.1):
         out = sup.update(make_inputs(t + dt, **fields))
         assert out.phase is phase, dt
         assert not out.gates & G.WIND_IN_WINDOW
-    out = sup.update(make_inputs(t + WIND_ABORT_TIME, **fields))
+    out = sup.update(make_inputs(t + abort_time, **fields))
     assert out.phase is abort_destination(phase, fields, params)
     assert "abort: wind" in out.events[0]
     assert sup.abort_reason is not None and sup.abort_reason.startswith("wind")
@@ -570,11 +656,12 @@ def test_a_gust_shorter_than_the_persistence_time_does_not_abort():
     params = make_params()
     sup, _, t = drive_to(P.TRACTION, 1, params)
     hold = _hold(P.TRACTION, exit_fields(P.TRACTION, params), params)
+    abort_time = params.supervisor.wind_abort_time
     for k in range(4):  # out of the window for 0.6 T, back in, out again: the timer restarts
         gusty = hold | {"wind_speed": 16.0 if k % 2 == 0 else 9.0}
-        for dt in (0.0, 0.3 * WIND_ABORT_TIME, 0.6 * WIND_ABORT_TIME):
+        for dt in (0.0, 0.3 * abort_time, 0.6 * abort_time):
             assert sup.update(make_inputs(t + dt, **gusty)).phase is P.TRACTION
-        t += 0.6 * WIND_ABORT_TIME + 1.0
+        t += 0.6 * abort_time + 1.0
     assert sup.abort_reason is None
 
 

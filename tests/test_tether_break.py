@@ -3,13 +3,13 @@
 
 from __future__ import annotations
 
+import dataclasses
 import math
 
 import pytest
 
 from awe_core.params import load_params
 from groundstation.supervisor import (
-    TAUT_MIN_FORCE,
     Phase,
     Supervisor,
     SupervisorInputs,
@@ -23,6 +23,7 @@ PARAMS = load_params()
 BREAK_FORCE = PARAMS.failsafe.tether_break_force
 BREAK_TIME = PARAMS.failsafe.tether_break_time
 DT = 1.0 / PARAMS.supervisor.rate_hz
+TAUT_MIN_FORCE = PARAMS.supervisor.taut_min_force
 
 
 def detector() -> TetherBreakDetector:
@@ -204,6 +205,34 @@ def test_a_break_before_the_first_pull_is_found_by_the_overstretch():
     assert any("out on" in e for e in out.events), out.events
     first_far = next(t for t, d, _ in outs if d > reach(at_start) + OVERSTRETCH_MARGIN)
     assert OVERSTRETCH_TIME - 1e-9 <= t_hit - first_far < OVERSTRETCH_TIME + DT
+
+
+def test_a_ground_tools_taut_force_reaches_the_break_watch_at_the_next_phase():
+    """SUP_TAUT_MIN_F set to 120 N during the take-off: in the transition to generation a pull
+    of 80 N no longer counts as the first pull, so the slack after it is no break."""
+    params = load_params()
+    start = start_point(params)
+    at_start = math.dist(start, (0.0, 0.0, 0.0)) + params.low_force.extra_length
+    hover = TRACTION | {"hovering": True, "in_tethered_flight": False, "tether_force": 0.0}
+    hover |= {"velocity": (0.0,) * 3, "airspeed": 5.0}
+    broken = {}
+    for taut in (params.supervisor.taut_min_force, 120.0):
+        sup = Supervisor(params, Phase.TAKEOFF)
+        new = dataclasses.replace(
+            params, supervisor=dataclasses.replace(params.supervisor, taut_min_force=taut)
+        )
+        sup.take_params(new)
+        sup.update(SupervisorInputs(t=0.0, **hover | {"position": (0.0, 0.0, 30.0)}))
+        at = hover | {"position": start, "tether_length": at_start}
+        sup.update(SupervisorInputs(t=1.0, **at))
+        assert sup.phase is Phase.TRANSITION_TO_GENERATION
+        t = 1.0
+        for k in range(round((1.0 + BREAK_TIME + 1.0) / DT)):
+            t += DT
+            force = 80.0 if k * DT < 1.0 else 0.0  # a pull, then slack
+            sup.update(SupervisorInputs(t=t, **at | {"hovering": False, "tether_force": force}))
+        broken[taut] = sup.tether_broken
+    assert broken == {params.supervisor.taut_min_force: True, 120.0: False}
 
 
 def test_the_free_flight_reentry_flies_slack_without_a_break():
