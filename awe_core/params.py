@@ -634,6 +634,15 @@ class Stack:
     lockstep_timeout: float = spec(
         10.0, "s", "lockstep: longest wait for a peer's message before giving up", gt=0
     )
+    lockstep_spin: float = spec(
+        0.001,
+        "s",
+        "lockstep at a real-time priority: a wait on a MAVLink link polls this long, yielding "
+        "the CPU at each try, before it sleeps; an answer within it is taken without the wake-up "
+        "of a sleeping process (0: sleep at once; not used in real time nor without the priority)",
+        ge=0,
+        le=0.1,
+    )
     realtime_max_command_age: float = spec(
         0.02,
         "s",

@@ -5,6 +5,7 @@ software's loop timing in real time.
     python bench/stack.py --lockstep   # the lockstep real-time factor only
     python bench/stack.py --realtime 60
     python bench/stack.py --lockstep --out runs/bench   # keep the run folder (cmp its logs)
+    python bench/stack.py --lockstep --set stack.lockstep_spin=0   # A/B a parameter
 
 Lockstep: simulated time over wall time of the whole run, and of the flight alone (after the four
 processes are up); the CPU time (user, sys) of each process, also per simulated second. Real
@@ -53,10 +54,11 @@ def component_cpu(logs: Path) -> dict[str, tuple[float, float, float]]:
     return cpu
 
 
-def lockstep(keep: Path | None = None) -> None:
+def lockstep(keep: Path | None = None, sets: tuple[str, ...] = ()) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         out = keep or Path(tmp)
-        s = awe_sitl("--out", str(out), "--instance", str(find_free_instance()))
+        options = [a for kv in sets for a in ("--set", kv)]
+        s = awe_sitl("--out", str(out), "--instance", str(find_free_instance()), *options)
         cpu = component_cpu(out / "logs")
     flight = s["wall_time_s"] - (s["startup_wall_time_s"] or 0.0)
     print(
@@ -75,12 +77,13 @@ def lockstep(keep: Path | None = None) -> None:
         )
 
 
-def realtime(duration: float) -> None:
-    period = 1.0 / load_params().control.rate_hz
+def realtime(duration: float, sets: tuple[str, ...] = ()) -> None:
+    period = 1.0 / load_params(overrides=sets).control.rate_hz
     with tempfile.TemporaryDirectory() as tmp:
+        options = [a for kv in sets for a in ("--set", kv)]
         s = awe_sitl(
             "--out", tmp, "--instance", str(find_free_instance()), "--realtime",
-            "--mission", "pumping", "--max-time", str(duration),
+            "--mission", "pumping", "--max-time", str(duration), *options,
         )  # fmt: skip
         timing = read_log(Path(tmp) / "flight_timing.csv")
     dev = np.abs(np.asarray(timing["period_s"][1:]) - period) * 1e3
@@ -96,11 +99,15 @@ def main() -> None:
     parser.add_argument("--lockstep", action="store_true", help="only the lockstep factor")
     parser.add_argument("--realtime", type=float, metavar="S", help="only real time, S seconds")
     parser.add_argument("--out", type=Path, help="keep the lockstep run's folder here")
+    parser.add_argument(
+        "--set", action="append", default=[], metavar="KEY=VALUE", help="a parameter of the runs"
+    )
     args = parser.parse_args()
+    sets = tuple(args.set)
     if args.realtime is None or args.lockstep:
-        lockstep(args.out)
+        lockstep(args.out, sets)
     if not args.lockstep:
-        realtime(args.realtime or 60.0)
+        realtime(args.realtime or 60.0, sets)
 
 
 if __name__ == "__main__":

@@ -52,3 +52,59 @@ def test_each_packed_frame_is_a_datagram_of_its_own():
     finally:
         a.close()
         b.close()
+
+
+def test_a_spinning_receive_takes_what_comes_within_the_spin_and_sleeps_after_it():
+    a, b = _pair()
+    a.spin = 0.05
+    try:
+        # within the spin: taken by the polling loop (no wait in poll)
+        timer = threading.Timer(0.01, lambda: b.send(b.mav.ping_encode(1, 8, 0, 0)))
+        timer.start()
+        msgs = a.recv(5.0)
+        timer.join()
+        assert [m.seq for m in msgs] == [8]
+        # after the spin: the receive sleeps in poll and a late datagram still wakes it
+        timer = threading.Timer(0.2, lambda: b.send(b.mav.ping_encode(1, 9, 0, 0)))
+        timer.start()
+        start = time.monotonic()
+        msgs = a.recv(5.0)
+        timer.join()
+        assert [m.seq for m in msgs] == [9]
+        assert time.monotonic() - start < 4.0
+        # a timeout shorter than the spin bounds the spin, and the spin counts into the timeout
+        a.spin = 0.2
+        start = time.monotonic()
+        assert a.recv(0.1) == []
+        assert 0.1 <= time.monotonic() - start < 0.19
+        a.spin = 0.05
+        start = time.monotonic()
+        assert a.recv(0.1) == []
+        assert 0.1 <= time.monotonic() - start < 0.14
+        start = time.process_time()
+        assert a.recv(0.3) == []  # 0.05 s of spinning, then asleep: far less CPU than wall
+        assert time.process_time() - start < 0.2
+    finally:
+        a.close()
+        b.close()
+
+
+def test_only_lockstep_at_a_real_time_priority_spins(tmp_path, monkeypatch):
+    import os
+
+    from awe_core.params import load_params
+    from tools.stack.component import ComponentContext, lockstep_spin
+
+    params = load_params(overrides=("stack.lockstep_spin=0.002",))
+
+    def ctx(realtime: bool) -> ComponentContext:
+        return ComponentContext.make("sim", params, 0, tmp_path, realtime, 1.0)
+
+    for policy, realtime, spin in (
+        (os.SCHED_FIFO, False, 0.002),
+        (os.SCHED_RR, False, 0.002),
+        (os.SCHED_FIFO, True, 0.0),  # real time paces to the clock: nothing to spin for
+        (os.SCHED_OTHER, False, 0.0),  # shared by CFS: spinning takes CPU from the peers
+    ):
+        monkeypatch.setattr(os, "sched_getscheduler", lambda pid, p=policy: p)
+        assert lockstep_spin(ctx(realtime)) == spin, (policy, realtime)

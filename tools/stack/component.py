@@ -84,6 +84,20 @@ def _realtime_priority(ctx: ComponentContext) -> None:
         ctx.log(f"no real-time priority ({exc.strerror}); runs slower and less regularly")
 
 
+def lockstep_spin(ctx: ComponentContext) -> float:
+    """How long this process's lockstep waits on MAVLink poll before they sleep [s]:
+    ``stack.lockstep_spin`` in lockstep at a real-time priority, else 0. At a real-time priority
+    the woken components run at once, the spinning ones yield to them, and the kernel's RT
+    throttling leaves the rest of the machine its share. Without it, other work shares the cores
+    by CFS, and spinning took CPU from the components it waits for (4.4x against 5.1x with load
+    on two cores, docs/links.md)."""
+    if ctx.realtime or not hasattr(os, "sched_getscheduler"):
+        return 0.0
+    if os.sched_getscheduler(0) not in (os.SCHED_FIFO, os.SCHED_RR):
+        return 0.0
+    return ctx.params.stack.lockstep_spin
+
+
 def run_component(ctx: ComponentContext, body: Callable[[], None]) -> int:
     """Run ``body`` until it returns or a stop signal arrives; the exit status."""
 

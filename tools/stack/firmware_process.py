@@ -48,7 +48,7 @@ from links.hil import HilSample, actuator_message, hil_sample_from_messages
 from links.param_names import encode_value
 from links.signing import loose_permissions, read_key
 from tools.run_folder import TimeSeriesLog, per_second
-from tools.stack.component import ComponentContext
+from tools.stack.component import ComponentContext, lockstep_spin
 from tools.stack.errors import LinkTimeoutError
 from tools.stack.gcs_link import GroundToolLink, signing_report
 from tools.stack.mavlink_udp import MavlinkUdp, link_counters, link_faults
@@ -142,6 +142,7 @@ class GroundLink:
             bind=(ctx.host, ctx.ports.ground),
             only_peer=True,
             faults_out=link_faults(ctx.params.faults, "ground", "supervisor/firmware"),
+            spin=lockstep_spin(ctx),
         )
         self.commands = 0
         self.sequence = CommandReceiver()  # the supervisor's commands, each executed once
@@ -335,7 +336,7 @@ def run_firmware(ctx: ComponentContext) -> None:
     node = FlightNode(params)
     hil = MavlinkUdp(
         st.system_id, COMPONENT_ID, peer=(ctx.host, ctx.ports.hil), only_peer=True,
-        faults_out=link_faults(params.faults, "hil", "hil/firmware"),
+        faults_out=link_faults(params.faults, "hil", "hil/firmware"), spin=lockstep_spin(ctx),
     )  # fmt: skip
     receiver = HilReceiver(hil)
     ground = GroundLink(ctx, node)

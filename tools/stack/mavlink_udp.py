@@ -9,6 +9,7 @@ receive wakes up for them."""
 from __future__ import annotations
 
 import contextlib
+import os
 import select
 import socket
 import time
@@ -65,11 +66,14 @@ class MavlinkUdp:
         faults_out: PacketFaults[bytes] | None = None,
         faults_in: PacketFaults[tuple[bytes, Address]] | None = None,
         clock: Callable[[], float] = time.monotonic,
+        spin: float = 0.0,
     ) -> None:
         """``bind``: local address (port 0: any); ``peer``: where to send (None: learn it from the
         first datagram received); ``only_peer``: drop datagrams from any other address (a link
         between two components: nobody else may write into it); ``faults_out`` / ``faults_in``:
-        injected faults of what it sends / receives (None: none); ``clock``: their time [s]."""
+        injected faults of what it sends / receives (None: none); ``clock``: their time [s];
+        ``spin``: how long a receive that waits polls, yielding the CPU at each try, before it
+        sleeps [s] (:func:`tools.stack.component.lockstep_spin`)."""
         self.sock = socket.socket(socket.AF_INET, socket.SOCK_DGRAM)
         enlarge_receive_buffer(self.sock)
         self.sock.bind(bind)
@@ -77,6 +81,7 @@ class MavlinkUdp:
         self.sock.setblocking(False)
         self._poll = select.poll()
         self._poll.register(self.sock, select.POLLIN)
+        self.spin = spin
         self.peer = peer
         self.mav = mavlink.MAVLink(None, srcSystem=system_id, srcComponent=component_id)
         self.mav.robust_parsing = True
@@ -146,12 +151,32 @@ class MavlinkUdp:
         except BlockingIOError:
             if timeout is not None and timeout <= 0.0:
                 return None
+        if self.spin > 0.0:
+            start = time.perf_counter()
+            if got := self._spin(self.spin if timeout is None else timeout):
+                return got
+            if timeout is not None:  # the rest of it asleep
+                timeout = max(0.0, timeout - (time.perf_counter() - start))
         if not self._poll.poll(None if timeout is None else timeout * 1e3):  # ms
             return None
         try:
             return self.sock.recvfrom(65535)
         except BlockingIOError:
             return None
+
+    def _spin(self, timeout: float) -> tuple[bytes, Address] | None:
+        """Poll for a datagram for up to ``spin`` s (at most ``timeout``), yielding the CPU to
+        whatever else may run between tries. A lockstep answer that comes within it costs no
+        wake-up of a sleeping process: ~45 us of latency and ~15 us of CPU per hop here, ~400
+        hops per simulated second (docs/links.md, "Lockstep speed")."""
+        end = time.perf_counter() + min(self.spin, timeout)
+        while True:
+            os.sched_yield()
+            try:
+                return self.sock.recvfrom(65535)
+            except BlockingIOError:
+                if time.perf_counter() >= end:
+                    return None
 
     def _flush(self) -> None:
         """Send the delayed datagrams that are due, and take in the received ones that are."""

@@ -32,7 +32,7 @@ from links.winch import Anemometer, DriveCommand, DriveState, Truth
 from sim.drive_failsafe import DriveFailsafe
 from sim.simulator import PLANT_COLUMNS, Simulator
 from tools.run_folder import TimeSeriesLog, per_second
-from tools.stack.component import ComponentContext
+from tools.stack.component import ComponentContext, lockstep_spin
 from tools.stack.liveliness import Liveliness, record_at
 from tools.stack.mavlink_udp import MavlinkUdp, link_counters, link_faults
 from tools.stack.realtime_inputs import LatePeers, checked_actuators
@@ -87,7 +87,7 @@ def run_sim(ctx: ComponentContext) -> None:
         ctx.log(f"compiled the plant kernels in {took:.1f} s (later runs load them from the cache)")
     hil = MavlinkUdp(
         st.system_id, COMPONENT_ID, bind=(ctx.host, ctx.ports.hil), only_peer=True,
-        faults_out=link_faults(params.faults, "hil", "hil/sim"),
+        faults_out=link_faults(params.faults, "hil", "hil/sim"), spin=lockstep_spin(ctx),
     )  # fmt: skip
     cfg = session_config(ctx.host, ctx.ports.zenoh, False, st.zenoh_protocol, st.zenoh_config_file)
     f = params.faults
