@@ -1,6 +1,9 @@
 """Transitions between hover and free flight: the nose pitches over (or back up) by 90 degrees along
 a ramp, tracked with an attitude-error (rotation-vector) law that no Euler set's singularity can
-reach, while the thrust holds the altitude together with the observed aerodynamic force.
+reach, while the thrust holds the altitude together with the observed aerodynamic force. Back
+(pitch-up): the altitude reference goes on descending at the start's descent rate (at most
+control.max_descent_rate), and the thrust along the flight direction never exceeds the observed
+drag, so that the drag, not a climb, bleeds the speed (docs/control.md, "Transitions").
 
 Attitudes along the ramp, sigma from 0 (hover) to pi/2 (level flight), for the flight direction f
 (horizontal unit vector) and up = z_F:
@@ -72,6 +75,8 @@ class TransitionController:
         self.target = math.pi / 2
         self.rate = 0.0
         self.altitude = 0.0
+        self.descent = 0.0  # climb rate of the altitude reference [m/s] (back: <= 0)
+        self.back = False
         self.tethered = False
         self.start_attitude = np.eye(3)
 
@@ -82,13 +87,17 @@ class TransitionController:
         H = state.H
         c = self.params.control
         self.altitude = float(state.position[2])
+        self.back = not forward
+        self.descent = 0.0
         if not forward:
-            # bumpless altitude hold out of a glide: the reference where the altitude loop (pole
-            # hover_altitude) asks for the current climb rate, so the thrust does not jump to
-            # stop the descent at once (from a 3.5 m/s landing glide the altitude-hold thrust
-            # divided by the horizontal nose hit 2 m g, sped the drone up to 34 m/s and the
-            # pitch-up zoomed 29 m; now 17 m)
-            self.altitude += float(state.velocity[2]) / self.gains.hover_altitude
+            # out of a glide the altitude reference goes on descending at the glide's rate, at
+            # most control.max_descent_rate (the hover cascade's, which takes over at that
+            # rate), and starts bumpless: where the altitude loop (pole hover_altitude) asks for
+            # the current climb rate (stopping a 3.5 m/s descent at once made the thrust jump to
+            # 2 m g along the still horizontal nose)
+            vz = float(state.velocity[2])
+            self.descent = min(max(vz, -c.max_descent_rate), 0.0)
+            self.altitude += (vz - self.descent) / self.gains.hover_altitude
         self.tethered = tethered
         self.start_attitude = np.array(H, dtype=float)
         if forward:
@@ -127,13 +136,17 @@ class TransitionController:
         rate_ref = g.hover_attitude * rotation_error(state.H, H_ref) + feed_forward
 
         # altitude hold: vertical thrust component plus the observed aerodynamic force
-        w_ref = g.hover_altitude * (self.altitude - state.position[2])
+        w_ref = self.descent + g.hover_altitude * (self.altitude - state.position[2])
+        self.altitude += self.descent * dt
         a_z = g.thrust * (w_ref - state.velocity[2])
         vertical = max(nose[2], 0.2)
+        floor = 0.2 * self.mass * self.g
         thrust = self.mass * (self.g + a_z - dist[2]) / vertical
-        thrust = min(max(thrust, 0.2 * self.mass * self.g), 2.0 * self.mass * self.g)
+        thrust = min(max(thrust, floor), 2.0 * self.mass * self.g)
         if self.tethered:
             thrust = min(thrust, self._tethered_speed_thrust(state, dist))
+        elif self.back:
+            thrust = min(thrust, self._back_thrust_bound(state, dist, floor))
         done = self.sigma == self.target
         return TransitionOutput(thrust, rate_ref, self.sigma, done)
 
@@ -169,3 +182,20 @@ class TransitionController:
         along = float(disturbance @ nose)  # observed aerodynamic + tether acceleration along z_B
         thrust = self.mass * (self.gains.hover_speed * speed_error - along)
         return max(thrust, self.params.tethered.thrust)
+
+    def _back_thrust_bound(self, state: VehicleState, disturbance: Array, floor: float) -> float:
+        """Upper bound of the back transition's thrust [N]: its component along the flight
+        direction f never exceeds the observed drag along f (or, if that is smaller, the thrust
+        floor ``floor``, all of which a level nose points forward anyway). The rotors do not push
+        the drone forward: the air brakes it while the nose comes up.
+
+        The altitude-hold thrust is divided by the vertical share of the nose; at the start of
+        the pitch-up (nose horizontal) it ran the rotors at 2 m g along it for 0.3 s, sped the
+        landing glide's 26 m/s up to 32 m/s, and the lift of the pitch-up at that speed zoomed
+        the drone up 13-23 m. With the nose up the bound is far above the altitude-hold thrust.
+        """
+        along = float(state.H[2] @ self.direction)  # the nose's share along f
+        if along <= 0.0:
+            return math.inf
+        drag = -self.mass * float(disturbance @ self.direction)  # observed force against f [N]
+        return max(drag, floor) / along

@@ -21,6 +21,12 @@ from tools.missions.pumping import PumpingMission
 from tools.run_folder import read_log
 
 STRATEGIES = ("free-flight", "rotation", "climb-descend")
+#: The landing's transition to hover (phase TRANSITION_TO_HOVER, from the landing glide's gate
+#: at 55 m and 24-27 m/s): largest climb above its start [m] and fastest descent [m/s]. Measured
+#: 0.0 m and 4.0-5.0 m/s; before the back transition's forward-thrust bound and descending
+#: altitude reference the pitch-up zoomed 13-23 m and dived back at 13-17 m/s.
+LANDING_CLIMB_BOUND = 1.0
+LANDING_DIVE_BOUND = 6.0
 
 
 @pytest.fixture(scope="module", params=STRATEGIES)
@@ -50,6 +56,17 @@ def test_mission_ends_landed_on_the_pad(mission_run):
         "LANDING",
         "LANDED",
     ]
+
+
+def test_the_landing_transition_to_hover_neither_zooms_nor_dives(mission_run):
+    """The pitch-up out of the landing glide bleeds the glide's speed by drag, not by climbing:
+    the drone reaches hover near the glide's end altitude, descending as the glide did."""
+    _, _, log = mission_run
+    back = log["phase"] == Phase.TRANSITION_TO_HOVER
+    assert back.any()
+    z = log["z"][back]
+    assert z.max() - z[0] < LANDING_CLIMB_BOUND
+    assert -log["vz"][back].min() < LANDING_DIVE_BOUND
 
 
 def test_two_cycles_with_positive_cycle_energy(mission_run):
