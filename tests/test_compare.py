@@ -20,6 +20,7 @@ from awe_core.params import load_params
 from tools.strategy_comparison import (
     comparison_markdown,
     comparison_row,
+    net_ranking,
     plot_comparison,
     ranking,
     ranking_verdict,
@@ -46,6 +47,8 @@ def _summary(efficiency: float, cycles=None) -> dict:
         "mean_traction_power_w": 100.0,
         "mean_cycle_power_w": 100.0 * efficiency,
         "cycle_efficiency": efficiency,
+        "mean_cycle_rotor_power_w": 250.0,
+        "net_mean_cycle_power_w": 100.0 * efficiency - 250.0,
         "max_tether_force_n": 300.0,
         "touchdown_speed_m_s": 0.3,
     }
@@ -88,6 +91,11 @@ def test_the_ranking_is_checked_against_the_papers():
     assert ok is None and text == "no ranking: no completed cycle of climb-descend"
     ok, text = ranking_verdict(partial[:2])
     assert ok is None and text == "no ranking: climb-descend not compared"
+    # the net ranking: winch less rotors, best first (0.7 - 2.5 > 0.55 - 2.5 > 0.3 - 2.5 [x100 W])
+    assert net_ranking(rows(0.3, 0.7, 0.55)) == (
+        "rotation -180 W > climb-descend -195 W > free-flight -220 W"
+    )
+    assert net_ranking(partial[2:]) == ""
 
 
 def test_the_table_and_the_figure(tmp_path):
@@ -95,9 +103,11 @@ def test_the_table_and_the_figure(tmp_path):
     table = comparison_markdown(rows, 7.0)
     lines = table.splitlines()
     ff = next(line for line in lines if line.startswith("| free-flight"))
-    assert "| 2 | yes | 100 | -20 | 80 | 0.80 | 909 | 541 | 0.60 |" in ff  # paper beside ours
+    # ours, the rotors' shaft power and the net, then the paper's
+    assert "| 2 | yes | 100 | -20 | 80 | 0.80 | 250 | -170 | 909 | 541 | 0.60 |" in ff
     assert any(line.startswith("| rotation | 0 | no | - |") for line in lines)
     assert "rotation: not completed (no summary)" in table
+    assert "By net cycle power, the rotors counted: free-flight -170 W." in table
     path = plot_comparison(rows, tmp_path / "c.png", 7.0)
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 

@@ -8,6 +8,10 @@ Powers are at the winch [W], > 0 generated. A cycle is traction, reentry and, af
 free-flight reentry, the transition back to taut-tether flight (tools.missions.pumping); the
 reentry column counts that transition too, so that traction and reentry make up the cycle:
 mean reentry power = (reentry + transition energy) / (reentry + transition time).
+
+The rotors' side: the mean shaft power the rotors take over the cycles, and the net cycle power
+(winch less rotors). The paper flies its cycles on the wing alone; where ours need the rotors
+(docs/supervisor.md, "Measured missions"), the net power ranks the strategies by what they cost.
 """
 
 from __future__ import annotations
@@ -44,6 +48,8 @@ def comparison_row(strategy: str, summary: Mapping[str, Any] | None) -> Row:
         "mean_reentry_power_w": reentry_e / reentry_t if reentry_t > 0 else math.nan,
         "mean_cycle_power_w": _number(summary.get("mean_cycle_power_w")),
         "cycle_efficiency": _number(summary.get("cycle_efficiency")),
+        "mean_cycle_rotor_power_w": _number(summary.get("mean_cycle_rotor_power_w")),
+        "net_mean_cycle_power_w": _number(summary.get("net_mean_cycle_power_w")),
         "max_tether_force_n": _number(summary.get("max_tether_force_n")),
         "touchdown_speed_m_s": _number(summary.get("touchdown_speed_m_s")),
         "failure": summary.get("failure") or summary.get("abort_reason"),
@@ -76,6 +82,14 @@ def ranking_verdict(rows: Sequence[Row]) -> tuple[bool | None, str]:
                 "climb-descend > 0): ") + text  # fmt: skip
 
 
+def net_ranking(rows: Sequence[Row]) -> str:
+    """The strategies by net cycle power (winch less rotor shaft power), best first, as a
+    sentence ('' when none has it)."""
+    flown = [r for r in rows if math.isfinite(r["net_mean_cycle_power_w"])]
+    flown.sort(key=lambda r: -r["net_mean_cycle_power_w"])
+    return " > ".join(f"{r['strategy']} {r['net_mean_cycle_power_w']:.0f} W" for r in flown)
+
+
 def comparison_markdown(rows: Sequence[Row], wind_speed: float) -> str:
     """The comparison table (Markdown), the paper's numbers beside ours, and the verdict."""
 
@@ -89,11 +103,12 @@ def comparison_markdown(rows: Sequence[Row], wind_speed: float) -> str:
         f"# Reentry strategies compared ({wind_speed:g} m/s wind)",
         "",
         "Mean powers at the winch [W], > 0 generated; the reentry includes the transition back to "
-        "taut-tether flight. Paper: its numbers where it gives them.",
+        "taut-tether flight. Rotors: their mean shaft power over the cycles; net: cycle less "
+        "rotors. Paper: its numbers where it gives them.",
         "",
-        "| strategy | cycles | landed | traction | reentry | cycle | efficiency "
+        "| strategy | cycles | landed | traction | reentry | cycle | efficiency | rotors | net "
         "| paper traction | paper cycle | paper efficiency |",
-        "|---|---|---|---|---|---|---|---|---|---|",
+        "|---|---|---|---|---|---|---|---|---|---|---|---|",
     ]
     for r in rows:
         s = r["strategy"]
@@ -101,19 +116,23 @@ def comparison_markdown(rows: Sequence[Row], wind_speed: float) -> str:
             f"| {s} | {r['completed_cycles']} | {'yes' if r['landed'] else 'no'} "
             f"| {w(r['mean_traction_power_w'])} | {w(r['mean_reentry_power_w'])} "
             f"| {w(r['mean_cycle_power_w'])} | {e(r['cycle_efficiency'])} "
+            f"| {w(r['mean_cycle_rotor_power_w'])} | {w(r['net_mean_cycle_power_w'])} "
             f"| {w(PAPER_TRACTION_W.get(s, math.nan))} | {w(PAPER_CYCLE_W.get(s, math.nan))} "
             f"| {e(PAPER_EFFICIENCY.get(s, math.nan))} |"
         )
     failed = [r for r in rows if not r["completed"]]
     lines += ["", f"Ranking by cycle efficiency: {ranking_verdict(rows)[1]}."]
+    if net := net_ranking(rows):
+        lines += ["", f"By net cycle power, the rotors counted: {net}."]
     for r in failed:
         lines.append(f"- {r['strategy']}: not completed ({r['failure'] or 'no summary'})")
     return "\n".join(lines) + "\n"
 
 
 def plot_comparison(rows: Sequence[Row], path: Path, wind_speed: float) -> Path:
-    """The paper's bar figure: left, mean traction, reentry and cycle power per strategy; right,
-    the cycle efficiency. The paper's values, where it gives them, as black outlines."""
+    """The paper's bar figure: left, mean traction, reentry and cycle power per strategy, and the
+    net cycle power (rotors counted, hatched); right, the cycle efficiency. The paper's values,
+    where it gives them, as black outlines."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -126,11 +145,14 @@ def plot_comparison(rows: Sequence[Row], path: Path, wind_speed: float) -> Path:
         ("mean_traction_power_w", "traction", PAPER_TRACTION_W),
         ("mean_reentry_power_w", "reentry", {}),
         ("mean_cycle_power_w", "cycle", PAPER_CYCLE_W),
+        ("net_mean_cycle_power_w", "net of the rotors", {}),
     )
-    width = 0.26
+    width = 0.2
     for k, (key, label, paper) in enumerate(kinds):
-        offsets = [i + (k - 1) * width for i in x]
-        bars = left.bar(offsets, [_zero_nan(r[key]) for r in rows], width, label=label)
+        offsets = [i + (k - 1.5) * width for i in x]
+        hatch = "//" if key.startswith("net") else None
+        values = [_zero_nan(r[key]) for r in rows]
+        bars = left.bar(offsets, values, width, label=label, hatch=hatch)
         left.bar_label(bars, fmt="%.0f", fontsize=8)
         for i, r in enumerate(rows):
             if r["strategy"] in paper:
@@ -140,7 +162,7 @@ def plot_comparison(rows: Sequence[Row], path: Path, wind_speed: float) -> Path:
                 )  # fmt: skip
     left.axhline(0.0, color="k", lw=0.8)
     left.set_xticks(list(x), names)
-    left.set_ylabel("mean power at the winch [W]")
+    left.set_ylabel("mean power [W] (at the winch; net: less the rotors)")
     left.set_title(f"Mean powers ({wind_speed:g} m/s wind)")
     left.legend()
     left.grid(True, axis="y", alpha=0.3)
