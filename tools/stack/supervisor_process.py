@@ -49,7 +49,7 @@ from tools.missions.mission import (
     TruthView,
 )
 from tools.run_folder import TimeSeriesLog, per_second, write_json
-from tools.stack.component import ComponentContext, lockstep_spin
+from tools.stack.component import ComponentContext
 from tools.stack.kill_fault import kill_if_due
 from tools.stack.liveliness import Liveliness, record_at
 from tools.stack.mavlink_udp import MavlinkUdp, link_counters, link_faults
@@ -173,10 +173,11 @@ def _at_time(report: WinchReport, time_usec: int) -> WinchReport:
 
 def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:
     st = ctx.params.stack
+    # no lockstep spin (tools.stack.component.lockstep_spin): the telemetry comes only every
+    # 40 ms of simulated time, so the wait would spin its first ms and sleep anyway
     ground = MavlinkUdp(
         SYSTEM_ID, COMPONENT_ID, peer=(ctx.host, ctx.ports.ground), only_peer=True,
         faults_out=link_faults(ctx.params.faults, "ground", "supervisor/supervisor"),
-        spin=lockstep_spin(ctx),
     )  # fmt: skip
     assembler = TelemetryAssembler()
     sender = CommandSender()  # our commands to the vehicle, repeated until acknowledged
