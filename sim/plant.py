@@ -1,19 +1,7 @@
 """The full nonlinear plant (paper section "System model") and its fixed-step RK4 integrator.
 
-State x (SI units, float64, length ``N_STATE``):
-    0-2   p_F      position of the centre of gravity in F [m]
-    3-5   U, V, W  velocity in B [m/s]
-    6-8   P, Q, R  body rates about x_B, y_B, z_B [rad/s]
-    9-12  q        quaternion F -> B, scalar first (renormalised after every step)
-    13-16 w_j      rotor speeds [rad/s] (first-order motor lag)
-    17    lambda   drum angle [rad] (tether length L = L_0 + r_w lambda)
-    18    lambda'  drum speed [rad/s] (> 0 reels out)
-    19    E_w      mechanical energy taken by the winch machine, integral of T lambda' dt [J]
-
-Inputs u (length ``N_INPUT``):
-    0-3   rotor speed commands [rad/s] (clamped to [0, w_max])
-    4-6   control-surface deflections for moments about x_B, y_B, z_B [-1, 1]
-    7     winch machine torque command T [N m] (> 0 brakes reel-out; drive limits applied)
+The layout of the state x, the inputs u and the diagnostics is in sim/state_layout.py (re-exported
+here).
 """
 
 from __future__ import annotations
@@ -30,51 +18,30 @@ from sim.aero_tables import AeroTables, load_aero_tables
 from sim.aerodynamics import aero_force_moment
 from sim.ground import contact_force_moment
 from sim.propellers import hover_trim_speeds, si_coefficients
+from sim.state_layout import (  # noqa: F401 (re-exported: the plant's users find its layout here)
+    DIAGNOSTICS,
+    DRUM_ANGLE,
+    DRUM_SPEED,
+    N_DIAG,
+    N_INPUT,
+    N_STATE,
+    POS,
+    QUAT,
+    RATES,
+    ROTOR_CMD,
+    ROTORS,
+    SURFACES,
+    VEL,
+    WINCH_ENERGY,
+    WINCH_TORQUE,
+    D,
+)
 from sim.tether import equivalent_drag_coefficient, tether_tension
 from sim.vec import add, cross, dot, quat_dcm, scale, to_body, to_frame
 from sim.winch import applied_torque, drum_acceleration
 from sim.wind import gust_speed, turbulence_modes, wind_velocity
 
 Array = NDArray[np.float64]
-
-N_STATE = 20
-N_INPUT = 8
-POS, VEL, RATES, QUAT, ROTORS = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 13), slice(13, 17)
-DRUM_ANGLE, DRUM_SPEED, WINCH_ENERGY = 17, 18, 19
-ROTOR_CMD, SURFACES, WINCH_TORQUE = slice(0, 4), slice(4, 7), 7
-
-#: Names of the diagnostic outputs computed with every derivative (index = position).
-DIAGNOSTICS = (
-    "airspeed",  # m/s
-    "alpha",  # rad
-    "beta",  # rad
-    "cL",
-    "cD",  # includes the tether's equivalent drag
-    "cS",
-    "tether_force",  # N
-    "tether_length",  # m
-    "elongation",  # relative
-    "distance",  # m, ground station to attachment point
-    "reel_speed",  # m/s, r_w lambda'
-    "winch_torque",  # N m, after the drive limits
-    "winch_power",  # W, T lambda' (> 0 generating)
-    "wind_x",  # m/s in F
-    "wind_y",
-    "wind_z",
-    "aero_fx",  # N in B
-    "aero_fy",
-    "aero_fz",
-    "aero_mx",  # N m in B
-    "aero_my",
-    "aero_mz",
-    "thrust",  # N, total along z_B
-    "ground_normal",  # N
-    "tether_cd",  # equivalent tether drag coefficient
-    "rotor_power",  # W, shaft power the motors give the rotors: sum of (c w^2 + J_p w') w
-    "tether_intact",  # 1 while the tether holds, 0 after faults.tether_break_time (or disabled)
-)
-N_DIAG = len(DIAGNOSTICS)
-D = {name: i for i, name in enumerate(DIAGNOSTICS)}
 
 
 class PlantConstants(NamedTuple):

@@ -59,3 +59,15 @@ def test_after_load_kernels_the_simulation_compiles_nothing():
     assert loaded > 0
     assert flown == loaded  # the loop found every kernel it called ready
     assert untouched  # the warm-up flew a copy: the simulator still starts from its x0
+
+
+def test_the_ground_station_components_do_not_load_the_plants_kernels():
+    """The supervisor and the winch controller read the simulator's records through
+    sim/state_layout.py only: they start without importing numba (0.2 s of CPU each, while the
+    four processes start on the same cores), as they will beside a real drive."""
+    code = (
+        "import sys, tools.stack.supervisor_process, tools.stack.winch_process; "
+        "print(sorted(m for m in sys.modules if m == 'numba' or m.startswith('numba.'))[:3])"
+    )
+    out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
+    assert out.stdout.strip() == "[]", out.stdout

@@ -18,7 +18,7 @@ from awe_core.rotor_geometry import RPM_TO_RAD_S
 from groundstation.supervisor import WinchMode
 from links.ground import DroneCommand, DroneTelemetry
 from links.winch import Truth, WinchReport, WinchSetpoint
-from sim.plant import DIAGNOSTICS, N_STATE, POS, QUAT, ROTORS, VEL
+from sim.state_layout import DIAGNOSTICS, N_STATE, POS, QUAT, ROTORS, VEL
 
 #: Columns of the mission's log rows.
 MISSION_COLUMNS = ("t", "phase", "gates", "cycle", "winch_mode")

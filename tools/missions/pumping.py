@@ -35,7 +35,7 @@ from groundstation.supervisor import (
     gate_names,
 )
 from links.ground import AWE_STOP_GENERATION, Action, DroneCommand
-from sim.plant import WINCH_ENERGY
+from sim.state_layout import WINCH_ENERGY
 from tools.missions.mission import MissionInputs, MissionOutput, forward_drone_state
 
 #: Tethered patterns of FLY_TETHERED_PATTERN p2 (firmware_py.tethered_control.Pattern).
