@@ -291,11 +291,9 @@ def _cmd_keygen(args: argparse.Namespace, params: Params) -> int:
 
 
 def _cmd_run(args: argparse.Namespace, params: Params) -> int:
-    from tools.closed_loop import run_in_process
-    from tools.missions.plant_demo import run_plant_demo
+    # each path imports only what it flies: the stack's components start sooner when this
+    # process is not importing the whole in-process flight (numba, scipy) beside them
     from tools.run_folder import create_run_folder, write_json
-    from tools.run_report import finish_run
-    from tools.stack.stack_run import run_stack
 
     out = create_run_folder(args.out, args.mission, params)
     progress = not args.quiet
@@ -303,11 +301,17 @@ def _cmd_run(args: argparse.Namespace, params: Params) -> int:
         print(f"awe-sitl: run folder {out}", file=sys.stderr)
     status = 0
     if args.mission == "plant-demo":
+        from tools.missions.plant_demo import run_plant_demo
+
         summary = run_plant_demo(params, out, progress=progress)
     elif args.in_process:
+        from tools.closed_loop import run_in_process
+
         mission = make_mission(args.mission, params, progress, args.max_time)
         summary = run_in_process(params, mission, out)
     else:
+        from tools.stack.stack_run import run_stack
+
         mission_args = ["--mission", args.mission, "--max-time", repr(args.max_time)]
         summary, result = run_stack(
             out, mission_args, args.instance, args.realtime, args.speed, progress
@@ -316,6 +320,8 @@ def _cmd_run(args: argparse.Namespace, params: Params) -> int:
             print(f"awe-sitl: error: {result.reason}", file=sys.stderr)
             status = 130 if result.interrupted else 1
     if args.mission != "plant-demo":
+        from tools.run_report import finish_run
+
         finish_run(out, summary, params)  # scores.json, the scores in the summary, the figures
     summary["run_folder"] = str(out)
     write_json(out / "summary.json", summary)

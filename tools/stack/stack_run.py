@@ -21,7 +21,6 @@ from typing import Any
 
 from awe_core.params import Params, load_params
 from tools.run_folder import write_json
-from tools.run_log import finish_run_logs, recovered_summary
 from tools.stack.launcher import Component, Launcher, LaunchResult, tail_of_log
 
 COMPONENTS = ("sim", "firmware", "winch", "supervisor")
@@ -143,6 +142,10 @@ def run_stack(
         result = launcher.wait(on_poll=show, on_fault=on_fault)
     show.end()
     wall = time.monotonic() - start
+    # after the flight: the run log's readers import the whole flight (its column names), which
+    # the components need the cores for at start-up
+    from tools.run_log import finish_run_logs, recovered_summary
+
     path = out / "summary.json"
     # a supervisor killed before it wrote the summary: what its mission log tells
     summary: dict[str, Any] = (
