@@ -54,11 +54,15 @@ def component_cpu(logs: Path) -> dict[str, tuple[float, float, float]]:
     return cpu
 
 
+def _set(sets: tuple[str, ...]) -> list[str]:
+    """``--set KEY=VALUE`` options of the run for each of ``sets``."""
+    return [a for kv in sets for a in ("--set", kv)]
+
+
 def lockstep(keep: Path | None = None, sets: tuple[str, ...] = ()) -> None:
     with tempfile.TemporaryDirectory() as tmp:
         out = keep or Path(tmp)
-        options = [a for kv in sets for a in ("--set", kv)]
-        s = awe_sitl("--out", str(out), "--instance", str(find_free_instance()), *options)
+        s = awe_sitl("--out", str(out), "--instance", str(find_free_instance()), *_set(sets))
         cpu = component_cpu(out / "logs")
     flight = s["wall_time_s"] - (s["startup_wall_time_s"] or 0.0)
     print(
@@ -80,10 +84,9 @@ def lockstep(keep: Path | None = None, sets: tuple[str, ...] = ()) -> None:
 def realtime(duration: float, sets: tuple[str, ...] = ()) -> None:
     period = 1.0 / load_params(overrides=sets).control.rate_hz
     with tempfile.TemporaryDirectory() as tmp:
-        options = [a for kv in sets for a in ("--set", kv)]
         s = awe_sitl(
             "--out", tmp, "--instance", str(find_free_instance()), "--realtime",
-            "--mission", "pumping", "--max-time", str(duration), *options,
+            "--mission", "pumping", "--max-time", str(duration), *_set(sets),
         )  # fmt: skip
         timing = read_log(Path(tmp) / "flight_timing.csv")
     dev = np.abs(np.asarray(timing["period_s"][1:]) - period) * 1e3
