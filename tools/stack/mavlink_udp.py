@@ -168,7 +168,7 @@ class MavlinkUdp:
         """Poll for a datagram for up to ``spin`` s (at most ``timeout``), yielding the CPU to
         whatever else may run between tries. A lockstep answer that comes within it costs no
         wake-up of a sleeping process: ~45 us of latency and ~15 us of CPU per hop here, ~400
-        hops per simulated second (docs/links.md, "Lockstep speed")."""
+        hops per simulated second (docs/links.md, "Lockstep waits poll before they sleep")."""
         end = time.perf_counter() + min(self.spin, timeout)
         while True:
             os.sched_yield()
