@@ -112,7 +112,10 @@ def run_sim(ctx: ComponentContext) -> None:
         _wait_for_flight_software(hil, st.startup_timeout)
         for out in (drive_out, truth_out, wind_out):
             out.wait_subscribed(st.startup_timeout)
-        ctx.log("all peers up, simulating" + (" in real time" if ctx.realtime else " in lockstep"))
+        mode = " in real time" if ctx.realtime else " in lockstep"
+        if hil.spin > 0.0:  # bench figures differ by ~1.35x with and without (docs/links.md)
+            mode += f" (HIL waits poll {hil.spin * 1e3:g} ms before they sleep)"
+        ctx.log("all peers up, simulating" + mode)
         timeout = st.startup_timeout  # the first replies may wait for the peers' imports
         wall0 = time.monotonic()
         gps_period = round(params.simulation.physics_rate / GPS_RATE)
