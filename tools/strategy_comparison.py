@@ -60,10 +60,11 @@ def _number(v: Any) -> float:
     return float(v) if isinstance(v, int | float) and not isinstance(v, bool) else math.nan
 
 
-def ranking(rows: Sequence[Row]) -> list[str]:
-    """The strategies by cycle efficiency, best first (those without a cycle left out)."""
-    flown = [r for r in rows if math.isfinite(r["cycle_efficiency"])]
-    return [r["strategy"] for r in sorted(flown, key=lambda r: -r["cycle_efficiency"])]
+def ranking(rows: Sequence[Row], key: str = "cycle_efficiency") -> list[str]:
+    """The strategies by ``key`` of their rows (cycle efficiency), best first (those without a
+    cycle left out)."""
+    flown = [r for r in rows if math.isfinite(r[key])]
+    return [r["strategy"] for r in sorted(flown, key=lambda r: -r[key])]
 
 
 def ranking_verdict(rows: Sequence[Row]) -> tuple[bool | None, str]:
@@ -85,9 +86,8 @@ def ranking_verdict(rows: Sequence[Row]) -> tuple[bool | None, str]:
 def net_ranking(rows: Sequence[Row]) -> str:
     """The strategies by net cycle power (winch less rotor shaft power), best first, as a
     sentence ('' when none has it)."""
-    flown = [r for r in rows if math.isfinite(r["net_mean_cycle_power_w"])]
-    flown.sort(key=lambda r: -r["net_mean_cycle_power_w"])
-    return " > ".join(f"{r['strategy']} {r['net_mean_cycle_power_w']:.0f} W" for r in flown)
+    net = {r["strategy"]: r["net_mean_cycle_power_w"] for r in rows}
+    return " > ".join(f"{s} {net[s]:.0f} W" for s in ranking(rows, "net_mean_cycle_power_w"))
 
 
 def comparison_markdown(rows: Sequence[Row], wind_speed: float) -> str:
