@@ -39,13 +39,17 @@ def py(code: str) -> list[str]:
     return [sys.executable, "-c", code]
 
 
-def alive(pid: int) -> bool:
-    """Whether ``pid`` is a running process (a zombie counts as gone)."""
+def alive(pid: int, start_time: int | None = None) -> bool:
+    """Whether ``pid`` is a running process (a zombie counts as gone); with ``start_time`` (clock
+    ticks after boot, /proc/PID/stat field 22), only if it is still that process: pids wrap at
+    kernel.pid_max (32768 here), and a busy test session can hand a dead one's pid on within
+    seconds."""
     try:
         stat = Path(f"/proc/{pid}/stat").read_text()
     except OSError:
         return False
-    return stat[stat.rindex(")") + 2] not in "ZX"
+    fields = stat[stat.rindex(")") + 2 :].split()
+    return fields[0] not in "ZX" and (start_time is None or int(fields[19]) == start_time)
 
 
 def wait_for(predicate: Callable[[], bool], timeout: float = 10.0) -> None:
@@ -307,12 +311,17 @@ def test_process_guard_kills_and_reports_leaks(tmp_path, workers):
     (tmp_path / "test_leak.py").write_text(
         textwrap.dedent(f"""
         import subprocess, time
+        def start_time(pid):
+            stat = open(f"/proc/{{pid}}/stat").read()
+            return stat[stat.rindex(")") + 2 :].split()[19]
         def test_leaks():
             child = subprocess.Popen(["sleep", "60"])
             orphan = subprocess.Popen(["sh", "-c", "setsid sleep 60 >/dev/null 2>&1 & echo $!"],
                                       stdout=subprocess.PIPE, text=True)
             pids = [child.pid, int(orphan.communicate()[0])]
-            open({str(pid_file)!r}, "w").write(" ".join(map(str, pids)))
+            open({str(pid_file)!r}, "w").write(
+                " ".join(f"{{pid}}:{{start_time(pid)}}" for pid in pids)
+            )
         """)
     )
     env = {**os.environ, "PYTHONPATH": str(Path(__file__).parent)}
@@ -325,8 +334,10 @@ def test_process_guard_kills_and_reports_leaks(tmp_path, workers):
         text=True,
         timeout=60,
     )
-    pids = [int(pid) for pid in pid_file.read_text().split()]
-    wait_for(lambda: not any(alive(pid) for pid in pids), timeout=2.0)
+    started = [tuple(map(int, entry.split(":"))) for entry in pid_file.read_text().split()]
+    pids = [pid for pid, _ in started]
+    # the same processes gone (a pid handed on to a new process meanwhile is not one of them)
+    wait_for(lambda: not any(alive(pid, start) for pid, start in started), timeout=2.0)
     assert run.returncode == pytest.ExitCode.TESTS_FAILED, run.stdout + run.stderr
     assert "2 process(es) left running by the tests, now killed" in run.stdout
     assert all(f"pid {pid} " in run.stdout for pid in pids)
