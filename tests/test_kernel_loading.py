@@ -9,6 +9,8 @@ import json
 import subprocess
 import sys
 
+import pytest
+
 #: In a fresh interpreter (this one may hold every kernel compiled already): the compiled
 #: signatures of every kernel in sim/ after load_kernels, then after one simulated second flown
 #: the way the simulator process flies (awe-sitl sim: HIL sample, drive state, truth, wind,
@@ -61,12 +63,16 @@ def test_after_load_kernels_the_simulation_compiles_nothing():
     assert untouched  # the warm-up flew a copy: the simulator still starts from its x0
 
 
-def test_the_ground_station_components_do_not_load_the_plants_kernels():
-    """The supervisor and the winch controller read the simulator's records through
-    sim/state_layout.py only: they start without importing numba (0.2 s of CPU each, while the
-    four processes start on the same cores), as they will beside a real drive."""
+@pytest.mark.parametrize("component", ["firmware", "supervisor", "winch"])
+def test_only_the_simulator_loads_the_plants_kernels(component):
+    """The flight software, the supervisor and the winch controller start without importing
+    numba (0.3 s of CPU each, while the four processes start on the same cores): the ground
+    station reads the simulator's records through sim/state_layout.py only, as it will beside a
+    real drive, and `awe-sitl COMPONENT` imports that component's module alone."""
     code = (
-        "import sys, tools.stack.supervisor_process, tools.stack.winch_process; "
+        "import sys; from tools.cli import component_body, make_mission; "
+        "from awe_core.params import load_params; "
+        f"component_body({component!r}); make_mission('pumping', load_params(), True, 900.0); "
         "print(sorted(m for m in sys.modules if m == 'numba' or m.startswith('numba.'))[:3])"
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)

@@ -6,7 +6,7 @@ import argparse
 import json
 import signal
 import sys
-from collections.abc import Sequence
+from collections.abc import Callable, Sequence
 from pathlib import Path
 
 from awe_core.params import ConfigError, Params, load_params, params_markdown, params_to_toml
@@ -292,7 +292,7 @@ def _cmd_keygen(args: argparse.Namespace, params: Params) -> int:
 
 def _cmd_run(args: argparse.Namespace, params: Params) -> int:
     # each path imports only what it flies: the stack's components start sooner when this
-    # process is not importing the whole in-process flight (numba, scipy) beside them
+    # process is not importing the whole in-process flight (numba) beside them
     from tools.run_folder import create_run_folder, write_json
 
     out = create_run_folder(args.out, args.mission, params)
@@ -356,19 +356,37 @@ def _cmd_up(args: argparse.Namespace, params: Params) -> int:
     return 1
 
 
+def component_body(name: str) -> Callable[..., None]:
+    """The run function of component ``name``, importing its module alone: the four processes
+    start on the same cores, and only the simulator needs numba (0.3 s of CPU)."""
+    if name == "sim":
+        from tools.stack.sim_process import run_sim
+
+        return run_sim
+    if name == "firmware":
+        from tools.stack.firmware_process import run_firmware
+
+        return run_firmware
+    if name == "supervisor":
+        from tools.stack.supervisor_process import run_supervisor
+
+        return run_supervisor
+    if name == "winch":
+        from tools.stack.winch_process import run_winch
+
+        return run_winch
+    raise ValueError(f"no component {name!r}")
+
+
 def _cmd_component(args: argparse.Namespace, params: Params) -> int:
     from tools.stack.component import ComponentContext, run_component
-    from tools.stack.firmware_process import run_firmware
-    from tools.stack.sim_process import run_sim
-    from tools.stack.supervisor_process import run_supervisor
-    from tools.stack.winch_process import run_winch
 
     out = args.out if args.out is not None else Path(".")
     ctx = ComponentContext.make(args.command, params, args.instance, out, args.realtime, args.speed)
+    body = component_body(args.command)
     if args.command == "supervisor":
         mission = make_mission(args.mission, params, True, args.max_time)
-        return run_component(ctx, lambda: run_supervisor(ctx, mission))
-    body = {"sim": run_sim, "firmware": run_firmware, "winch": run_winch}[args.command]
+        return run_component(ctx, lambda: body(ctx, mission))
     return run_component(ctx, lambda: body(ctx))
 
 
