@@ -1,16 +1,17 @@
 """Every controller gain, computed from the paper's pole table (table controllers_poles).
 
 First-order loops (x' = u on the design model, u = k e) get k = pole; the free-flight attitude is an
-LQR (continuous algebraic Riccati equation) on its design model. docs/control.md derives each one.
+LQR (continuous algebraic Riccati equation) on its design model, solved in closed form: the model
+is three decoupled second-order axes. docs/control.md derives each one.
 """
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass
 
 import numpy as np
 from numpy.typing import NDArray
-from scipy.linalg import solve_continuous_are
 
 from awe_core.params import Control
 
@@ -22,10 +23,27 @@ def first_order_gain(pole: float) -> float:
     return float(pole)
 
 
-def lqr(A: Array, B: Array, Q: Array, R: Array) -> Array:
-    """State-feedback gain K of u = -K x minimising the integral of x'Qx + u'Ru."""
-    P = solve_continuous_are(A, B, Q, R)
-    return np.linalg.solve(R, B.T @ P)
+def axis_riccati(
+    rate_pole: float, angle_weight: float, rate_weight: float, input_weight: float
+) -> Array:
+    """The stabilising solution P (2 x 2) of the continuous algebraic Riccati equation
+    A'P + PA - P B B'P / r + Q = 0 of one axis of the attitude design model, A = [[0, 1], [0, -p]],
+    B = [0, p]', Q = diag(q_e, q_r), R = r. In closed form (docs/control.md): with s = p^2 / r,
+    P = [[a, b], [b, c]], the (1,1) entry gives b = sqrt(q_e / s), the (2,2) entry the positive
+    root c of s c^2 + 2 p c - (2 b + q_r) = 0, and the (1,2) entry a = p b + s b c.
+    The Riccati solver is not needed at start-up (scipy.linalg: 0.14 s of CPU per process;
+    tests/test_gains.py checks this against it)."""
+    p, q_e, q_r, r = rate_pole, angle_weight, rate_weight, input_weight
+    if p <= 0.0 or q_e <= 0.0 or q_r < 0.0 or r <= 0.0:
+        raise ValueError(
+            f"LQR design needs a positive rate pole, angle and input weight and a rate weight"
+            f" >= 0; got p = {p}, q_e = {q_e}, q_r = {q_r}, r = {r}"
+        )
+    s = p * p / r
+    b = math.sqrt(q_e / s)
+    c = (math.sqrt(p * p + s * (2.0 * b + q_r)) - p) / s
+    a = p * b + s * b * c
+    return np.array([[a, b], [b, c]])
 
 
 def flight_attitude_design_model(rate_pole: float) -> tuple[Array, Array]:
@@ -39,12 +57,12 @@ def flight_attitude_design_model(rate_pole: float) -> tuple[Array, Array]:
 
 
 def flight_attitude_lqr(control: Control) -> Array:
-    """LQR gain (3 x 6) of the free-flight attitude loop; state order [e1, r1, e2, r2, e3, r3]."""
-    A, B = flight_attitude_design_model(control.pole_rates)
-    q = np.diag([control.lqr_angle_weight, control.lqr_rate_weight])
-    Q = np.kron(np.eye(3), q)
-    R = control.lqr_input_weight * np.eye(3)
-    return lqr(A, B, Q, R)
+    """LQR gain K (3 x 6) of the free-flight attitude loop, u = -K x; state order
+    [e1, r1, e2, r2, e3, r3]: per axis K = R^-1 B' P = (p / r) [b, c]."""
+    p, r = control.pole_rates, control.lqr_input_weight
+    P = axis_riccati(p, control.lqr_angle_weight, control.lqr_rate_weight, r)
+    k_axis = (p / r) * P[1]  # B' P picks P's second row, times p
+    return np.kron(np.eye(3), k_axis[np.newaxis, :])
 
 
 @dataclass(frozen=True)
