@@ -865,6 +865,13 @@ class Failsafe:
         "tractions go slack up to 5.7 s at 9 m/s)",
         gt=0,
     )
+    tether_pull_time: float = spec(
+        1.0,
+        "s",
+        "a phase that begins slack is watched for a break once the tether has pulled with "
+        "supervisor.taut_min_force this long without interruption (a snatch is no pull)",
+        ge=0,
+    )
 
 
 @dataclass(frozen=True)

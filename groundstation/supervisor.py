@@ -370,7 +370,8 @@ _WINCH: dict[Phase, WinchMode] = {
 
 #: Phases in which the tether must pull, so that a long slack there is a tether break
 #: (groundstation.tether_break). The transitions into traction begin slack and are watched only
-#: once the tether has pulled in them. REENTRY is not watched, even for the taut-tether
+#: once the tether has pulled in them; so is a TRACTION entered from a taut-tether REENTRY
+#: (Supervisor._starts_slack). REENTRY is not watched, even for the taut-tether
 #: strategies: their reentries go slack for 38 s (rotation) and 63 s (climb-descend) below 20 N
 #: in normal flights (docs/reliability.md).
 TAUT_TETHER_PHASES: frozenset[Phase] = frozenset(
@@ -667,6 +668,20 @@ class Supervisor:
             )
         return None
 
+    def _starts_slack(self) -> bool:
+        """The current phase may begin with a slack tether: the transitions into traction, and a
+        traction after a taut-tether reentry. That reentry hands over on the length and one
+        pull (TETHER_TAUT), and in climb-descend the pull was a snatch of a tether that went
+        slack again for 8 s at the start of traction, at 47 deg elevation and 18 m/s: a
+        tether break to the slack cue, though the traction went on to pull (docs/reliability.md)."""
+        if self._phase in SLACK_START_PHASES:
+            return True
+        return (
+            self._phase is Phase.TRACTION
+            and len(self._log) >= 2
+            and self._log[-2].phase is Phase.REENTRY
+        )
+
     def _watch_tether(self, inputs: SupervisorInputs, events: list[str]) -> None:
         """Feed the tether-break detector; an event at the update that detects a break."""
         was_broken = self.tether_broken
@@ -675,7 +690,7 @@ class Supervisor:
             inputs.t,
             phase,
             phase in TAUT_TETHER_PHASES,
-            phase in SLACK_START_PHASES,
+            self._starts_slack(),
             inputs.tether_force,
             inputs.tether_length,
             0.0 if phase in HOVER_PHASES else _norm(inputs.position),

@@ -6,9 +6,10 @@ Two cues, either one is a break:
 * **slack**: in a phase where the tether must pull, a force below ``failsafe.tether_break_force``
   [N] for ``failsafe.tether_break_time`` [s] without interruption. A tether that still holds the
   drone never stays that slack that long in normal flight (the margin is measured in
-  docs/reliability.md). Phases that begin with a slack tether (the transitions into traction)
-  are watched only once the tether has pulled in them, so that the wait for the first pull is
-  not taken for a break.
+  docs/reliability.md). Phases that begin with a slack tether (the transitions into traction,
+  and a traction after a taut-tether reentry) are watched only once the tether has pulled in
+  them for ``failsafe.tether_pull_time`` without interruption, so that the wait for the first
+  pull is not taken for a break, nor is a snatch of a still slack tether a pull.
 * **overstretch**, in every phase the caller watches (the supervisor leaves out the hover
   phases near the pad, where the low-force winch pays out behind the drone): the drone's centre
   of gravity farther from the ground station than an intact tether can reach,
@@ -49,6 +50,7 @@ class TetherBreakDetector:
         self.break_force = failsafe.tether_break_force  # N
         self.break_time = failsafe.tether_break_time  # s
         self.taut_force = taut_force
+        self.pull_time = failsafe.tether_pull_time  # s
         self.max_elongation = params.tether.max_elongation
         #: CG to attachment point [m]: the CG may be this much farther than the attachment point
         self.lever = math.sqrt(sum(c * c for c in params.drone.tether_attachment))
@@ -56,6 +58,7 @@ class TetherBreakDetector:
         self.cue: str | None = None  # "slack" or "overstretch" once broken
         self._phase: Hashable | None = None
         self._pulled = False
+        self._taut_since: float | None = None  # the pull that may make _pulled, since [s]
         self._low_since: float | None = None
         self._far_since: float | None = None
 
@@ -83,7 +86,8 @@ class TetherBreakDetector:
         ``tether_force`` [N] and ``tether_length`` [m]: the winch report; ``distance`` [m]: the
         drone's CG from the ground station. ``watched``: ``phase`` needs a taut tether (slack
         cue); ``starts_slack``: it begins slack, so it is watched only after the force has
-        reached ``taut_force`` in it. A phase change restarts the slack cue's watch.
+        stayed at or above ``taut_force`` in it for ``pull_time``. A phase change restarts the
+        slack cue's watch.
         """
         if self.broken:
             return True
@@ -103,9 +107,14 @@ class TetherBreakDetector:
         if phase != self._phase:
             self._phase = phase
             self._pulled = not starts_slack
+            self._taut_since = None
             self._low_since = None
-        if tether_force >= self.taut_force:
-            self._pulled = True
+        if tether_force < self.taut_force:
+            self._taut_since = None
+        elif not self._pulled:
+            if self._taut_since is None:
+                self._taut_since = t
+            self._pulled = t - self._taut_since >= self.pull_time - TIME_TOLERANCE
         if not (watched and self._pulled) or tether_force >= self.break_force:
             self._low_since = None
             return False

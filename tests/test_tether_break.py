@@ -24,6 +24,7 @@ BREAK_FORCE = PARAMS.failsafe.tether_break_force
 BREAK_TIME = PARAMS.failsafe.tether_break_time
 DT = 1.0 / PARAMS.supervisor.rate_hz
 TAUT_MIN_FORCE = PARAMS.supervisor.taut_min_force
+PULL_TIME = PARAMS.failsafe.tether_pull_time
 
 
 def detector() -> TetherBreakDetector:
@@ -61,12 +62,27 @@ def test_a_shorter_slack_or_a_force_at_the_threshold_is_no_break():
 def test_unwatched_phases_and_a_slack_start_are_no_break():
     d = detector()
     t = feed(d, 0.0, 3 * BREAK_TIME, 0.0, phase="REENTRY", watched=False)
-    # a transition starts slack: no break until it has pulled once
+    # a transition starts slack: no break until it has pulled for the pull time
     t = feed(d, t, 3 * BREAK_TIME, 0.0, phase="TRANSITION", starts_slack=True)
     assert not d.broken
-    t = feed(d, t, DT, TAUT_MIN_FORCE, phase="TRANSITION", starts_slack=True)
+    t = feed(d, t, PULL_TIME + DT, TAUT_MIN_FORCE, phase="TRANSITION", starts_slack=True)
     feed(d, t, BREAK_TIME + DT, 0.0, phase="TRANSITION", starts_slack=True)
     assert d.broken
+
+
+def test_a_snatch_of_a_slack_tether_is_no_pull():
+    """Pulls just shorter than the pull time, each followed by a long slack: no break; the
+    first pull that lasts the pull time arms the watch."""
+    d = detector()
+    kw = {"phase": "TRACTION", "starts_slack": True}
+    t = 0.0
+    for _ in range(3):
+        t = feed(d, t, PULL_TIME, 300.0, **kw)  # the last update is PULL_TIME - DT after the first
+        t = feed(d, t, 2 * BREAK_TIME, 0.0, **kw)
+    assert not d.broken and d.low_since is None
+    t = feed(d, t, PULL_TIME + DT, 300.0, **kw)
+    feed(d, t, BREAK_TIME + DT, 0.0, **kw)
+    assert d.broken and d.cue == "slack"
 
 
 def test_a_phase_change_restarts_the_timer():
@@ -227,12 +243,49 @@ def test_a_ground_tools_taut_force_reaches_the_break_watch_at_the_next_phase():
         sup.update(SupervisorInputs(t=1.0, **at))
         assert sup.phase is Phase.TRANSITION_TO_GENERATION
         t = 1.0
-        for k in range(round((1.0 + BREAK_TIME + 1.0) / DT)):
+        for k in range(round((2.0 * PULL_TIME + BREAK_TIME + 1.0) / DT)):
             t += DT
-            force = 80.0 if k * DT < 1.0 else 0.0  # a pull, then slack
+            force = 80.0 if k * DT < 2.0 * PULL_TIME else 0.0  # a pull, then slack
             sup.update(SupervisorInputs(t=t, **at | {"hovering": False, "tether_force": force}))
         broken[taut] = sup.tether_broken
     assert broken == {params.supervisor.taut_min_force: True, 120.0: False}
+
+
+@pytest.mark.parametrize("strategy", ["rotation", "climb-descend"])
+def test_a_traction_after_a_taut_reentry_is_watched_once_it_pulls(strategy):
+    """A taut-tether reentry hands over to traction on its length and one pull: in climb-descend
+    that pull was a snatch, and the tether went slack for 8 s, the traction then pulled again.
+    That traction starts slack for the watch: the snatch and the slack are no break; once it
+    has pulled for the pull time, the slack cue watches as in any traction."""
+    sup, t = in_traction(strategy)
+    end = TRACTION | {"tether_length": sup.params.supervisor.traction_end_length}
+    assert sup.update(SupervisorInputs(t=t, **end)).phase is Phase.REENTRY
+    back = TRACTION | {"tether_length": sup.params.supervisor.reentry_end_length}
+    t += DT
+    assert sup.update(SupervisorInputs(t=t, **back)).phase is Phase.TRACTION  # the snatch
+    slack = back | {"tether_force": 0.0}
+    for _ in range(round(2 * BREAK_TIME / DT)):
+        t += DT
+        sup.update(SupervisorInputs(t=t, **slack))
+    assert sup.phase is Phase.TRACTION and not sup.tether_broken
+    for _ in range(round(PULL_TIME / DT) + 1):
+        t += DT
+        sup.update(SupervisorInputs(t=t, **back))
+    outs = []
+    for _ in range(round(BREAK_TIME / DT) + 1):
+        t += DT
+        outs.append(sup.update(SupervisorInputs(t=t, **slack)))
+    assert sup.tether_broken and outs[-1].phase is not Phase.TRACTION
+    assert sum(o.phase is Phase.TRACTION for o in outs) == round(BREAK_TIME / DT)
+
+
+def test_the_first_traction_is_watched_from_its_start():
+    """Entered from the transition to generation, whose gate asked for a pull: a slack of the
+    break time in the traction is a break at once, no pull time first."""
+    sup, t = in_traction("rotation")
+    for k in range(round(BREAK_TIME / DT) + 1):
+        sup.update(SupervisorInputs(t=t + k * DT, **TRACTION | {"tether_force": 0.0}))
+    assert sup.tether_broken
 
 
 def test_the_free_flight_reentry_flies_slack_without_a_break():
