@@ -34,6 +34,7 @@ from awe_core.frames import tether_euler_from_frames, tether_frame
 from awe_core.params import Params
 from firmware_py.attitude import tether_body_rates, wrap_angle
 from firmware_py.gains import Gains
+from firmware_py.reference_rate import ReferenceRate
 from firmware_py.vehicle_state import VehicleState
 
 Array = NDArray[np.float64]
@@ -189,7 +190,10 @@ class TetheredController:
         self.planner: FigureEightPlanner | RotationPlanner = FigureEightPlanner(params)
         self.lead = 0.0  # last side-slip lead [rad] (telemetry)
         self.psi_ref = 0.0  # last heading reference psi_L [rad] (telemetry)
-        self._psi_ref_prev: float | None = None
+        # the heading reference's own rate, for the turn's feed-forward
+        self.heading_rate = ReferenceRate(
+            1.0 / params.control.rate_hz, 1.0 / gains.rates, self.max_turn_rate
+        )
 
     def tilt_reference(self, psi_l: float) -> tuple[float, float]:
         """(phi_L, theta_L) references [rad] of a body pitched nose-up by tethered.pitch_offset
@@ -242,7 +246,7 @@ class TetheredController:
             self._reset_planner(state)
 
     def reset(self, state: VehicleState) -> None:
-        self._psi_ref_prev = None
+        self.heading_rate.reset()
         self._reset_planner(state)
 
     def _reset_planner(self, state: VehicleState) -> None:
@@ -284,13 +288,10 @@ class TetheredController:
         lead = self.sideslip_for(err, nu, elevation, airspeed, math.hypot(vx, vy, vz))
         psi_ref = math.pi / 2 - (nu_air + lead)
         self.lead, self.psi_ref = lead, psi_ref
-        # heading rate: the reference's own rate (finite difference over one step) plus the
-        # pole-5 correction, so that a turning reference is tracked without a lag of rate / k
-        dt = 1.0 / self.params.control.rate_hz
-        ff = 0.0 if self._psi_ref_prev is None else wrap_angle(psi_ref - self._psi_ref_prev) / dt
-        self._psi_ref_prev = psi_ref
-        ff = max(-self.max_turn_rate, min(self.max_turn_rate, ff))
-        turn = ff + k * wrap_angle(psi_ref - psi_l)
+        # heading rate: the reference's own rate (ReferenceRate: its difference over one step,
+        # limited and low-passed at the rate pole) plus the pole-5 correction, so that a turning
+        # reference is tracked without a lag of rate / k
+        turn = self.heading_rate.update(psi_ref) + k * wrap_angle(psi_ref - psi_l)
         turn = max(-self.max_turn_rate, min(self.max_turn_rate, turn))
         phi_ref, theta_ref = self.tilt_reference(psi_l)
         euler_rates = (-k * (phi_l - phi_ref), -k * (theta_l - theta_ref), turn)
