@@ -153,7 +153,7 @@ class ClosedLoop:
             else:
                 self.drive_failsafe.check(sim.t, controller_gone=True)
                 sim.apply_torque(self.drive_failsafe.torque(drive))
-        if self.logs and k % s.log == 0:
+        if self.logs and (k % s.log == 0 or done):  # and the instant it ended: its last state
             self.logs[0].write(sim.log_row())
             self.logs[1].write(self.flight.log_row())
         if done:
