@@ -137,6 +137,11 @@ class TransitionController:
 
         # altitude hold: vertical thrust component plus the observed aerodynamic force
         w_ref = self.descent + g.hover_altitude * (self.altitude - state.position[2])
+        if self.back:
+            # at most the hover cascade's descent rate: lifted above the reference by the
+            # pitch-up, the loop asked for 20 m/s of descent and held the thrust at its floor
+            # while the stalled wing let the drone fall at 7 m/s (climb-descend landing)
+            w_ref = max(w_ref, -self.params.control.max_descent_rate)
         self.altitude += self.descent * dt
         a_z = g.thrust * (w_ref - state.velocity[2])
         vertical = max(nose[2], 0.2)

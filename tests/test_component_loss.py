@@ -19,6 +19,7 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from firmware_py.flight_software import LANDING_SLOW_HEIGHT, LANDING_SPEED, TOUCHDOWN_TIME
 from firmware_py.modes import FlightMode
 from tests.conftest import make_params
 from tools.closed_loop import run_in_process
@@ -40,9 +41,11 @@ TRACTION_START = 41.64  # s, in the reference flight of MISSION
 KILL_WINCH = 45.0  # s: 3.4 s into traction
 LOCKSTEP_END = 49.0  # s: the lockstep run's --max-time, 4 s after the abort
 #: Bounds stated for the landings (simulated s after the kill); measured in
-#: docs/reliability.md: winch 112 s, supervisor 41 s.
+#: docs/reliability.md: winch 73 s, supervisor 24.5 s (killed in the take-off).
 WINCH_LANDING_BOUND = 150.0
 SUPERVISOR_LANDING_BOUND = 60.0
+#: The transition to hover out of taut-tether flight takes at most this [s] (3.8-5.4 s measured).
+TRANSITION_BOUND = 10.0
 #: The transition to hover out of traction: largest climb above its start [m] and fastest
 #: descent [m/s] (measured 20 m and 14.7-15.8 m/s).
 ZOOM_BOUND = 30.0
@@ -168,9 +171,17 @@ def test_supervisor_killed_in_traction_the_vehicle_holds_transitions_and_lands(t
     ]
     assert times[0] == pytest.approx(45.0, abs=0.01)
     assert times[1] == pytest.approx(45.0 + delay, abs=0.01)
-    assert times[3] - 45.0 < SUPERVISOR_LANDING_BOUND
     log = {k: np.asarray(v) for k, v in read_log(tmp_path / "log.csv").items()}
     params = make_params(*MISSION)
+    # landed within the hold, the transition, and a descent from the highest point at the
+    # landing's rates (control.max_descent_rate, then LANDING_SPEED below LANDING_SLOW_HEIGHT);
+    # the transition no longer dives at 15 m/s to get there sooner (docs/reliability.md)
+    after = log["t"] >= 45.0 + delay
+    height = log["z"][after].max() - params.ground.gear_height
+    descent = (height - LANDING_SLOW_HEIGHT) / params.control.max_descent_rate
+    descent += LANDING_SLOW_HEIGHT / LANDING_SPEED + TOUCHDOWN_TIME
+    assert times[3] - 45.0 < delay + TRANSITION_BOUND + descent + 2.0
+    assert times[2] - times[1] < TRANSITION_BOUND
     assert log["tether_force"].max() <= params.tether.breaking_force
     assert log["landed"][-1] == 1.0  # and disarmed: the rotors stopped
     assert all(log[f"rotor{i}_cmd_rpm"][-1] == 0.0 for i in range(1, 5))
