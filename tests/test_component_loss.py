@@ -130,7 +130,7 @@ def test_winch_killed_in_lockstep_the_drive_and_the_supervisor_carry_on(
     assert summary["components_exit"]["winch"] == -9
     assert phase_at(summary, KILL_WINCH) == "TRACTION"
     assert summary["abort_reason"] == "winch controller lost"
-    assert summary["failure"] == f"not landed after {LOCKSTEP_END:.0f} s"  # cut short on purpose
+    assert summary["failure"].startswith(f"not landed after {LOCKSTEP_END:.0f} s (")  # cut short
     logs = out / "logs"
     assert f"fault: killed (SIGKILL) at t = {KILL_WINCH:.3f} s" in (logs / "winch.log").read_text()
     assert (

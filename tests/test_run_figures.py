@@ -27,7 +27,9 @@ def test_plot_redraws_the_runs_figures(tmp_path):
     proc = cli(
         "run", "--in-process", "--max-time", "14", "--out", str(run), "--json", "--quiet", *sets
     )
-    assert proc.returncode == 0, proc.stderr
+    # cut short on purpose: the mission did not complete (exit 1), its folder is whole
+    assert proc.returncode == 1, proc.stderr
+    assert "awe-sitl: the mission did not complete: not landed after 14 s (" in proc.stderr
     drawn = {p.name for p in run.glob("*.png")}
     assert drawn == EXPECTED
     # the run was scored from its log: scores.json and the summary agree

@@ -89,8 +89,9 @@ def test_lockstep_flies_the_in_process_flight(tmp_path):
     proc = subprocess.run(
         run_args(out, instance, MAX_TIME, *OVERRIDES), capture_output=True, text=True, timeout=300
     )
-    # the mission ends by its time limit (traction is not yet sustained): exit 0, a summary
-    assert proc.returncode == 0, proc.stderr
+    # the mission ends by its time limit: a summary, and exit 1 (the mission did not complete)
+    assert proc.returncode == 1, proc.stderr
+    assert "the mission did not complete: not landed after" in proc.stderr
     got = json.loads(proc.stdout)
     assert got["transport"] == "lockstep" and ref["transport"] == "in-process"
     names = [p["name"] for p in got["phases"]]
@@ -198,7 +199,8 @@ def test_two_instances_run_side_by_side(tmp_path):
     try:
         for p in procs.values():
             _, err = p.communicate(timeout=300)
-            assert p.returncode == 0, err
+            assert p.returncode == 1, err  # cut short by --max-time: the mission did not complete
+            assert "did not complete: not landed after 20 s" in err
         for k, (_, sets) in runs.items():
             ref_dir = tmp_path / f"{k}-in-process"
             in_process_reference(ref_dir, 20.0, *sets)

@@ -174,7 +174,7 @@ def test_a_worker_killed_mid_sweep_loses_and_duplicates_no_row(tmp_path):
     # every row is a whole flight: the mission reached its time limit
     for r in rows:
         assert r["duration_s"] == pytest.approx(12.0, abs=0.06), r
-        assert r["failure"] == "not landed after 12 s"
+        assert r["failure"].startswith("not landed after 12 s (HOVER_TO_START, waiting for "), r
     # and the run that died with its worker is the same flight as without Dask
     again = [fly_one(r, params, str(tmp_path / "again"), "pumping", 12.0) for r in runs]
     assert json.dumps(again) == json.dumps(rows)  # NaN-aware: NaN != NaN, "NaN" == "NaN"

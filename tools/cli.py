@@ -329,6 +329,11 @@ def _cmd_run(args: argparse.Namespace, params: Params) -> int:
         print(json.dumps(json.loads((out / "summary.json").read_text())))
     elif progress:
         print(summary_table(json.loads((out / "summary.json").read_text())), file=sys.stderr)
+    if status == 0 and summary.get("completed") is False:
+        # scripted mission tests and CI jobs read the exit status: a mission that crashed or
+        # was given up is a failed run (its folder and summary are written all the same)
+        print(f"awe-sitl: the mission did not complete: {summary.get('failure')}", file=sys.stderr)
+        status = 1
     return status
 
 

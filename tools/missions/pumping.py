@@ -44,6 +44,13 @@ FIGURE_EIGHT, ROTATION = 0.0, 1.0
 BOOKED = ("TRACTION", "REENTRY", "TRANSITION_TO_TRACTION")
 
 
+def _waiting_for(out: SupervisorOutput) -> str:
+    """Where a mission given up stood: ``" (HOVER_TO_START, waiting for AT_START_POINT)"``."""
+    if not int(out.missing):
+        return f" ({out.phase.name})"
+    return f" ({out.phase.name}, waiting for {gate_names(out.missing)})"
+
+
 def loyd_bound(
     air_density: float,
     wing_surface: float,
@@ -271,7 +278,7 @@ class PumpingMission:
         if out.phase == Phase.LANDED or self.failure is not None:
             self.done = True
         elif inputs.t >= self.max_time:
-            self.failure = f"not landed after {self.max_time:.0f} s"
+            self.failure = f"not landed after {self.max_time:.0f} s" + _waiting_for(out)
             self.done = True
         winch = forward_drone_state(inputs.drone.time_usec, out.winch_mode, inputs.drone)
         events = operator_events
