@@ -38,7 +38,7 @@ from sim.state_layout import (  # noqa: F401 (re-exported: the plant's users fin
 )
 from sim.tether import equivalent_drag_coefficient, tether_tension
 from sim.vec import add, cross, dot, quat_dcm, scale, to_body, to_frame
-from sim.winch import applied_torque, drum_acceleration
+from sim.winch import applied_torque, drum_acceleration, end_stop_torque
 from sim.wind import gust_speed, turbulence_modes, wind_velocity
 
 Array = NDArray[np.float64]
@@ -104,6 +104,7 @@ class PlantConstants(NamedTuple):
     gust_start: float
     gust_duration: float
     tether_break_time: float
+    max_length: float  # tether on the drum [m]: the drum stops paying out there
 
 
 def plant_constants(params: Params, tables: AeroTables) -> PlantConstants:
@@ -182,6 +183,7 @@ def plant_constants(params: Params, tables: AeroTables) -> PlantConstants:
         gust_start=params.faults.gust_start,
         gust_duration=params.faults.gust_duration,
         tether_break_time=params.faults.tether_break_time,
+        max_length=t.max_length,
     )
 
 
@@ -269,6 +271,7 @@ def unpack_constants(s: Array, cL: Array, cD: Array, cS: Array, modes: Array) ->
         s[113],
         s[114],  # gust amplitude, start, duration
         s[115],  # tether break time
+        s[116],  # max tether length
     )
 
 
@@ -497,9 +500,10 @@ def derivative(x: Array, u: Array, t: float, C: PlantConstants, dx: Array, diag:
 
     # winch drum
     torque = applied_torque(u[7], drum_speed, C.max_torque, C.max_power)
+    stop = end_stop_torque(length - C.max_length, drum_speed, C.drum_radius, C.drum_inertia)
     dx[DRUM_ANGLE] = drum_speed
     dx[DRUM_SPEED] = drum_acceleration(
-        tension, torque, drum_speed, C.drum_radius, C.drum_inertia, C.drum_friction
+        tension, torque + stop, drum_speed, C.drum_radius, C.drum_inertia, C.drum_friction
     )
     dx[WINCH_ENERGY] = torque * drum_speed
 

@@ -9,6 +9,7 @@ import pytest
 
 from awe_core.frames import quat_to_dcm
 from sim.plant import (
+    DRUM_ANGLE,
     DRUM_SPEED,
     N_INPUT,
     POS,
@@ -21,6 +22,7 @@ from sim.plant import (
     Plant,
     initial_state,
 )
+from sim.winch import END_STOP_FREQUENCY
 from tests.conftest import make_params
 
 G = 9.81
@@ -116,6 +118,29 @@ def test_unloaded_winch_spins_down_with_time_constant_j_over_beta():
     fitted = -1.0 / np.polyfit(times, np.log(speeds), 1)[0]
     assert abs(fitted - tau) / tau < 0.005
     assert abs(speeds[19] - 10.0 * math.exp(-1.0)) < 0.005 * 10.0 * math.exp(-1.0)
+
+
+def test_the_drum_stops_paying_out_at_the_end_of_its_tether():
+    """The tether's end is on the drum core: a drum spinning out freely stops there, as a
+    critically damped stop (peak overrun at most v / (omega e)), and comes to rest at the end."""
+    params = make_params("wind.speed=0", "aero.enabled=false")
+    plant = Plant(params)
+    r, end = params.winch.radius, params.tether.max_length
+    x = initial_state(params, tether_length=end - 1.0)  # on the pad: slack
+    speed = 20.0  # rad/s: 3.2 m/s of payout, 1 m before the end
+    x[DRUM_SPEED] = speed
+    u = np.zeros(N_INPUT)
+    lengths, speeds = [], []
+    for k in range(2000):  # 2 s at 1 kHz
+        x = plant.step(x, u, k * plant.dt, 1)
+        lengths.append(params.tether.initial_length + r * x[DRUM_ANGLE])
+        speeds.append(x[DRUM_SPEED])
+    lengths = np.array(lengths)
+    assert lengths[250] > end - 0.5  # it did run into the end (0.31 s at 3.2 m/s)
+    assert lengths.max() - end <= speed * r / (END_STOP_FREQUENCY * math.e)
+    assert lengths.max() > end  # and the stop, not the friction, ended the payout
+    assert abs(lengths[-1] - end) < 1e-3 and abs(speeds[-1]) < 1e-3
+    assert lengths[-1] <= lengths.max()  # no rebound past where it stopped
 
 
 def test_motor_lag_reaches_63_percent_after_one_time_constant(bare_params):
