@@ -521,7 +521,11 @@ class Supervisor:
         1.13, "rad", "climb-descend reentry: elevation of the figure's targets", gt=0, lt=1.5
     )
     climb_descend_azimuth: float = spec(
-        1.2, "rad", "climb-descend reentry: azimuth of the figure's side targets (+-)", gt=0
+        1.5,
+        "rad",
+        "climb-descend reentry: azimuth of the figure's side targets (+-); past it the target "
+        "switches side whatever the elevation, so it leaves the climb room to pass 60 deg",
+        gt=0,
     )
     climb_descend_switch_azimuth: float = spec(
         0.8, "rad", "climb-descend reentry: the target switches side past this azimuth", gt=0

@@ -105,18 +105,19 @@ class HoverController:
         m = self.mass
         fx, fy = m * (ax - dx), m * (ay - dy)
         fz = max(m * (az - dz + self.g), 0.1 * m * self.g)
+        # The attitude follows the direction of the force with its vertical part at least what
+        # holds the altitude (and half the weight): while braking a climb the thrust is small,
+        # and its direction would otherwise swing with the vertical demand (tilt references
+        # jumping between the limits, and in a strong wind the lean against it lost).
+        fz_dir = max(fz, m * (self.g - dz), 0.5 * m * self.g)
         horizontal = math.hypot(fx, fy)
-        limit = fz * math.tan(self.max_tilt)
+        limit = fz_dir * math.tan(self.max_tilt)
         if horizontal > limit:
             fx *= limit / horizontal
             fy *= limit / horizontal
         zx, zy, zz = state.H[2].tolist()
         thrust = max(fx * zx + fy * zy + fz * zz, 0.0)
 
-        # The attitude follows the direction of the force with its vertical part at least half the
-        # weight: while braking a climb the thrust is small, and its direction would otherwise be
-        # set by small horizontal demands (tilt references jumping between the limits).
-        fz_dir = max(fz, 0.5 * m * self.g)
         norm = math.sqrt(fx * fx + fy * fy + fz_dir * fz_dir)
         psi_ref = sp.yaw
         c, s = math.cos(psi_ref), math.sin(psi_ref)

@@ -370,15 +370,14 @@ _WINCH: dict[Phase, WinchMode] = {
 
 #: Phases in which the tether must pull, so that a long slack there is a tether break
 #: (groundstation.tether_break). The transitions into traction begin slack and are watched only
-#: once the tether has pulled in them; so is a TRACTION entered from a taut-tether REENTRY
-#: (Supervisor._starts_slack). REENTRY is not watched, even for the taut-tether
-#: strategies: their reentries go slack for 38 s (rotation) and 63 s (climb-descend) below 20 N
-#: in normal flights (docs/reliability.md).
+#: once the tether has pulled in them; so is every TRACTION (Supervisor._starts_slack). REENTRY
+#: is not watched, even for the taut-tether strategies: their reentries go slack for 38 s
+#: (rotation) and 63 s (climb-descend) below 20 N in normal flights (docs/reliability.md).
 TAUT_TETHER_PHASES: frozenset[Phase] = frozenset(
     {Phase.TRANSITION_TO_GENERATION, Phase.TRACTION, Phase.TRANSITION_TO_TRACTION}
 )
 SLACK_START_PHASES: frozenset[Phase] = frozenset(
-    {Phase.TRANSITION_TO_GENERATION, Phase.TRANSITION_TO_TRACTION}
+    {Phase.TRANSITION_TO_GENERATION, Phase.TRANSITION_TO_TRACTION, Phase.TRACTION}
 )
 #: Phases near the pad, in hover, where the overstretch cue does not watch: the low-force winch
 #: pays out behind the drone there, so a break cannot show, and a winch report older than the
@@ -669,18 +668,13 @@ class Supervisor:
         return None
 
     def _starts_slack(self) -> bool:
-        """The current phase may begin with a slack tether: the transitions into traction, and a
-        traction after a taut-tether reentry. That reentry hands over on the length and one
-        pull (TETHER_TAUT), and in climb-descend the pull was a snatch of a tether that went
-        slack again for 8 s at the start of traction, at 47 deg elevation and 18 m/s: a
-        tether break to the slack cue, though the traction went on to pull (docs/reliability.md)."""
-        if self._phase in SLACK_START_PHASES:
-            return True
-        return (
-            self._phase is Phase.TRACTION
-            and len(self._log) >= 2
-            and self._log[-2].phase is Phase.REENTRY
-        )
+        """The current phase may begin with a slack tether: the transitions into traction, and
+        every traction. Each is handed over on one pull (TETHER_TAUT), which can be a snatch of a
+        tether that then goes slack for 8 s: climb-descend at 7 m/s (after a taut-tether
+        reentry) and free-flight at 10 m/s (after TRANSITION_TO_TRACTION). That was a tether break
+        to the slack cue, though the traction went on to pull (docs/supervisor.md). The
+        overstretch cue still watches from the first instant."""
+        return self._phase in SLACK_START_PHASES
 
     def _watch_tether(self, inputs: SupervisorInputs, events: list[str]) -> None:
         """Feed the tether-break detector; an event at the update that detects a break."""

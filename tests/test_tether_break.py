@@ -157,13 +157,21 @@ def in_traction(strategy: str = "free-flight") -> tuple[Supervisor, float]:
     return sup, t
 
 
+def pulling(sup: Supervisor, t: float, fields: dict | None = None) -> float:
+    """Feed a pulling traction for the pull time, after which the slack cue watches; returns the
+    next time [s]."""
+    for _ in range(round(PULL_TIME / DT) + 1):
+        out = sup.update(SupervisorInputs(t=t, **(TRACTION if fields is None else fields)))
+        t += DT
+    assert out.phase is Phase.TRACTION and out.winch_mode is WinchMode.GENERATION
+    return t
+
+
 @pytest.mark.parametrize("strategy", ["free-flight", "rotation"])
 def test_the_supervisor_aborts_with_tether_break_and_brakes_the_winch(strategy):
     sup, t = in_traction(strategy)
-    out = sup.update(SupervisorInputs(t=t, **TRACTION))
-    assert out.phase is Phase.TRACTION and out.winch_mode is WinchMode.GENERATION
+    t0 = pulling(sup, t)
     broken = TRACTION | {"tether_force": 0.0}
-    t0 = t + DT
     steps = round((BREAK_TIME + 1) / DT)
     outs = [sup.update(SupervisorInputs(t=t0 + k * DT, **broken)) for k in range(steps)]
     first = next(i for i, o in enumerate(outs) if o.phase is not Phase.TRACTION)
@@ -185,6 +193,7 @@ def test_the_supervisor_aborts_with_tether_break_and_brakes_the_winch(strategy):
 
 def test_a_break_near_the_ground_goes_straight_to_the_transition_to_hover():
     sup, t = in_traction()
+    t = pulling(sup, t, TRACTION | {"position": (60.0, 0.0, 40.0)})
     low = TRACTION | {"position": (60.0, 0.0, 40.0), "tether_force": 0.0}
     for k in range(round(BREAK_TIME / DT) + 1):
         out = sup.update(SupervisorInputs(t=t + k * DT, **low))
@@ -279,12 +288,20 @@ def test_a_traction_after_a_taut_reentry_is_watched_once_it_pulls(strategy):
     assert sum(o.phase is Phase.TRACTION for o in outs) == round(BREAK_TIME / DT)
 
 
-def test_the_first_traction_is_watched_from_its_start():
-    """Entered from the transition to generation, whose gate asked for a pull: a slack of the
-    break time in the traction is a break at once, no pull time first."""
+def test_the_first_traction_is_watched_once_it_pulls():
+    """Entered from the transition to generation on one pull, which can be a snatch (free flight
+    at 10 m/s: 234 N, then 8 s slack while the traction climbed on): a slack from its start is no
+    break; once the tether has pulled for the pull time, a slack of the break time is."""
     sup, t = in_traction("rotation")
-    for k in range(round(BREAK_TIME / DT) + 1):
-        sup.update(SupervisorInputs(t=t + k * DT, **TRACTION | {"tether_force": 0.0}))
+    slack = TRACTION | {"tether_force": 0.0}
+    for _ in range(round(2 * BREAK_TIME / DT)):
+        sup.update(SupervisorInputs(t=t, **slack))
+        t += DT
+    assert sup.phase is Phase.TRACTION and not sup.tether_broken
+    t = pulling(sup, t)
+    for _ in range(round(BREAK_TIME / DT) + 1):
+        sup.update(SupervisorInputs(t=t, **slack))
+        t += DT
     assert sup.tether_broken
 
 
