@@ -108,10 +108,12 @@ class HoverController:
         # The attitude follows the direction of the force with its vertical part at least what
         # holds the altitude (and half the weight): while braking a climb the thrust is small,
         # and its direction would otherwise swing with the vertical demand (tilt references
-        # jumping between the limits, and in a strong wind the lean against it lost).
+        # jumping between the limits, and in a strong wind the lean against it lost). The tilt
+        # limit stays on f_z: on f_d,z, a hover taking over from fast flight delivered its whole
+        # braking force through the tilt and climbed 94 m (docs/control.md).
         fz_dir = max(fz, m * (self.g - dz), 0.5 * m * self.g)
         horizontal = math.hypot(fx, fy)
-        limit = fz_dir * math.tan(self.max_tilt)
+        limit = fz * math.tan(self.max_tilt)
         if horizontal > limit:
             fx *= limit / horizontal
             fy *= limit / horizontal

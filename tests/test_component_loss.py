@@ -92,8 +92,12 @@ def test_winch_killed_in_traction_the_drone_lands_and_the_tether_holds(winch_kil
     assert summary["faults"] == [f"winch killed (injected fault) at t = {KILL_WINCH:g} s"]
     assert summary["incomplete"] is True
     names = [p["name"] for p in summary["phases"]]
-    # the abort path from traction, no further traction or reentry
-    assert names[names.index("TRACTION") + 1 :] == [
+    log = {k: np.asarray(v) for k, v in read_log(out / "log.csv").items()}
+    # the abort path from traction, no further traction or reentry: the landing glide first when
+    # the drone is above the glide's end at the abort (supervisor.abort_target)
+    glide_end = params.supervisor.landing_glide_altitude + params.supervisor.glide_end_margin
+    high = bool(log["z"][np.searchsorted(log["t"], KILL_WINCH)] > glide_end)
+    assert names[names.index("TRACTION") + 1 :] == ["LANDING_GLIDE"] * high + [
         "TRANSITION_TO_HOVER",
         "HOVER_TO_PAD",
         "LANDING",
@@ -101,7 +105,6 @@ def test_winch_killed_in_traction_the_drone_lands_and_the_tether_holds(winch_kil
     ]
     assert summary["landed"] and summary["touchdown_distance_m"] < 1.0
     assert summary["duration_s"] - KILL_WINCH < WINCH_LANDING_BOUND
-    log = {k: np.asarray(v) for k, v in read_log(out / "log.csv").items()}
     assert log["tether_force"].max() <= params.tether.breaking_force
     assert summary["max_tether_force_n"] <= params.tether.breaking_force
     # on the pad at the end: landed, and disarmed (rotors stopped) at the mission's last instant
