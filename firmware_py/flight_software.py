@@ -36,6 +36,11 @@ LANDING_SLOW_HEIGHT = 4.0
 TOUCHDOWN_HEIGHT = 0.08
 TOUCHDOWN_SPEED = 0.15
 TOUCHDOWN_TIME = 0.5
+#: Ground contact in LAND: the rotors spool down once the lowest corner is this close to the pad
+#: [m], four flight-software steps at the descent speed. At TOUCHDOWN_HEIGHT (8 cm) a level drone
+#: fell the last centimetres at half its weight and touched down at 0.5-0.8 m/s in light wind; a
+#: tilted one touched before the spool-down.
+CONTACT_HEIGHT = 0.005
 
 
 @dataclass(slots=True)
@@ -107,6 +112,8 @@ class FlightSoftware:
         self.setpoint = HoverSetpoint()
         self.flight_setpoint = FlightSetpoint(altitude=30.0, airspeed=c.flight_speed)
         self.pad = np.array([0.0, 0.0, params.ground.gear_height])
+        ground = params.ground  # the contact box: the airframe's corners, the lower four its feet
+        self._gear = (ground.gear_half_x, ground.gear_half_y, ground.gear_height)
         self.landed = True
         self.delivered_thrust = 0.0
         self._touchdown_timer = 0.0
@@ -281,7 +288,7 @@ class FlightSoftware:
             if self.landed:
                 self.disarm()
                 return self.step(state)
-            if state.position[2] < self.pad[2] + TOUCHDOWN_HEIGHT:
+            if self._height_above_rest(state) < CONTACT_HEIGHT:
                 # ground contact: stop fighting the pad's reaction, spool down until landed
                 thrust = 0.5 * self.params.drone.mass * self.params.environment.gravity
                 return self._output(state, thrust, np.zeros(3), np.zeros(3), ground=True)
@@ -373,6 +380,15 @@ class FlightSoftware:
         tm.moment_scale = scale
         tm.landed = self.landed
         return tm
+
+    def _height_above_rest(self, state: VehicleState) -> float:
+        """Height [m] of the centre of gravity above where it would rest at the current attitude,
+        on the lowest corner of the contact box: 0 at the first contact, level or tilted (it
+        lands tilted into a strong wind)."""
+        H = state.H  # rows: body axes in F
+        gx, gy, gz = self._gear
+        rest = gx * abs(H[0, 2]) + gy * abs(H[1, 2]) + gz * abs(H[2, 2])
+        return float(state.position[2]) - (self.pad[2] - gz) - rest
 
     def _update_landed(self, state: VehicleState, dt: float) -> None:
         near = state.position[2] < self.pad[2] + TOUCHDOWN_HEIGHT
