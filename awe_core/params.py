@@ -470,7 +470,13 @@ class Supervisor:
     )
     cycles: int = spec(2, "-", "pumping cycles before landing", ge=1, le=1000)
     cut_in_wind: float = spec(4.0, "m/s", "take-off only at or above this wind speed", ge=0)
-    cut_out_wind: float = spec(14.0, "m/s", "land when the wind exceeds this", gt=0)
+    cut_out_wind: float = spec(
+        11.0,
+        "m/s",
+        "take-off only at or below this wind, land when it exceeds this; the highest wind at which "
+        "every strategy completes with 20 m of clearance (docs/workbench.md)",
+        gt=0,
+    )
     takeoff_altitude: float = spec(30.0, "m", "hover altitude after take-off", gt=0)
     start_distance: float = spec(
         280.0, "m", "distance from the ground station of the generation start point", gt=0

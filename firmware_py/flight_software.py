@@ -41,6 +41,10 @@ TOUCHDOWN_TIME = 0.5
 #: fell the last centimetres at half its weight and touched down at 0.5-0.8 m/s in light wind; a
 #: tilted one touched before the spool-down.
 CONTACT_HEIGHT = 0.005
+#: From ground contact the collective thrust ramps from half the weight to zero over this [s]:
+#: the whole weight on the feet, for the friction that holds the drone on the pad in a strong
+#: wind (with half of it, at 12 m/s the drone slid downwind at 1.8 m/s and never landed).
+SPOOL_DOWN_TIME = 1.0
 
 
 @dataclass(slots=True)
@@ -117,6 +121,7 @@ class FlightSoftware:
         self.landed = True
         self.delivered_thrust = 0.0
         self._touchdown_timer = 0.0
+        self._contact_time = 0.0
         self.telemetry = Telemetry()
         self._pending: _Tuning | None = None  # a retune waiting for the next mode entry
 
@@ -201,6 +206,7 @@ class FlightSoftware:
         target = state.position if position is None else np.asarray(position, dtype=float)
         self._mode_entry()
         self.mode = FlightMode.LAND
+        self._contact_time = 0.0  # s on the ground in this landing
         self.setpoint = HoverSetpoint(
             position=np.array([target[0], target[1], state.position[2]]), yaw=self.setpoint.yaw
         )
@@ -288,9 +294,11 @@ class FlightSoftware:
             if self.landed:
                 self.disarm()
                 return self.step(state)
-            if self._height_above_rest(state) < CONTACT_HEIGHT:
+            if self._contact_time > 0.0 or self._height_above_rest(state) < CONTACT_HEIGHT:
                 # ground contact: stop fighting the pad's reaction, spool down until landed
-                thrust = 0.5 * self.params.drone.mass * self.params.environment.gravity
+                self._contact_time += self.dt
+                share = 0.5 * max(0.0, 1.0 - self._contact_time / SPOOL_DOWN_TIME)
+                thrust = share * self.params.drone.mass * self.params.environment.gravity
                 return self._output(state, thrust, np.zeros(3), np.zeros(3), ground=True)
 
         if self.mode in (FlightMode.HOVER, FlightMode.LAND):

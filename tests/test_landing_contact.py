@@ -19,12 +19,10 @@ from tools.closed_loop import ClosedLoop
 COL = {name: i for i, name in enumerate(PLANT_COLUMNS)}
 
 
-@pytest.mark.parametrize("wind", [0.0, 4.0])
-def test_a_level_landing_touches_down_at_the_descent_speed(wind):
-    """Level in still air and light wind (at 4 m/s the pumping missions touched down at
-    0.6-0.7 m/s when the spool-down began 8 cm above the pad: a fall at half the weight)."""
+def landing(wind: float, height: float = 3.0) -> tuple[ClosedLoop, tuple[float, float] | None]:
+    """Hover ``height`` [m] above the pad in ``wind`` [m/s], land; (the loop at the end or after
+    40 s, (sink, drift) [m/s] at the first ground contact)."""
     params = make_params(f"wind.speed={wind}")
-    height = 3.0
     x0 = initial_state(
         params,
         position=(0.0, 0.0, height),
@@ -44,6 +42,15 @@ def test_a_level_landing_touches_down_at_the_descent_speed(wind):
         row = loop.sim.log_row()
         if contact is None and row[COL["ground_normal"]] > 0.0:
             contact = (-row[COL["vz"]], math.hypot(row[COL["vx"]], row[COL["vy"]]))
+    return loop, contact
+
+
+@pytest.mark.parametrize("wind", [0.0, 4.0])
+def test_a_level_landing_touches_down_at_the_descent_speed(wind):
+    """Level in still air and light wind (at 4 m/s the pumping missions touched down at
+    0.6-0.7 m/s when the spool-down began 8 cm above the pad: a fall at half the weight)."""
+    loop, contact = landing(wind)
+    fsw = loop.fsw
     assert fsw.mode == FlightMode.IDLE and fsw.landed  # landed and disarmed
     assert contact is not None
     sink, drift = contact
@@ -52,3 +59,13 @@ def test_a_level_landing_touches_down_at_the_descent_speed(wind):
     assert sink < LANDING_SPEED + 0.05, contact
     assert drift < 0.2, contact
     assert np.hypot(*loop.sim.log_row()[COL["x"] : COL["x"] + 2]) < 0.5
+
+
+def test_in_a_strong_wind_the_drone_stays_on_the_pad_and_disarms():
+    """At 12 m/s, with the rotors held at half the weight after contact, the drone slid downwind
+    on its feet at up to 1.8 m/s and never landed; spooled down to zero it stays put."""
+    loop, contact = landing(12.0)
+    assert contact is not None
+    assert loop.fsw.mode == FlightMode.IDLE and loop.fsw.landed, loop.t
+    row = loop.sim.log_row()
+    assert math.hypot(row[COL["x"]], row[COL["y"]]) < 2.0  # the pumping missions' bar
