@@ -62,13 +62,18 @@ def phase_at(summary: dict, t: float) -> str:
 
 def assert_no_zoom(log: dict) -> None:
     """The transition to hover out of 30 m/s taut flight (flight mode TRANSITION_BACK) climbs at
-    most ZOOM_BOUND above its start and dives no faster than DIVE_BOUND. Before the back
+    most ZOOM_BOUND above its start and dives no faster than DIVE_BOUND, and the hover after it
+    climbs at most ZOOM_BOUND above the transition's highest point. Before the back
     transition kept its thrust in the allocator, these flights zoomed up 118-167 m and dived at
     35-41 m/s (docs/reliability.md)."""
     back = log["mode"] == FlightMode.TRANSITION_BACK
     start = int(np.argmax(back))
     assert back.any() and log["z"][back].max() - log["z"][start] < ZOOM_BOUND
     assert -log["vz"][back].min() < DIVE_BOUND
+    # nor does the hover that takes over climb far above it (with the hover's tilt limit on the
+    # altitude-holding force, the failsafe hover climbed from 83 to 177 m; docs/control.md)
+    after = log["t"] > log["t"][back][-1]
+    assert log["z"][after].max() < log["z"][back].max() + ZOOM_BOUND
 
 
 def in_process(out: Path, max_time: float, *overrides: str) -> dict:
