@@ -1004,6 +1004,16 @@ def _build_group(name: str, cls: type, values: Mapping[str, Any]) -> Any:
     return group
 
 
+def _check_tree(params: Params) -> Params:
+    """Checks across groups; ``params`` itself, or ConfigError naming the key."""
+    end, drum = params.supervisor.traction_end_length, params.tether.max_length
+    if end > drum:  # the drum holds no more (sim/winch.py stops it there)
+        raise ConfigError(
+            f"supervisor.traction_end_length: must be <= tether.max_length ({drum} m), got {end}"
+        )
+    return params
+
+
 def params_from_dict(data: Mapping[str, Any]) -> Params:
     """Build a validated tree from nested ``{group: {name: value}}`` (missing keys = defaults)."""
     groups = {f.name: f for f in dataclasses.fields(Params)}
@@ -1014,7 +1024,7 @@ def params_from_dict(data: Mapping[str, Any]) -> Params:
         if not isinstance(values, Mapping):
             raise ConfigError(f"{name}: expected a table [{name}] of parameters")
     built = {name: _build_group(name, hints[name], data.get(name, {})) for name in groups}
-    return Params(**built)
+    return _check_tree(Params(**built))
 
 
 def with_field(params: Params, key: str, value: Any) -> Params:
@@ -1028,7 +1038,8 @@ def with_field(params: Params, key: str, value: Any) -> Params:
     current = getattr(params, group)
     values = {f.name: getattr(current, f.name) for f in dataclasses.fields(current)}
     values[name] = value
-    return dataclasses.replace(params, **{group: _build_group(group, hints[group], values)})
+    built = _build_group(group, hints[group], values)
+    return _check_tree(dataclasses.replace(params, **{group: built}))
 
 
 def with_group(params: Params, group: str, values: Mapping[str, Any]) -> Params:
@@ -1041,7 +1052,8 @@ def with_group(params: Params, group: str, values: Mapping[str, Any]) -> Params:
     current = getattr(params, group)
     merged = {f.name: getattr(current, f.name) for f in dataclasses.fields(current)}
     merged.update(values)
-    return dataclasses.replace(params, **{group: _build_group(group, hints[group], merged)})
+    built = _build_group(group, hints[group], merged)
+    return _check_tree(dataclasses.replace(params, **{group: built}))
 
 
 def params_to_dict(params: Params) -> dict[str, dict[str, Any]]:

@@ -7,7 +7,7 @@ import sys
 
 import pytest
 
-from awe_core.params import ConfigError, Params, load_params, params_to_toml
+from awe_core.params import ConfigError, Params, load_params, params_to_toml, with_field
 
 
 def test_defaults_are_the_papers_tables():
@@ -48,6 +48,11 @@ def test_written_tree_loads_back_identical(tmp_path):
         ("drone.inertia=[[1,0,0],[0,1,0],[0.5,0,1]]", "drone.inertia: must be a symmetric"),
         ("drone.inertia=[1,2,3]", "drone.inertia: expected a 3x3 matrix"),
         ("tether.initial_length=600", "tether.initial_length: must be <="),
+        ("tether.max_length=300", "supervisor.traction_end_length: must be <= tether.max_length"),
+        (
+            "supervisor.traction_end_length=501",
+            "supervisor.traction_end_length: must be <= tether.max_length (500.0 m), got 501",
+        ),
         ("nosuch.key=1", "nosuch: unknown parameter group"),
         ("mass=1", "expected group.name=value"),
     ],
@@ -102,3 +107,16 @@ def test_parameter_reference_in_docs_is_current():
 
     doc = Path(__file__).resolve().parents[1] / "docs" / "parameters.md"
     assert doc.read_text() == params_markdown(), "regenerate: awe-sitl params --markdown"
+
+
+def test_a_ground_tools_change_is_checked_across_groups():
+    """with_field (a PARAM_SET) sees the other groups: a traction past the drum is refused."""
+    params = load_params()
+    assert (
+        with_field(params, "supervisor.traction_end_length", 500.0).supervisor.traction_end_length
+        == 500.0
+    )
+    with pytest.raises(ConfigError, match=r"must be <= tether\.max_length"):
+        with_field(params, "supervisor.traction_end_length", 501.0)
+    with pytest.raises(ConfigError, match=r"must be <= tether\.max_length"):
+        with_field(params, "tether.max_length", 359.0)
