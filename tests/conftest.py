@@ -37,6 +37,35 @@ def make_params(*overrides: str) -> Params:
     return load_params(overrides=overrides)
 
 
+def hovering_loop(params: Params, height: float, flight_software=None):
+    """The closed loop hovering still at ``height`` [m] above the pad, rotors at trim, tether
+    slack (``flight_software``: as for ClosedLoop)."""
+    from sim.plant import initial_state
+    from sim.propellers import hover_trim_speeds
+    from tools.closed_loop import ClosedLoop
+
+    x0 = initial_state(
+        params,
+        position=(0.0, 0.0, height),
+        rotor_speeds=hover_trim_speeds(params),
+        tether_length=height + 5.0,
+    )
+    return ClosedLoop(params, x0, flight_software)
+
+
+def arm_in_hover(loop):
+    """The loop's flight software armed in HOVER, off the pad, delivering the weight (as after a
+    take-off); returns it."""
+    from firmware_py.modes import FlightMode
+
+    fsw, params = loop.fsw, loop.params
+    fsw.arm()
+    fsw.mode = FlightMode.HOVER
+    fsw.landed = False
+    fsw.delivered_thrust = params.drone.mass * params.environment.gravity
+    return fsw
+
+
 @pytest.fixture
 def bare_params() -> Params:
     """Rigid body only: no aerodynamics, tether, ground or wind."""

@@ -10,10 +10,8 @@ import pytest
 
 from firmware_py.flight_software import LANDING_SPEED
 from firmware_py.modes import FlightMode
-from sim.plant import initial_state
-from sim.propellers import hover_trim_speeds
 from sim.simulator import PLANT_COLUMNS
-from tests.conftest import make_params
+from tests.conftest import arm_in_hover, hovering_loop, make_params
 from tools.closed_loop import ClosedLoop
 
 COL = {name: i for i, name in enumerate(PLANT_COLUMNS)}
@@ -22,19 +20,8 @@ COL = {name: i for i, name in enumerate(PLANT_COLUMNS)}
 def landing(wind: float, height: float = 3.0) -> tuple[ClosedLoop, tuple[float, float] | None]:
     """Hover ``height`` [m] above the pad in ``wind`` [m/s], land; (the loop at the end or after
     40 s, (sink, drift) [m/s] at the first ground contact)."""
-    params = make_params(f"wind.speed={wind}")
-    x0 = initial_state(
-        params,
-        position=(0.0, 0.0, height),
-        rotor_speeds=hover_trim_speeds(params),
-        tether_length=height + 5.0,
-    )
-    loop = ClosedLoop(params, x0)
-    fsw = loop.fsw
-    fsw.arm()
-    fsw.mode = FlightMode.HOVER
-    fsw.landed = False
-    fsw.delivered_thrust = params.drone.mass * params.environment.gravity
+    loop = hovering_loop(make_params(f"wind.speed={wind}"), height)
+    fsw = arm_in_hover(loop)
     fsw.land(loop.vehicle_state())
     contact = None
     while loop.t < 40.0 and fsw.mode != FlightMode.IDLE:

@@ -12,9 +12,8 @@ from awe_core.frames import hover_euler_from_dcm
 from firmware_py.flight_software import FlightSoftware, Telemetry
 from firmware_py.hover_control import HoverSetpoint
 from firmware_py.modes import FlightMode
-from sim.plant import initial_state
 from sim.propellers import hover_trim_speeds
-from tests.conftest import make_params
+from tests.conftest import arm_in_hover, hovering_loop, make_params
 from tools.closed_loop import ClosedLoop
 
 PARAMS = make_params("wind.speed=0")
@@ -23,14 +22,7 @@ HEIGHT = 30.0
 
 def hovering(flight_software=None) -> ClosedLoop:
     """Hovering still at 30 m, rotors at trim, tether slack."""
-    x0 = initial_state(
-        PARAMS,
-        position=(0.0, 0.0, HEIGHT),
-        rotor_speeds=hover_trim_speeds(PARAMS),
-        tether_length=HEIGHT + 5.0,
-    )
-    loop = ClosedLoop(PARAMS, x0, flight_software)
-    return loop
+    return hovering_loop(PARAMS, HEIGHT, flight_software)
 
 
 def rise_time(loop: ClosedLoop, signal, start: float, target: float, horizon: float) -> float:
@@ -101,12 +93,7 @@ def test_hover_attitude_loop(axis):
 
 def armed_hover(setpoint: HoverSetpoint) -> ClosedLoop:
     loop = hovering()
-    fsw = loop.fsw
-    fsw.arm()
-    fsw.mode = FlightMode.HOVER
-    fsw.landed = False
-    fsw.delivered_thrust = PARAMS.drone.mass * PARAMS.environment.gravity
-    fsw.setpoint = setpoint
+    arm_in_hover(loop).setpoint = setpoint
     return loop
 
 
