@@ -370,12 +370,18 @@ _WINCH: dict[Phase, WinchMode] = {
 
 #: Phases in which the tether must pull, so that a long slack there is a tether break
 #: (groundstation.tether_break). The transitions into traction begin slack and are watched only
-#: once the tether has pulled in them; so is every TRACTION (Supervisor._starts_slack). REENTRY
-#: is not watched, even for the taut-tether strategies: their reentries go slack for 38 s
-#: (rotation) and 63 s (climb-descend) below 20 N in normal flights (docs/reliability.md).
+#: once the tether has pulled in them (SLACK_START_PHASES). REENTRY is not watched, even for the
+#: taut-tether strategies: their reentries go slack for 38 s (rotation) and 63 s (climb-descend)
+#: below 20 N in normal flights (docs/reliability.md).
 TAUT_TETHER_PHASES: frozenset[Phase] = frozenset(
     {Phase.TRANSITION_TO_GENERATION, Phase.TRACTION, Phase.TRANSITION_TO_TRACTION}
 )
+#: The watched phases that may begin slack, so that they are watched only once the tether has
+#: pulled for failsafe.tether_pull_time: the transitions into traction, and every traction. Each
+#: is handed over on one pull (TETHER_TAUT), which can be a snatch of a tether that then goes
+#: slack for 8 s: climb-descend at 7 m/s (after a taut-tether reentry) and free-flight at 10 m/s
+#: (after TRANSITION_TO_TRACTION), a tether break to the slack cue though the traction went on to
+#: pull (docs/supervisor.md). The overstretch cue still watches from the first instant.
 SLACK_START_PHASES: frozenset[Phase] = frozenset(
     {Phase.TRANSITION_TO_GENERATION, Phase.TRANSITION_TO_TRACTION, Phase.TRACTION}
 )
@@ -667,15 +673,6 @@ class Supervisor:
             )
         return None
 
-    def _starts_slack(self) -> bool:
-        """The current phase may begin with a slack tether: the transitions into traction, and
-        every traction. Each is handed over on one pull (TETHER_TAUT), which can be a snatch of a
-        tether that then goes slack for 8 s: climb-descend at 7 m/s (after a taut-tether
-        reentry) and free-flight at 10 m/s (after TRANSITION_TO_TRACTION). That was a tether break
-        to the slack cue, though the traction went on to pull (docs/supervisor.md). The
-        overstretch cue still watches from the first instant."""
-        return self._phase in SLACK_START_PHASES
-
     def _watch_tether(self, inputs: SupervisorInputs, events: list[str]) -> None:
         """Feed the tether-break detector; an event at the update that detects a break."""
         was_broken = self.tether_broken
@@ -684,7 +681,7 @@ class Supervisor:
             inputs.t,
             phase,
             phase in TAUT_TETHER_PHASES,
-            self._starts_slack(),
+            phase in SLACK_START_PHASES,
             inputs.tether_force,
             inputs.tether_length,
             0.0 if phase in HOVER_PHASES else _norm(inputs.position),

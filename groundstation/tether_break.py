@@ -7,7 +7,7 @@ Two cues, either one is a break:
   [N] for ``failsafe.tether_break_time`` [s] without interruption. A tether that still holds the
   drone never stays that slack that long in normal flight (the margin is measured in
   docs/reliability.md). Phases that begin with a slack tether (the transitions into traction,
-  and a traction after a taut-tether reentry) are watched only once the tether has pulled in
+  and every traction: its hand-over pull can be a snatch) are watched only once the tether has pulled in
   them for ``failsafe.tether_pull_time`` without interruption, so that the wait for the first
   pull is not taken for a break, nor is a snatch of a still slack tether a pull.
 * **overstretch**, in every phase the caller watches (the supervisor leaves out the hover
