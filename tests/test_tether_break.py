@@ -277,9 +277,7 @@ def test_a_traction_after_a_taut_reentry_is_watched_once_it_pulls(strategy):
         t += DT
         sup.update(SupervisorInputs(t=t, **slack))
     assert sup.phase is Phase.TRACTION and not sup.tether_broken
-    for _ in range(round(PULL_TIME / DT) + 1):
-        t += DT
-        sup.update(SupervisorInputs(t=t, **back))
+    t = pulling(sup, t + DT, back) - DT  # the same instants as the loops around it
     outs = []
     for _ in range(round(BREAK_TIME / DT) + 1):
         t += DT
