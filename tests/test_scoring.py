@@ -23,7 +23,7 @@ def synthetic(**columns: object) -> dict[str, np.ndarray]:
         name: np.zeros(N)
         for name in (
             "t", "x", "y", "z", "vx", "vy", "vz", "x_ref", "y_ref", "tether_force", "reel_speed",
-            "ground_normal", "nu", "nu_ref",
+            "ground_normal", "nu", "nu_ref", "half_figures",
         )
     }  # fmt: skip
     log["t"] = np.arange(N) * 0.02
@@ -76,10 +76,45 @@ def test_min_height_ignores_take_off_and_landing():
 
 
 def test_velocity_angle_error_wraps_the_angle():
-    nu = np.full(N, math.pi - 0.05)
-    nu_ref = np.full(N, -math.pi + 0.05)  # 0.1 rad apart across +-pi
+    nu = np.full(N, math.pi - 0.025)
+    nu_ref = np.full(N, -math.pi + 0.025)  # 0.05 rad apart across +-pi
     s = by_name(synthetic(nu=nu, nu_ref=nu_ref))["velocity_angle_error"]
-    assert s.value == pytest.approx(math.degrees(0.1))
+    assert s.value == pytest.approx(math.degrees(0.05))
+
+
+def two_half_figures(turn_rows: int, steady_error: float) -> dict[str, np.ndarray]:
+    """Two half figures of N/2 rows: each starts with a side switch (nu_ref steps by 160 deg)
+    that the drone turns through linearly in ``turn_rows`` rows, then tracks ``steady_error``
+    [rad] off."""
+    half = N // 2
+    err = np.full(N, steady_error)
+    for start in (0, half):
+        err[start : start + turn_rows] = np.linspace(math.radians(160.0), steady_error, turn_rows)
+    nu_ref = np.zeros(N)
+    return synthetic(nu=nu_ref - err, nu_ref=nu_ref, half_figures=np.repeat([0.0, 1.0], half))
+
+
+def test_the_turn_after_a_side_switch_is_the_turn_share_not_the_tracking_error():
+    named = by_name(two_half_figures(turn_rows=20, steady_error=0.01))
+    assert named["velocity_angle_error"].value == pytest.approx(math.degrees(0.01))
+    # 160 deg in 19 steps of 8.4 deg: the 20th row (the last of the turn) is the first within
+    # 5 deg, so 19 of each 50 rows are turning
+    assert named["turn_share"].value == pytest.approx(19 / 50)
+    assert not named["turn_share"].failed and not named["velocity_angle_error"].failed
+
+
+def test_a_drone_that_never_reaches_its_target_fails_the_turn_share():
+    # stuck 40 deg off in both half figures
+    named = by_name(two_half_figures(turn_rows=0, steady_error=math.radians(40.0)))
+    assert named["turn_share"].value == 1.0 and named["turn_share"].failed
+    assert math.isnan(named["velocity_angle_error"].value)  # never settled: no tracking rows
+
+
+def test_losing_the_target_after_settling_counts_as_tracking_error():
+    log = two_half_figures(turn_rows=10, steady_error=0.01)
+    log["nu"][35:50] -= math.radians(30.0)  # 15 rows 30 deg off in the first half figure
+    s = by_name(log)["velocity_angle_error"]
+    assert s.value > 10.0 and s.failed
 
 
 def test_touchdown_speed_is_the_speed_before_contact():

@@ -82,8 +82,15 @@ SCORES: tuple[ScoreSpec, ...] = (
     ),
     ScoreSpec(
         "velocity_angle_error",
-        "RMS velocity-angle tracking error |nu_ref - nu| in taut-tether flight",
-        "deg", 10.0, 45.0, 1, ("TRACTION",),
+        "RMS velocity-angle tracking error |nu_ref - nu| in taut-tether flight, each half "
+        "figure from its first instant within 5 deg of its target's nu_ref (the turn excluded)",
+        "deg", 2.0, 10.0, 1, ("TRACTION",),
+    ),
+    ScoreSpec(
+        "turn_share",
+        "share of taut-tether flight spent turning towards a new target: from each side "
+        "switch until |nu_ref - nu| first comes within 5 deg",
+        "-", 0.5, 0.8, 1, ("TRACTION",),
     ),
     ScoreSpec(
         "hover_drift",
@@ -134,12 +141,42 @@ def min_height(log: Log, on: np.ndarray, summary: Mapping, params: Params) -> fl
     return float(np.min(log["z"][on])) if on.any() else math.nan
 
 
+#: |nu_ref - nu| [rad] below which the turn towards a half figure's target counts as done.
+SETTLED_NU_ERROR = math.radians(5.0)
+
+
+def _nu_tracking(log: Log, on: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
+    """The velocity-angle errors [rad] of the taut-tether rows in ``on`` and a mask of those
+    settled: in each half figure (a run of rows with one ``half_figures`` count), from its first
+    row within SETTLED_NU_ERROR on. None without taut-tether rows.
+
+    Each side switch steps nu_ref by 150-180 deg into a down-loop, which the drone turns at
+    what its side force allows (5-7 s at 7 m/s): the turn and the tracking are two measures."""
+    rows = np.flatnonzero(on & (log["mode"] == int(FlightMode.TETHERED)))
+    if rows.size == 0:
+        return None
+    err = _wrap(log["nu_ref"][rows] - log["nu"][rows])
+    half = log["half_figures"][rows]
+    starts = np.flatnonzero(np.r_[True, (np.diff(rows) != 1) | (np.diff(half) != 0)])
+    settled = np.zeros(rows.size, dtype=bool)
+    for begin, end in zip(starts, np.r_[starts[1:], rows.size], strict=True):
+        within = np.flatnonzero(np.abs(err[begin:end]) < SETTLED_NU_ERROR)
+        if within.size:
+            settled[begin + within[0] : end] = True
+    return err, settled
+
+
 def velocity_angle_error(log: Log, on: np.ndarray, summary: Mapping, params: Params) -> float:
-    on = on & (log["mode"] == int(FlightMode.TETHERED))
-    if not on.any():
+    tracking = _nu_tracking(log, on)
+    if tracking is None or not tracking[1].any():
         return math.nan
-    err = _wrap(log["nu_ref"][on] - log["nu"][on])
-    return float(np.degrees(np.sqrt(np.mean(err**2))))
+    err, settled = tracking
+    return float(np.degrees(np.sqrt(np.mean(err[settled] ** 2))))
+
+
+def turn_share(log: Log, on: np.ndarray, summary: Mapping, params: Params) -> float:
+    tracking = _nu_tracking(log, on)
+    return math.nan if tracking is None else float(1.0 - np.mean(tracking[1]))
 
 
 def hover_drift(log: Log, on: np.ndarray, summary: Mapping, params: Params) -> float:
@@ -182,6 +219,7 @@ MEASURES: dict[str, Callable[[Log, np.ndarray, Mapping, Params], float]] = {
     "tether_force_margin": tether_force_margin,
     "min_height": min_height,
     "velocity_angle_error": velocity_angle_error,
+    "turn_share": turn_share,
     "hover_drift": hover_drift,
     "touchdown_speed": touchdown_speed,
     "mean_cycle_power": mean_cycle_power,
