@@ -394,6 +394,14 @@ class Tethered:
         ge=-0.5,
         le=0.5,
     )
+    max_alpha: float = spec(
+        0.22,
+        "rad",
+        "angle-of-attack limit: above it the body pitches nose-down against the tether (the "
+        "tables' c_L maximum is at 12.9 deg; pi/2: off)",
+        gt=0,
+        le=math.pi / 2,
+    )
     loops: str = spec(
         "down", "-", "turn direction at the sides of the figure of eight", choices=("down", "up")
     )
@@ -437,7 +445,7 @@ class WinchControl:
         lt=0,
     )
     climb_descend_reentry_speed: float = spec(
-        -1.0,
+        -1.5,
         "m/s",
         "climb-descend reentry: reel-speed reference (< 0 reels in), tuned for cycle power",
         lt=0,

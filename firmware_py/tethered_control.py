@@ -40,6 +40,11 @@ from firmware_py.vehicle_state import VehicleState
 Array = NDArray[np.float64]
 
 
+#: Largest nose-down pitch against the tether [rad] the angle-of-attack limit may ask for (the
+#: bound of tethered.pitch_offset).
+MAX_NOSE_DOWN = 0.5
+
+
 def velocity_angle(velocity: Array, L: Array) -> float:
     """nu [rad] of a velocity in F, with L = tether_frame(...) (rows L_T, L_N, L_W)."""
     return math.atan2(float(velocity @ L[2]), float(velocity @ L[1]))
@@ -186,6 +191,8 @@ class TetheredController:
         self.max_sideslip = params.tethered.max_sideslip
         self.lead_gain = params.tethered.lead_gain
         self.pitch_offset = params.tethered.pitch_offset
+        self.max_alpha = params.tethered.max_alpha
+        self.pitch = self.pitch_offset  # last pitch against the tether [rad] (telemetry)
         self.pattern = TetheredPattern.traction(params)
         self.planner: FigureEightPlanner | RotationPlanner = FigureEightPlanner(params)
         self.lead = 0.0  # last side-slip lead [rad] (telemetry)
@@ -195,9 +202,27 @@ class TetheredController:
             1.0 / params.control.rate_hz, 1.0 / gains.rates, self.max_turn_rate
         )
 
-    def tilt_reference(self, psi_l: float) -> tuple[float, float]:
-        """(phi_L, theta_L) references [rad] of a body pitched nose-up by tethered.pitch_offset
-        about its own y_B against the tether, at heading psi_L.
+    def pitch_for(self, state: VehicleState, L: Array) -> float:
+        """Pitch of the body against the tether [rad, nose-up > 0]: tethered.pitch_offset,
+        lowered as far as needed to keep the angle of attack at tethered.max_alpha.
+
+        Pitching the nose up by d about y_B adds d to the angle of attack, so the angle of a
+        body with its nose in the tangent plane is alpha_0 = alpha - asin(z_B . L_T), which the
+        pitch does not change (to first order: the (phi_L, theta_L) tilt also turns the nose
+        about x_B a little): d = min(pitch_offset, max_alpha - alpha_0) has no loop of its own
+        (the attitude loop follows it). Without it, a slow climb of the figure (a radial inflow
+        large against the speed along the path) flew at 15-30 deg, past the stall."""
+        vx, _, vz = state.air_velocity.tolist()
+        alpha = math.atan2(-vx, vz)  # the plant's definition (sim/aerodynamics.py)
+        nx, ny, nz = state.H[2].tolist()  # the nose z_B in F
+        lt0, lt1, lt2 = L[0].tolist()
+        nose_up = math.asin(max(-1.0, min(1.0, nx * lt0 + ny * lt1 + nz * lt2)))
+        limit = self.max_alpha - (alpha - nose_up)
+        return max(-MAX_NOSE_DOWN, min(self.pitch_offset, limit))
+
+    def tilt_reference(self, psi_l: float, d: float | None = None) -> tuple[float, float]:
+        """(phi_L, theta_L) references [rad] of a body pitched nose-up by ``d`` (default
+        tethered.pitch_offset) about its own y_B against the tether, at heading psi_L.
 
         phi_L and theta_L tilt x_B towards L_N and L_W, fixed in the tether frame; a pitch of the
         body (which sets the angle of attack whatever the heading) is a tilt of x_B away from the
@@ -205,7 +230,8 @@ class TetheredController:
         nose direction in the tangent plane (nu_n = pi/2 - psi_L):
             phi_L = atan2(sin(d) sin(psi_L), cos(d)),   theta_L = -asin(sin(d) cos(psi_L)).
         """
-        d = self.pitch_offset
+        if d is None:
+            d = self.pitch_offset
         if d == 0.0:
             return 0.0, 0.0
         s = math.sin(d)
@@ -293,7 +319,8 @@ class TetheredController:
         # reference is tracked without a lag of rate / k
         turn = self.heading_rate.update(psi_ref) + k * wrap_angle(psi_ref - psi_l)
         turn = max(-self.max_turn_rate, min(self.max_turn_rate, turn))
-        phi_ref, theta_ref = self.tilt_reference(psi_l)
+        self.pitch = self.pitch_for(state, L)
+        phi_ref, theta_ref = self.tilt_reference(psi_l, self.pitch)
         euler_rates = (-k * (phi_l - phi_ref), -k * (theta_l - theta_ref), turn)
         rate_ref = tether_body_rates(angles, euler_rates)
         # rotation of the tether frame: azimuth rate about z_F, elevation rate about L_W

@@ -82,20 +82,25 @@ def test_velocity_angle_error_wraps_the_angle():
     assert s.value == pytest.approx(math.degrees(0.05))
 
 
-def two_half_figures(turn_rows: int, steady_error: float) -> dict[str, np.ndarray]:
-    """Two half figures of N/2 rows: each starts with a side switch (nu_ref steps by 160 deg)
-    that the drone turns through linearly in ``turn_rows`` rows, then tracks ``steady_error``
-    [rad] off."""
+def two_half_figures(
+    turn_rows: int, steady_error: float, counted: bool = True
+) -> dict[str, np.ndarray]:
+    """Two half figures of N/2 rows: each starts with a new target, nu_ref 160 deg from the
+    drone's course, which the drone turns through linearly in ``turn_rows`` rows, then tracks
+    ``steady_error`` [rad] off. ``counted``: the second target is a side switch of the pattern
+    (``half_figures`` counts it), else only nu_ref's step marks it (a new pattern)."""
     half = N // 2
     err = np.full(N, steady_error)
     for start in (0, half):
         err[start : start + turn_rows] = np.linspace(math.radians(160.0), steady_error, turn_rows)
-    nu_ref = np.zeros(N)
-    return synthetic(nu=nu_ref - err, nu_ref=nu_ref, half_figures=np.repeat([0.0, 1.0], half))
+    nu_ref = np.repeat([0.0, math.radians(160.0)], half)
+    count = np.repeat([0.0, 1.0 if counted else 0.0], half)
+    return synthetic(nu=nu_ref - err, nu_ref=nu_ref, half_figures=count)
 
 
-def test_the_turn_after_a_side_switch_is_the_turn_share_not_the_tracking_error():
-    named = by_name(two_half_figures(turn_rows=20, steady_error=0.01))
+@pytest.mark.parametrize("counted", [True, False])
+def test_the_turn_after_a_new_target_is_the_turn_share_not_the_tracking_error(counted):
+    named = by_name(two_half_figures(turn_rows=20, steady_error=0.01, counted=counted))
     assert named["velocity_angle_error"].value == pytest.approx(math.degrees(0.01))
     # 160 deg in 19 steps of 8.4 deg: the 20th row (the last of the turn) is the first within
     # 5 deg, so 19 of each 50 rows are turning

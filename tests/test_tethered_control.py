@@ -6,6 +6,7 @@ from __future__ import annotations
 import math
 
 import numpy as np
+import pytest
 from hypothesis import given
 from hypothesis import strategies as st
 
@@ -25,6 +26,7 @@ from firmware_py.transition import (
     tethered_attitude,
 )
 from firmware_py.vehicle_state import VehicleState
+from sim.aerodynamics import flow_angles
 from tests.conftest import make_params
 
 small = st.floats(-1.2, 1.2)
@@ -162,6 +164,44 @@ def test_pitch_offset_tilts_the_upper_wing_away_from_the_nose(psi, offset):
 def test_no_pitch_offset_keeps_the_upper_wing_on_the_tether():
     _, c = _controller("tethered.pitch_offset=0")
     assert c.tilt_reference(0.7) == (0.0, 0.0)
+
+
+def _flying(c: TetheredController, psi: float, inflow: float, d: float) -> tuple[float, float]:
+    """(angle of attack from the plant's flow angles, pitch_for) of a body pitched ``d`` against
+    the tether at heading ``psi``, moving at 25 m/s along its nose direction n with the air
+    flowing in along the tether at 25 tan(inflow) m/s (air-relative velocity 25 n - b L_T)."""
+    el, az = 0.4, 0.3
+    L = tether_frame(el, az)
+    H = tether_euler_to_dcm((*c.tilt_reference(psi, d), psi), el, az)
+    nose = math.sin(psi) * L[1] + math.cos(psi) * L[2]
+    v = 25.0 * nose - 25.0 * math.tan(inflow) * L[0]
+    air = H @ v
+    state = VehicleState(0.0, 300.0 * L[0], v, np.zeros(3), H, np.zeros(3), air)
+    return flow_angles(*air.tolist())[1], c.pitch_for(state, L)
+
+
+@given(st.floats(-math.pi, math.pi), st.floats(0.0, 0.4), st.floats(-0.3, 0.3))
+def test_pitch_for_holds_the_angle_of_attack_at_its_limit(psi, inflow, d):
+    """A body pitched by what pitch_for asks flies at min(alpha_0 + pitch_offset, max_alpha),
+    alpha_0 the angle with the nose in the tangent plane (here the inflow angle), whatever the
+    body's pitch when it was asked (pitch_for has no loop of its own)."""
+    _, c = _controller("tethered.pitch_offset=0.05", "tethered.max_alpha=0.22")
+    alpha, _ = _flying(c, psi, inflow, 0.0)
+    assert alpha == pytest.approx(inflow, abs=1e-9)  # nose in the tangent plane: alpha_0
+    _, asked = _flying(c, psi, inflow, d)
+    alpha, again = _flying(c, psi, inflow, asked)
+    # 1e-3 rad: the tilt (phi_L, theta_L) of the taut-tether Euler set is a pitch about y_B only
+    # to first order (it also turns the nose about x_B by their product): 7e-5 rad measured from
+    # a body pitched 0.25 rad
+    assert alpha == pytest.approx(min(inflow + 0.05, 0.22), abs=1e-3)
+    assert again == pytest.approx(asked, abs=1e-3)
+
+
+def test_the_angle_of_attack_limit_pitches_the_nose_down_only_above_it():
+    _, c = _controller("tethered.pitch_offset=0", "tethered.max_alpha=0.22")
+    assert _flying(c, 0.7, 0.1, 0.0)[1] == 0.0  # below the limit: the paper's theta_L = 0
+    assert _flying(c, 0.7, 0.35, 0.0)[1] == pytest.approx(0.22 - 0.35, abs=1e-9)
+    assert _flying(c, 0.7, 1.2, 0.0)[1] == -0.5  # at most 0.5 rad nose-down
 
 
 def test_speed_floor_thrust():

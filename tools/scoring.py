@@ -82,14 +82,14 @@ SCORES: tuple[ScoreSpec, ...] = (
     ),
     ScoreSpec(
         "velocity_angle_error",
-        "RMS velocity-angle tracking error |nu_ref - nu| in taut-tether flight, each half "
-        "figure from its first instant within 5 deg of its target's nu_ref (the turn excluded)",
+        "RMS velocity-angle tracking error |nu_ref - nu| in taut-tether flight, after each new "
+        "target from the first instant within 5 deg (the turn towards it excluded)",
         "deg", 2.0, 10.0, 1, ("TRACTION",),
     ),
     ScoreSpec(
         "turn_share",
         "share of taut-tether flight spent turning towards a new target: from each side "
-        "switch until |nu_ref - nu| first comes within 5 deg",
+        "switch or step of nu_ref until |nu_ref - nu| first comes within 5 deg",
         "-", 0.5, 0.8, 1, ("TRACTION",),
     ),
     ScoreSpec(
@@ -141,23 +141,33 @@ def min_height(log: Log, on: np.ndarray, summary: Mapping, params: Params) -> fl
     return float(np.min(log["z"][on])) if on.any() else math.nan
 
 
-#: |nu_ref - nu| [rad] below which the turn towards a half figure's target counts as done.
+#: |nu_ref - nu| [rad] below which the turn towards a new target counts as done.
 SETTLED_NU_ERROR = math.radians(5.0)
+#: Step of nu_ref between two log rows [rad] that marks a new target (nu_ref's own motion
+#: towards a target is below 0.2 deg a row at 50 Hz; a side switch steps it by 150-180 deg).
+TARGET_STEP = math.radians(10.0)
 
 
 def _nu_tracking(log: Log, on: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
     """The velocity-angle errors [rad] of the taut-tether rows in ``on`` and a mask of those
-    settled: in each half figure (a run of rows with one ``half_figures`` count), from its first
-    row within SETTLED_NU_ERROR on. None without taut-tether rows.
+    settled: after each new target, from the first row within SETTLED_NU_ERROR on. A new target
+    is a side switch (the ``half_figures`` count changes), a step of nu_ref by more than
+    TARGET_STEP (a new pattern, e.g. a traction after a rotation) or a gap in the rows. None
+    without taut-tether rows.
 
     Each side switch steps nu_ref by 150-180 deg into a down-loop, which the drone turns at
     what its side force allows (5-7 s at 7 m/s): the turn and the tracking are two measures."""
     rows = np.flatnonzero(on & (log["mode"] == int(FlightMode.TETHERED)))
     if rows.size == 0:
         return None
-    err = _wrap(log["nu_ref"][rows] - log["nu"][rows])
-    half = log["half_figures"][rows]
-    starts = np.flatnonzero(np.r_[True, (np.diff(rows) != 1) | (np.diff(half) != 0)])
+    nu_ref = log["nu_ref"][rows]
+    err = _wrap(nu_ref - log["nu"][rows])
+    new_target = (
+        (np.diff(rows) != 1)
+        | (np.diff(log["half_figures"][rows]) != 0)
+        | (np.abs(_wrap(np.diff(nu_ref))) > TARGET_STEP)
+    )
+    starts = np.flatnonzero(np.r_[True, new_target])
     settled = np.zeros(rows.size, dtype=bool)
     for begin, end in zip(starts, np.r_[starts[1:], rows.size], strict=True):
         within = np.flatnonzero(np.abs(err[begin:end]) < SETTLED_NU_ERROR)
