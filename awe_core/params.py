@@ -479,10 +479,10 @@ class Supervisor:
     cycles: int = spec(2, "-", "pumping cycles before landing", ge=1, le=1000)
     cut_in_wind: float = spec(4.0, "m/s", "take-off only at or above this wind speed", ge=0)
     cut_out_wind: float = spec(
-        11.0,
+        13.0,
         "m/s",
-        "take-off only at or below this wind, land when it exceeds this; the highest wind at which "
-        "every strategy completes with 20 m of clearance (docs/workbench.md)",
+        "take-off only at or below this wind, land when it exceeds this; every strategy completes "
+        "with 20 m of clearance up to 1 m/s above it, where a wind abort lands (docs/workbench.md)",
         gt=0,
     )
     takeoff_altitude: float = spec(30.0, "m", "hover altitude after take-off", gt=0)

@@ -667,11 +667,11 @@ def test_a_gust_shorter_than_the_persistence_time_does_not_abort():
 
 @pytest.mark.parametrize(
     ("wind", "takes_off"),
-    [(3.99, False), (4.0, True), (7.0, True), (11.0, True), (11.01, False), (0.0, False)],
+    [(3.99, False), (4.0, True), (7.0, True), (13.0, True), (13.01, False), (0.0, False)],
 )
 def test_take_off_only_inside_the_wind_window(wind, takes_off):
     params = make_params()
-    assert (params.supervisor.cut_in_wind, params.supervisor.cut_out_wind) == (4.0, 11.0)
+    assert (params.supervisor.cut_in_wind, params.supervisor.cut_out_wind) == (4.0, 13.0)
     sup = Supervisor(params)
     outs = [sup.update(make_inputs(float(k), armed=True, wind_speed=wind)) for k in range(30)]
     assert (outs[-1].phase is P.TAKEOFF) is takes_off
