@@ -14,11 +14,13 @@ from pathlib import Path
 import numpy as np
 import pytest
 
+from firmware_py.modes import FlightMode
 from groundstation.supervisor import Phase, WinchMode
 from tests.conftest import make_params
 from tools.closed_loop import run_in_process
 from tools.missions.pumping import PumpingMission
 from tools.run_folder import read_log
+from tools.scoring import score_run
 
 STRATEGIES = ("free-flight", "rotation", "climb-descend")
 #: The landing's transition to hover (phase TRANSITION_TO_HOVER, from the landing glide's gate
@@ -130,3 +132,35 @@ def test_the_low_force_winch_reels_in_within_its_bound_and_never_snatches(missio
     low_force = log["winch_mode"] == WinchMode.LOW_FORCE
     assert -log["reel_speed"][low_force].min() <= params.low_force.max_reel_in_speed * 1.001
     assert log["tether_force"][low_force].max() < params.winch_control.max_force
+
+
+#: Angle of attack [deg] above tethered.max_alpha that 99 % of the taut-tether rows stay below.
+#: Measured 12.7-13.8 deg against the 12.6 deg limit (the rest: the hand-overs into and out of
+#: taut flight, up to 24 deg); without the limit 16.3-35.2 deg.
+STALL_MARGIN_DEG = 2.5
+
+
+def _below_the_stall(log, params) -> None:
+    taut = log["mode"] == int(FlightMode.TETHERED)
+    p99 = np.percentile(np.degrees(log["alpha"][taut]), 99)
+    assert p99 < np.degrees(params.tethered.max_alpha) + STALL_MARGIN_DEG
+
+
+def test_taut_flight_stays_below_the_stall(mission_run):
+    _below_the_stall(mission_run[2], make_params())
+
+
+def test_in_strong_wind_the_figure_of_eight_keeps_its_target_and_its_pull(tmp_path):
+    """At 10 m/s, one cycle of free flight: after the first figure of eight the tether pulls at
+    least 50 N and the velocity angle stays within 2 deg RMS of its target once each turn is done.
+    Without the angle-of-attack limit (tethered.max_alpha = pi/2) this flight's climbs fly
+    stalled (alpha 32 deg at p99), the tether goes slack (3.6 N) and the error is 29 deg RMS."""
+    params = make_params("wind.speed=10", "supervisor.cycles=1")
+    summary = run_in_process(params, PumpingMission(params, progress=False), tmp_path)
+    assert summary["completed"], summary["failure"]
+    log = {k: np.asarray(v) for k, v in read_log(tmp_path / "log.csv").items()}
+    pulling = (log["phase"] == Phase.TRACTION) & (log["half_figures"] >= 2)
+    assert pulling.any() and log["tether_force"][pulling].min() > 50.0
+    scores = {s.name: s for s in score_run(log, summary, params)}
+    assert scores["velocity_angle_error"].value < 2.0
+    _below_the_stall(log, params)
