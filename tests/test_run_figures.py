@@ -42,3 +42,18 @@ def test_plot_redraws_the_runs_figures(tmp_path):
     assert {p.name for p in again.glob("*.png")} == drawn
     for name in drawn:
         assert (again / name).read_bytes() == (run / name).read_bytes(), name
+
+
+def test_a_wind_outside_the_window_is_named_at_once(tmp_path):
+    """The supervisor waits on the pad for the wind to come into the window; with a steady
+    simulated wind it never does, so `run` says why before it flies."""
+    proc = cli("run", "--in-process", "--wind", "15", "--max-time", "1", "--out", str(tmp_path))
+    assert proc.returncode == 1
+    lines = proc.stderr.splitlines()
+    warning = "awe-sitl: warning: the wind, 15 m/s, is above the operating window 4-13 m/s"
+    assert lines[1].startswith(warning), lines[:3]  # after the run folder, before the flight
+    assert "waiting for WIND_IN_WINDOW" in proc.stderr
+    proc = cli(
+        "run", "--in-process", "--wind", "7", "--max-time", "1", "--out", str(tmp_path / "b")
+    )
+    assert "warning" not in proc.stderr

@@ -290,6 +290,22 @@ def _cmd_keygen(args: argparse.Namespace, params: Params) -> int:
     return 0
 
 
+def wind_window_warning(params: Params) -> str | None:
+    """Why a pumping mission in this wind will not take off, or None: the supervisor takes off
+    only while the ground station's wind is inside [cut_in_wind, cut_out_wind], and waits on
+    the pad otherwise (right for a real station, whose wind changes; a steady simulated wind
+    never comes in)."""
+    w, s = params.wind, params.supervisor
+    if s.cut_in_wind <= w.speed <= s.cut_out_wind:
+        return None
+    side, name = ("below", "cut_in_wind") if w.speed < s.cut_in_wind else ("above", "cut_out_wind")
+    return (
+        f"the wind, {w.speed:g} m/s, is {side} the operating window {s.cut_in_wind:g}-"
+        f"{s.cut_out_wind:g} m/s: the drone waits on the pad (until --max-time) unless "
+        f"turbulence or a gust brings the wind into it; --set supervisor.{name}=... widens it"
+    )
+
+
 def _cmd_run(args: argparse.Namespace, params: Params) -> int:
     # each path imports only what it flies: the stack's components start sooner when this
     # process is not importing the whole in-process flight (numba) beside them
@@ -299,6 +315,8 @@ def _cmd_run(args: argparse.Namespace, params: Params) -> int:
     progress = not args.quiet
     if progress:
         print(f"awe-sitl: run folder {out}", file=sys.stderr)
+    if args.mission == "pumping" and (warning := wind_window_warning(params)):
+        print(f"awe-sitl: warning: {warning}", file=sys.stderr)
     status = 0
     if args.mission == "plant-demo":
         from tools.missions.plant_demo import run_plant_demo
