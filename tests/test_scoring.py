@@ -151,6 +151,23 @@ def test_winch_force_error_against_the_generation_law():
     assert math.isnan(by_name(low)["winch_force_error"].value)
 
 
+def test_hover_drift_counts_from_the_set_point_on():
+    """The landing's descent starts up to 2 m off the pad (the pad gate's radius) and closes in:
+    that is no drift; moving away once on the set-point is."""
+    phase = np.full(N, int(Phase.LANDING))
+    x = np.r_[np.linspace(2.0, 0.1, 40), np.full(N - 40, 0.1)]
+    drift = by_name(synthetic(phase=phase, x=x, mode=int(FlightMode.LAND)))["hover_drift"]
+    assert drift.value < 0.5 and drift.score == 0.0  # its first row within 0.5 m
+    x[70:] = np.linspace(0.1, 1.5, N - 70)  # blown off the pad after reaching it
+    assert by_name(synthetic(phase=phase, x=x, mode=int(FlightMode.LAND)))[
+        "hover_drift"
+    ].value == pytest.approx(1.5)
+    never = np.full(N, 2.5)  # never on the set-point: all of it counts
+    assert by_name(synthetic(phase=phase, x=never, mode=int(FlightMode.LAND)))[
+        "hover_drift"
+    ].value == pytest.approx(2.5)
+
+
 def test_scores_without_samples_are_not_applicable_and_the_worst_is_named():
     phase = np.full(N, int(Phase.TAKEOFF))
     x = np.linspace(0.0, 4.0, N)  # drifts 4 m off the set-point in the climb

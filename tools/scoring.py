@@ -94,7 +94,8 @@ SCORES: tuple[ScoreSpec, ...] = (
     ),
     ScoreSpec(
         "hover_drift",
-        "largest horizontal distance from the hover set-point in the vertical climb and descent",
+        "largest horizontal distance from the hover set-point in the vertical climb and descent, "
+        "once within 0.5 m of it (the descent starts up to 2 m off, the pad gate's radius)",
         "m", 0.5, 3.0, 1, ("TAKEOFF", "LANDING"),
     ),
     ScoreSpec(
@@ -189,12 +190,26 @@ def turn_share(log: Log, on: np.ndarray, summary: Mapping, params: Params) -> fl
     return math.nan if tracking is None else float(1.0 - np.mean(tracking[1]))
 
 
+#: Horizontal distance [m] from the hover set-point within which a climb or descent is on it
+#: (the good limit of hover_drift); drift is measured from then on.
+ON_SETPOINT = 0.5
+
+
 def hover_drift(log: Log, on: np.ndarray, summary: Mapping, params: Params) -> float:
     on = on & np.isin(log["mode"], [int(FlightMode.HOVER), int(FlightMode.LAND)])
     on &= np.isfinite(log["x_ref"]) & np.isfinite(log["y_ref"])
-    if not on.any():
+    rows = np.flatnonzero(on)
+    if rows.size == 0:
         return math.nan
-    return float(np.max(np.hypot(log["x"][on] - log["x_ref"][on], log["y"][on] - log["y_ref"][on])))
+    off = np.hypot(log["x"][rows] - log["x_ref"][rows], log["y"][rows] - log["y_ref"][rows])
+    # each climb or descent from its first instant on the set-point (all of it if never)
+    starts = np.flatnonzero(np.r_[True, np.diff(rows) != 1])
+    worst = 0.0
+    for begin, end in zip(starts, np.r_[starts[1:], rows.size], strict=True):
+        part = off[begin:end]
+        on_it = np.flatnonzero(part < ON_SETPOINT)
+        worst = max(worst, float(np.max(part[on_it[0] :] if on_it.size else part)))
+    return worst
 
 
 def touchdown_speed(log: Log, on: np.ndarray, summary: Mapping, params: Params) -> float:
