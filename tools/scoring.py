@@ -142,6 +142,20 @@ def min_height(log: Log, on: np.ndarray, summary: Mapping, params: Params) -> fl
     return float(np.min(log["z"][on])) if on.any() else math.nan
 
 
+def _runs_from_first_within(
+    values: np.ndarray, limit: float, new_run: np.ndarray
+) -> list[tuple[int, int | None, int]]:
+    """(begin, first, end) of each run of ``values``: a run starts at row 0 and wherever
+    ``new_run`` (one flag per row after the first) is set; ``first`` is its first row below
+    ``limit``, None if it never gets there."""
+    starts = np.flatnonzero(np.r_[True, new_run])
+    runs = []
+    for begin, end in zip(starts.tolist(), np.r_[starts[1:], values.size].tolist(), strict=True):
+        within = np.flatnonzero(values[begin:end] < limit)
+        runs.append((begin, begin + int(within[0]) if within.size else None, end))
+    return runs
+
+
 #: |nu_ref - nu| [rad] below which the turn towards a new target counts as done.
 SETTLED_NU_ERROR = math.radians(5.0)
 #: Step of nu_ref between two log rows [rad] that marks a new target (nu_ref's own motion
@@ -168,12 +182,10 @@ def _nu_tracking(log: Log, on: np.ndarray) -> tuple[np.ndarray, np.ndarray] | No
         | (np.diff(log["half_figures"][rows]) != 0)
         | (np.abs(_wrap(np.diff(nu_ref))) > TARGET_STEP)
     )
-    starts = np.flatnonzero(np.r_[True, new_target])
     settled = np.zeros(rows.size, dtype=bool)
-    for begin, end in zip(starts, np.r_[starts[1:], rows.size], strict=True):
-        within = np.flatnonzero(np.abs(err[begin:end]) < SETTLED_NU_ERROR)
-        if within.size:
-            settled[begin + within[0] : end] = True
+    for _, first, end in _runs_from_first_within(np.abs(err), SETTLED_NU_ERROR, new_target):
+        if first is not None:
+            settled[first:end] = True
     return err, settled
 
 
@@ -203,13 +215,10 @@ def hover_drift(log: Log, on: np.ndarray, summary: Mapping, params: Params) -> f
         return math.nan
     off = np.hypot(log["x"][rows] - log["x_ref"][rows], log["y"][rows] - log["y_ref"][rows])
     # each climb or descent from its first instant on the set-point (all of it if never)
-    starts = np.flatnonzero(np.r_[True, np.diff(rows) != 1])
-    worst = 0.0
-    for begin, end in zip(starts, np.r_[starts[1:], rows.size], strict=True):
-        part = off[begin:end]
-        on_it = np.flatnonzero(part < ON_SETPOINT)
-        worst = max(worst, float(np.max(part[on_it[0] :] if on_it.size else part)))
-    return worst
+    runs = _runs_from_first_within(off, ON_SETPOINT, np.diff(rows) != 1)
+    return max(
+        float(np.max(off[begin if first is None else first : end])) for begin, first, end in runs
+    )
 
 
 def touchdown_speed(log: Log, on: np.ndarray, summary: Mapping, params: Params) -> float:
