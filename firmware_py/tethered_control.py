@@ -192,7 +192,6 @@ class TetheredController:
         self.lead_gain = params.tethered.lead_gain
         self.pitch_offset = params.tethered.pitch_offset
         self.max_alpha = params.tethered.max_alpha
-        self.pitch = self.pitch_offset  # last pitch against the tether [rad] (telemetry)
         self.pattern = TetheredPattern.traction(params)
         self.planner: FigureEightPlanner | RotationPlanner = FigureEightPlanner(params)
         self.lead = 0.0  # last side-slip lead [rad] (telemetry)
@@ -220,9 +219,9 @@ class TetheredController:
         limit = self.max_alpha - (alpha - nose_up)
         return max(-MAX_NOSE_DOWN, min(self.pitch_offset, limit))
 
-    def tilt_reference(self, psi_l: float, d: float | None = None) -> tuple[float, float]:
-        """(phi_L, theta_L) references [rad] of a body pitched nose-up by ``d`` (default
-        tethered.pitch_offset) about its own y_B against the tether, at heading psi_L.
+    def tilt_reference(self, psi_l: float, d: float) -> tuple[float, float]:
+        """(phi_L, theta_L) references [rad] of a body pitched nose-up by ``d`` [rad] about its
+        own y_B against the tether, at heading psi_L.
 
         phi_L and theta_L tilt x_B towards L_N and L_W, fixed in the tether frame; a pitch of the
         body (which sets the angle of attack whatever the heading) is a tilt of x_B away from the
@@ -230,8 +229,6 @@ class TetheredController:
         nose direction in the tangent plane (nu_n = pi/2 - psi_L):
             phi_L = atan2(sin(d) sin(psi_L), cos(d)),   theta_L = -asin(sin(d) cos(psi_L)).
         """
-        if d is None:
-            d = self.pitch_offset
         if d == 0.0:
             return 0.0, 0.0
         s = math.sin(d)
@@ -319,8 +316,7 @@ class TetheredController:
         # reference is tracked without a lag of rate / k
         turn = self.heading_rate.update(psi_ref) + k * wrap_angle(psi_ref - psi_l)
         turn = max(-self.max_turn_rate, min(self.max_turn_rate, turn))
-        self.pitch = self.pitch_for(state, L)
-        phi_ref, theta_ref = self.tilt_reference(psi_l, self.pitch)
+        phi_ref, theta_ref = self.tilt_reference(psi_l, self.pitch_for(state, L))
         euler_rates = (-k * (phi_l - phi_ref), -k * (theta_l - theta_ref), turn)
         rate_ref = tether_body_rates(angles, euler_rates)
         # rotation of the tether frame: azimuth rate about z_F, elevation rate about L_W

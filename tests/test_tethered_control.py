@@ -153,7 +153,7 @@ def test_pitch_offset_tilts_the_upper_wing_away_from_the_nose(psi, offset):
     x_B . L_T = cos d and x_B . n = -sin d, n the nose direction of heading psi_L."""
     _, c = _controller(f"tethered.pitch_offset={offset}")
     el, az = 0.5, -0.2
-    phi, theta = c.tilt_reference(psi)
+    phi, theta = c.tilt_reference(psi, c.pitch_offset)
     H = tether_euler_to_dcm((phi, theta, psi), el, az)
     L = tether_frame(el, az)
     nose = math.sin(psi) * L[1] + math.cos(psi) * L[2]  # nu_n = pi/2 - psi_L
@@ -163,7 +163,7 @@ def test_pitch_offset_tilts_the_upper_wing_away_from_the_nose(psi, offset):
 
 def test_no_pitch_offset_keeps_the_upper_wing_on_the_tether():
     _, c = _controller("tethered.pitch_offset=0")
-    assert c.tilt_reference(0.7) == (0.0, 0.0)
+    assert c.tilt_reference(0.7, c.pitch_offset) == (0.0, 0.0)
 
 
 def _flying(c: TetheredController, psi: float, inflow: float, d: float) -> tuple[float, float]:
