@@ -14,18 +14,29 @@ All angles in radians. Each Euler set has a ``*_to_dcm`` (its defining rotation 
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from awe_core.scalar import clip
+
 Array = NDArray[np.float64]
+#: A 3x3 matrix as plain floats, row by row (the controllers' every-step arithmetic: ~10x cheaper
+#: than numpy on 3-vectors)
+Rows = tuple[tuple[float, float, float], tuple[float, float, float], tuple[float, float, float]]
 
 
 def cross(a: ArrayLike, b: ArrayLike) -> Array:
     """a x b for 3-vectors (np.cross costs ~15 us a call; this ~1 us)."""
+    return np.array(cross_floats(a, b))
+
+
+def cross_floats(a: ArrayLike, b: ArrayLike) -> tuple[float, float, float]:
+    """:func:`cross` as plain floats."""
     a0, a1, a2 = a
     b0, b1, b2 = b
-    return np.array([a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0])
+    return (a1 * b2 - a2 * b1, a2 * b0 - a0 * b2, a0 * b1 - a1 * b0)
 
 
 def rot_x(a: float) -> Array:
@@ -45,77 +56,63 @@ def rot_z(a: float) -> Array:
 
 def quat_to_dcm(q: ArrayLike) -> Array:
     """H_BF of the paper's eq. (rotation) for a unit quaternion [q1..q4], scalar first."""
-    q1, q2, q3, q4 = map(float, q)  # (cheaper than an array's .tolist() for a tuple)
-    # the factor 2 on plain floats (exact, as numpy's product), one array at the end
-    return np.array(
-        [
-            [
-                2.0 * (q1 * q1 + q2 * q2 - 0.5),
-                2.0 * (q2 * q3 + q1 * q4),
-                2.0 * (q2 * q4 - q1 * q3),
-            ],
-            [
-                2.0 * (q2 * q3 - q1 * q4),
-                2.0 * (q1 * q1 + q3 * q3 - 0.5),
-                2.0 * (q3 * q4 + q1 * q2),
-            ],
-            [
-                2.0 * (q2 * q4 + q1 * q3),
-                2.0 * (q3 * q4 - q1 * q2),
-                2.0 * (q1 * q1 + q4 * q4 - 0.5),
-            ],
-        ]
+    return np.array(quat_to_dcm_rows(q))
+
+
+def quat_to_dcm_rows(q: ArrayLike) -> Rows:
+    """:func:`quat_to_dcm` as plain floats (its rows: the body axes in F)."""
+    # plain floats as they come (the HIL estimate's tuple), an array's own values otherwise
+    q1, q2, q3, q4 = q.tolist() if isinstance(q, np.ndarray) else q
+    return (
+        (
+            2.0 * (q1 * q1 + q2 * q2 - 0.5),
+            2.0 * (q2 * q3 + q1 * q4),
+            2.0 * (q2 * q4 - q1 * q3),
+        ),
+        (
+            2.0 * (q2 * q3 - q1 * q4),
+            2.0 * (q1 * q1 + q3 * q3 - 0.5),
+            2.0 * (q3 * q4 + q1 * q2),
+        ),
+        (
+            2.0 * (q2 * q4 + q1 * q3),
+            2.0 * (q3 * q4 - q1 * q2),
+            2.0 * (q1 * q1 + q4 * q4 - 0.5),
+        ),
     )
 
 
 def dcm_to_quat(H: ArrayLike) -> Array:
     """Unit quaternion (scalar first, q1 >= 0) whose H_BF is ``H`` (Shepperd's method)."""
-    H = np.asarray(H, dtype=float)
-    tr = np.trace(H)
-    cands = np.array([tr, H[0, 0], H[1, 1], H[2, 2]])
-    i = int(np.argmax(cands))
+    return np.array(dcm_to_quat_floats(np.asarray(H, dtype=float).tolist()))
+
+
+def dcm_to_quat_floats(H: Sequence[Sequence[float]]) -> tuple[float, float, float, float]:
+    """:func:`dcm_to_quat` on plain floats (the rows of H_BF)."""
+    (h00, h01, h02), (h10, h11, h12), (h20, h21, h22) = H
+    tr = h00 + h11 + h22
+    # the largest of 1 + tr, 1 + 2 h_ii - tr sets the component computed from its square root
+    # (the first of equal ones, as numpy's argmax)
+    i = 0
+    best = tr
+    for j, h in ((1, h00), (2, h11), (3, h22)):
+        if h > best:
+            i, best = j, h
     if i == 0:
-        w = 0.5 * np.sqrt(1.0 + tr)
-        q = np.array(
-            [
-                w,
-                (H[1, 2] - H[2, 1]) / (4 * w),
-                (H[2, 0] - H[0, 2]) / (4 * w),
-                (H[0, 1] - H[1, 0]) / (4 * w),
-            ]
-        )
+        w = 0.5 * math.sqrt(1.0 + tr)
+        q = (w, (h12 - h21) / (4 * w), (h20 - h02) / (4 * w), (h01 - h10) / (4 * w))
     elif i == 1:
-        x = 0.5 * np.sqrt(1.0 + 2 * H[0, 0] - tr)
-        q = np.array(
-            [
-                (H[1, 2] - H[2, 1]) / (4 * x),
-                x,
-                (H[0, 1] + H[1, 0]) / (4 * x),
-                (H[0, 2] + H[2, 0]) / (4 * x),
-            ]
-        )
+        x = 0.5 * math.sqrt(1.0 + 2 * h00 - tr)
+        q = ((h12 - h21) / (4 * x), x, (h01 + h10) / (4 * x), (h02 + h20) / (4 * x))
     elif i == 2:
-        y = 0.5 * np.sqrt(1.0 + 2 * H[1, 1] - tr)
-        q = np.array(
-            [
-                (H[2, 0] - H[0, 2]) / (4 * y),
-                (H[0, 1] + H[1, 0]) / (4 * y),
-                y,
-                (H[1, 2] + H[2, 1]) / (4 * y),
-            ]
-        )
+        y = 0.5 * math.sqrt(1.0 + 2 * h11 - tr)
+        q = ((h20 - h02) / (4 * y), (h01 + h10) / (4 * y), y, (h12 + h21) / (4 * y))
     else:
-        z = 0.5 * np.sqrt(1.0 + 2 * H[2, 2] - tr)
-        q = np.array(
-            [
-                (H[0, 1] - H[1, 0]) / (4 * z),
-                (H[0, 2] + H[2, 0]) / (4 * z),
-                (H[1, 2] + H[2, 1]) / (4 * z),
-                z,
-            ]
-        )
-    q /= np.linalg.norm(q)
-    return q if q[0] >= 0 else -q
+        z = 0.5 * math.sqrt(1.0 + 2 * h22 - tr)
+        q = ((h01 - h10) / (4 * z), (h02 + h20) / (4 * z), (h12 + h21) / (4 * z), z)
+    n = math.sqrt(q[0] * q[0] + q[1] * q[1] + q[2] * q[2] + q[3] * q[3])
+    sign = 1.0 if q[0] >= 0 else -1.0
+    return (sign * q[0] / n, sign * q[1] / n, sign * q[2] / n, sign * q[3] / n)
 
 
 def spherical(p: ArrayLike) -> tuple[float, float, float]:
@@ -134,10 +131,19 @@ def tether_frame(elevation: float, azimuth: float) -> Array:
     The paper prints a matrix whose rows are a permutation of these with mixed signs; this is the
     frame its text defines (docs/model.md, deviations).
     """
-    # math's cos and sin give numpy's values bit for bit, without a ufunc call each
+    return np.array(tether_frame_rows(elevation, azimuth))
+
+
+def tether_frame_rows(elevation: float, azimuth: float) -> Rows:
+    """:func:`tether_frame` as plain floats (for the controllers' every-step arithmetic)."""
     ce, se = math.cos(elevation), math.sin(elevation)
     ca, sa = math.cos(azimuth), math.sin(azimuth)
-    return np.array([[ce * ca, ce * sa, se], [-se * ca, -se * sa, ce], [sa, -ca, 0.0]])
+    return (ce * ca, ce * sa, se), (-se * ca, -se * sa, ce), (sa, -ca, 0.0)
+
+
+def dot3(a: Sequence[float], b: Sequence[float]) -> float:
+    """a . b of two 3-vectors given as plain floats."""
+    return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
 
 
 # --- hover set: Z-Y-X from F to B ---------------------------------------------------------------
@@ -212,15 +218,21 @@ def tether_euler_from_dcm(H_BF: ArrayLike, elevation: float, azimuth: float) -> 
     return tether_euler_from_frames(H_BF, tether_frame(elevation, azimuth))
 
 
-def tether_euler_from_frames(H_BF: ArrayLike, H_FL: Array) -> Array:
+def tether_euler_from_frames(H_BF: ArrayLike, H_FL: ArrayLike) -> Array:
     """:func:`tether_euler_from_dcm` with the tether frame H_FL = tether_frame(...) given (the
     taut-tether controller has it already)."""
-    (h00, h01, h02), (_, _, h12), (_, _, h22) = (np.asarray(H_BF, dtype=float) @ H_FL.T).tolist()
-    # numpy's arctan2 and arcsin (not math's: they differ in the last bit), on plain floats
-    return np.array(
-        [
-            np.arctan2(-h01, h00),
-            np.arcsin(min(max(h02, -1.0), 1.0)),
-            np.arctan2(-h12, h22),
-        ]
+    return np.array(tether_euler_from_rows(np.asarray(H_BF).tolist(), np.asarray(H_FL).tolist()))
+
+
+def tether_euler_from_rows(
+    H_BF: Sequence[Sequence[float]], H_FL: Sequence[Sequence[float]]
+) -> tuple[float, float, float]:
+    """:func:`tether_euler_from_frames` on plain floats (rows of both matrices): of H_BL =
+    H_BF H_FL^T only the five entries that the angles need."""
+    b0, b1, b2 = H_BF
+    lt, ln, lw = H_FL
+    return (
+        math.atan2(-dot3(b0, ln), dot3(b0, lt)),
+        math.asin(clip(dot3(b0, lw), -1.0, 1.0)),
+        math.atan2(-dot3(b1, lw), dot3(b2, lw)),
     )

@@ -7,7 +7,8 @@ import math
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
-from awe_core.frames import dcm_to_quat, quat_to_dcm
+from awe_core.frames import dcm_to_quat_floats, dot3, quat_to_dcm
+from awe_core.scalar import clip
 
 Array = NDArray[np.float64]
 
@@ -63,16 +64,19 @@ def tether_body_rates(angles: ArrayLike, euler_rates: ArrayLike) -> Array:
 
 def slerp_dcm(H0: ArrayLike, H1: ArrayLike, s: float) -> Array:
     """The attitude a fraction s in [0, 1] of the way from H0 to H1 (quaternion slerp)."""
-    q0, q1 = dcm_to_quat(H0), dcm_to_quat(H1)
-    d = float(q0 @ q1)
+    q0 = dcm_to_quat_floats(np.asarray(H0, dtype=float).tolist())
+    q1 = dcm_to_quat_floats(np.asarray(H1, dtype=float).tolist())
+    d = sum(a * b for a, b in zip(q0, q1, strict=True))
     if d < 0.0:
-        q1, d = -q1, -d
+        q1, d = tuple(-b for b in q1), -d
     if d > 0.9995:
-        q = q0 + s * (q1 - q0)
+        q = [a + s * (b - a) for a, b in zip(q0, q1, strict=True)]
     else:
-        a = math.acos(d)
-        q = (math.sin((1 - s) * a) * q0 + math.sin(s * a) * q1) / math.sin(a)
-    return quat_to_dcm(q / np.linalg.norm(q))
+        angle = math.acos(d)
+        k0, k1 = math.sin((1 - s) * angle), math.sin(s * angle)
+        q = [(k0 * a + k1 * b) / math.sin(angle) for a, b in zip(q0, q1, strict=True)]
+    n = math.sqrt(sum(c * c for c in q))
+    return quat_to_dcm([c / n for c in q])
 
 
 def rotation_error(H: ArrayLike, H_ref: ArrayLike) -> Array:
@@ -80,17 +84,20 @@ def rotation_error(H: ArrayLike, H_ref: ArrayLike) -> Array:
 
     For small errors it is the body-rate direction times angle to reach H_ref.
     """
-    E = np.asarray(H_ref) @ np.asarray(H).T  # maps current-body components to reference-body ones
+    # E = H_ref H^T maps current-body components to reference-body ones (on plain floats: this
+    # runs every step of the transitions)
+    rows, ref = np.asarray(H, dtype=float).tolist(), np.asarray(H_ref, dtype=float).tolist()
+    E = [[dot3(r, h) for h in rows] for r in ref]
     # axis-angle of the passive rotation E: E = I - sin(a) [n x] + (1 - cos a) [n x]^2
-    cos_a = max(-1.0, min(1.0, 0.5 * (np.trace(E) - 1.0)))
+    cos_a = clip(0.5 * (E[0][0] + E[1][1] + E[2][2] - 1.0), -1.0, 1.0)
     angle = math.acos(cos_a)
-    v = 0.5 * np.array([E[1, 2] - E[2, 1], E[2, 0] - E[0, 2], E[0, 1] - E[1, 0]])
+    v = np.array([E[1][2] - E[2][1], E[2][0] - E[0][2], E[0][1] - E[1][0]]) * 0.5
     s = math.sin(angle)
     if s < 1e-9:
         if cos_a > 0:
             return v
         # 180 degrees: axis from the symmetric part
-        M = 0.5 * (E + np.eye(3))
+        M = 0.5 * (np.array(E) + np.eye(3))
         n = M[:, int(np.argmax(np.diag(M)))]
         return math.pi * n / np.linalg.norm(n)
-    return angle * v / s
+    return v * (angle / s)

@@ -46,19 +46,18 @@ class DisturbanceObserver:
         self.thrust += min(1.0, dt / (2.0 * self.motor_lag)) * (thrust_command - self.thrust)
         ax, ay, az = np.asarray(acceleration).tolist()
         az += self.gravity  # specific force in F
-        residual = (
-            h00 * ax + h01 * ay + h02 * az,
-            h10 * ax + h11 * ay + h12 * az,
-            h20 * ax + h21 * ay + h22 * az - self.thrust / self.mass,
-        )
         k = min(1.0, dt / self.time_constant)
-        eb = [e + k * (r - e) for e, r in zip(self._body, residual, strict=True)]
-        self._body = eb
+        e0, e1, e2 = self._body
+        # the residual in B, low-passed
+        e0 += k * (h00 * ax + h01 * ay + h02 * az - e0)
+        e1 += k * (h10 * ax + h11 * ay + h12 * az - e1)
+        e2 += k * (h20 * ax + h21 * ay + h22 * az - self.thrust / self.mass - e2)
+        self._body = [e0, e1, e2]
         self.estimate = np.array(
             [
-                h00 * eb[0] + h10 * eb[1] + h20 * eb[2],
-                h01 * eb[0] + h11 * eb[1] + h21 * eb[2],
-                h02 * eb[0] + h12 * eb[1] + h22 * eb[2],
+                h00 * e0 + h10 * e1 + h20 * e2,
+                h01 * e0 + h11 * e1 + h21 * e2,
+                h02 * e0 + h12 * e1 + h22 * e2,
             ]
         )
         return self.estimate

@@ -30,6 +30,19 @@ from firmware_py.yaw_shaping import YawMomentShaper
 Array = NDArray[np.float64]
 
 #: Landing: descent speed near the pad [m/s] and the height below which it applies [m].
+# The modes the fixed-rate step tests, looked up once (an enum member's lookup costs ~70 ns in
+# Python 3.11; the step makes about ten)
+_IDLE, _HOVER, _LAND, _TETHERED = (
+    FlightMode.IDLE,
+    FlightMode.HOVER,
+    FlightMode.LAND,
+    FlightMode.TETHERED,
+)
+_HOVER_MODES = (FlightMode.HOVER, FlightMode.LAND)
+_TRANSITION_MODES = (FlightMode.TRANSITION_FORWARD, FlightMode.TRANSITION_BACK)
+#: free flight and the back transition keep their thrust in the allocation (see _output)
+_THRUST_KEPT_MODES = (FlightMode.FREE_FLIGHT, FlightMode.TRANSITION_BACK)
+
 LANDING_SPEED = 0.3
 LANDING_SLOW_HEIGHT = 4.0
 #: Touchdown: within this height of resting on the gear [m], slower than this [m/s], this long [s].
@@ -276,16 +289,16 @@ class FlightSoftware:
         dt = self.dt
         tm = self.telemetry
         self._update_landed(state, dt)
-        if not self.armed or self.mode == FlightMode.IDLE:
+        if not self.armed or self.mode == _IDLE:
             self.delivered_thrust = 0.0
             return self._output(state, 0.0, np.zeros(3), np.zeros(3), ground=True)
 
-        if self.landed and self.mode == FlightMode.HOVER:
+        if self.landed and self.mode == _HOVER:
             self.observer.reset(self.delivered_thrust)  # the pad's reaction is no disturbance
         dist = self.observer.update(state.acceleration, state.H, self.delivered_thrust, dt)
         tm.disturbance = dist
 
-        if self.mode == FlightMode.LAND:
+        if self.mode == _LAND:
             height = state.position[2] - self.pad[2]
             c = self.params.control
             speed = LANDING_SPEED if height < LANDING_SLOW_HEIGHT else c.max_descent_rate
@@ -301,14 +314,14 @@ class FlightSoftware:
                 thrust = share * self.params.drone.mass * self.params.environment.gravity
                 return self._output(state, thrust, np.zeros(3), np.zeros(3), ground=True)
 
-        if self.mode in (FlightMode.HOVER, FlightMode.LAND):
+        if self.mode in _HOVER_MODES:
             out = self.hover.update(state, self.setpoint, dist)
             tm.angles_ref = out.angles_ref
             tm.position_ref = self.setpoint.position.copy()
             tm.velocity_ref = out.velocity_ref
             return self._output(state, out.thrust, out.rate_ref, None)
 
-        if self.mode in (FlightMode.TRANSITION_FORWARD, FlightMode.TRANSITION_BACK):
+        if self.mode in _TRANSITION_MODES:
             out = self.transition.update(state, dist, dt)
             tm.transition_angle = out.sigma
             result = self._output(state, out.thrust, out.rate_ref, None)
@@ -316,7 +329,7 @@ class FlightSoftware:
                 self._end_transition(state)
             return result
 
-        if self.mode == FlightMode.TETHERED:
+        if self.mode == _TETHERED:
             out_t = self.tethered.update(state)
             tm.angles_ref = np.array([0.0, 0.0, out_t.nu_ref])
             tm.tethered_angles = out_t.angles
@@ -367,7 +380,7 @@ class FlightSoftware:
             # free flight and the back transition keep the thrust: raised to make room for the
             # moments it would push the drone along the nose (out of 30 m/s taut flight the
             # pitch-up ran the rotors at 2.9 g and zoomed the drone up 120-170 m)
-            keep_thrust = self.mode in (FlightMode.FREE_FLIGHT, FlightMode.TRANSITION_BACK)
+            keep_thrust = self.mode in _THRUST_KEPT_MODES
             alloc = self.allocator.allocate(
                 thrust,
                 moment,

@@ -18,12 +18,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
 from awe_core.frames import flight_euler_from_dcm
 from awe_core.params import Params
+from awe_core.scalar import clip
 from firmware_py.attitude import flight_body_rates, wrap_angle
 from firmware_py.gains import Gains
 from firmware_py.vehicle_state import VehicleState
@@ -50,8 +52,7 @@ def circle_waypoints(radius: float, count: int) -> list[Array]:
     return [radius * np.array([math.cos(a), math.sin(a)]) for a in angles]
 
 
-@dataclass(frozen=True, slots=True)
-class FlightOutput:
+class FlightOutput(NamedTuple):
     thrust: float
     rate_ref: Array
     angles_ref: Array
@@ -68,6 +69,7 @@ class FreeFlightController:
         self.rho = params.environment.air_density
         self.surface = params.drone.wing_surface
         self.gains = gains
+        self._gain = gains.flight_attitude.tolist()  # the LQR gain (3 x 6) as plain floats
         self.k_climb = gains.flight_altitude  # climb-rate (flight-path) loop pole
         self.k_alt = gains.flight_altitude / c.flight_path_separation
         self.waypoint_index = 0
@@ -82,75 +84,80 @@ class FreeFlightController:
         at the previous waypoint, the first one where free flight began)."""
         if not sp.waypoints:
             return sp.course
-        p = state.position[:2]
+        px, py = state.position[:2].tolist()
         if self.leg_start is None:
-            self.leg_start = p.copy()
+            self.leg_start = np.array([px, py])
+        sx, sy = self.leg_start.tolist()
         for _ in range(len(sp.waypoints)):
-            end = sp.waypoints[self.waypoint_index][:2]
-            leg = end - self.leg_start
-            length = float(np.hypot(leg[0], leg[1]))
-            u = leg / length if length > 1e-6 else np.zeros(2)
-            along = float((p - self.leg_start) @ u)
-            near = float(np.hypot(*(end - p))) < self.params.control.waypoint_radius
+            ex, ey = sp.waypoints[self.waypoint_index][:2].tolist()
+            lx, ly = ex - sx, ey - sy
+            length = math.hypot(lx, ly)
+            ux, uy = (lx / length, ly / length) if length > 1e-6 else (0.0, 0.0)
+            along = (px - sx) * ux + (py - sy) * uy
+            near = math.hypot(ex - px, ey - py) < self.params.control.waypoint_radius
             last = self.waypoint_index == len(sp.waypoints) - 1 and not sp.loop
             if (along < length and not near) or last:
                 break
-            self.leg_start = end.copy()
+            sx, sy = ex, ey
+            self.leg_start = np.array([ex, ey])
             self.waypoint_index = (self.waypoint_index + 1) % len(sp.waypoints)
-        carrot = self.leg_start + u * min(along + self.params.control.waypoint_lookahead, length)
-        d = carrot - p
-        return math.atan2(d[1], d[0])
+        ahead = min(along + self.params.control.waypoint_lookahead, length)
+        return math.atan2(sy + uy * ahead - py, sx + ux * ahead - px)
 
     def update(self, state: VehicleState, sp: FlightSetpoint, disturbance: Array) -> FlightOutput:
         """Thrust and rate reference; ``disturbance`` is the observed external acceleration in F
-        (in flight mostly lift and drag)."""
+        (in flight mostly lift and drag). On plain floats: it runs every flight-software step."""
         c = self.params.control
-        H = state.H
-        nose = H[2]
-        dist = disturbance
-        airspeed = max(state.airspeed, 1.0)
-        v = state.velocity
-        ground_speed = math.hypot(v[0], v[1])
+        H = state.H.tolist()  # rows x_B, y_B, z_B in F
+        nx, ny, nz = H[2]  # the nose
+        dx, dy, dz = np.asarray(disturbance).tolist()
+        bx, by, bz = state.air_velocity.tolist()
+        airspeed = max(math.sqrt(bx * bx + by * by + bz * bz), 1.0)
+        vx, vy, vz = state.velocity.tolist()
+        ground_speed = math.hypot(vx, vy)
 
         # airspeed: thrust along the nose
-        a_nose = self.params.control.flight_speed_gain * (sp.airspeed - airspeed)
-        thrust = max(self.mass * (a_nose - float(dist @ nose) + self.g * nose[2]), 0.0)
+        a_nose = c.flight_speed_gain * (sp.airspeed - airspeed)
+        thrust = max(self.mass * (a_nose - (dx * nx + dy * ny + dz * nz) + self.g * nz), 0.0)
 
         # altitude -> climb rate -> flight-path angle -> pitch
-        climb_ref = self.k_alt * (sp.altitude - state.position[2])
-        climb_ref = min(max(climb_ref, -c.max_climb_rate), c.max_climb_rate)
-        gamma_ref = math.asin(max(-0.5, min(0.5, climb_ref / airspeed)))
-        gamma = math.atan2(v[2], max(ground_speed, 1.0))
+        climb_ref = self.k_alt * (sp.altitude - float(state.position[2]))
+        climb_ref = clip(climb_ref, -c.max_climb_rate, c.max_climb_rate)
+        gamma_ref = math.asin(clip(climb_ref / airspeed, -0.5, 0.5))
+        gamma = math.atan2(vz, max(ground_speed, 1.0))
         qbar_s = 0.5 * self.rho * airspeed * airspeed * self.surface
         cl_needed = self.mass * self.g * math.cos(gamma_ref) / qbar_s
         alpha_trim = (cl_needed - c.design_cl0) / c.design_cla
-        alpha_trim = max(-0.1, min(0.22, alpha_trim))
+        alpha_trim = clip(alpha_trim, -0.1, 0.22)
         k_gamma = max(0.0, self.k_climb / self._path_bandwidth(qbar_s, airspeed) - 1.0)
         theta_ref = alpha_trim + gamma_ref + k_gamma * (gamma_ref - gamma)
-        theta_ref = max(-0.5, min(0.6, theta_ref))
+        theta_ref = clip(theta_ref, -0.5, 0.6)
 
         # yaw-based steering: the nose leads the air-relative course by a limited side-slip,
         # proportional to the error of the course over ground
         course_ref = self._course_ref(state, sp)
-        course = math.atan2(v[1], v[0]) if ground_speed > 1.0 else course_ref
-        air_f = H.T @ state.air_velocity
-        air_course = math.atan2(air_f[1], air_f[0])
+        course = math.atan2(vy, vx) if ground_speed > 1.0 else course_ref
+        # the air-relative velocity in F (H^T v_B): its course
+        air_x = H[0][0] * bx + H[1][0] * by + H[2][0] * bz
+        air_y = H[0][1] * bx + H[1][1] * by + H[2][1] * bz
+        air_course = math.atan2(air_y, air_x)
         lead = c.course_gain * wrap_angle(course_ref - course)
-        lead = max(-c.max_sideslip, min(c.max_sideslip, lead))
+        lead = clip(lead, -c.max_sideslip, c.max_sideslip)
         heading_ref = air_course + lead
 
-        angles = flight_euler_from_dcm(H)
-        angles_ref = np.array([heading_ref, theta_ref, 0.0])
-        err = angles_ref - angles
-        err[0] = wrap_angle(err[0])
-        err[2] = wrap_angle(err[2])
-        euler_rates = self._euler_rates(angles, state.rates)
-        K = self.gains.flight_attitude
-        x = np.empty(6)
-        x[0::2] = -err
-        x[1::2] = euler_rates
-        rate_ref = flight_body_rates(angles, -K @ x)
-        return FlightOutput(thrust, rate_ref, angles_ref, course_ref, self.waypoint_index)
+        angles = flight_euler_from_dcm(H).tolist()
+        angles_ref = (heading_ref, theta_ref, 0.0)
+        err = (
+            wrap_angle(heading_ref - angles[0]),
+            theta_ref - angles[1],
+            wrap_angle(-angles[2]),
+        )
+        euler_rates = self._euler_rates(angles, state.rates).tolist()
+        # LQR on the state (-err_0, rate_0, -err_1, rate_1, -err_2, rate_2): -K x
+        x = (-err[0], euler_rates[0], -err[1], euler_rates[1], -err[2], euler_rates[2])
+        u = [-sum(k * xi for k, xi in zip(row, x, strict=True)) for row in self._gain]
+        rate_ref = flight_body_rates(angles, u)
+        return FlightOutput(thrust, rate_ref, np.array(angles_ref), course_ref, self.waypoint_index)
 
     def _path_bandwidth(self, qbar_s: float, airspeed: float) -> float:
         """Flight-path response to pitch, q S dcL/dalpha / (m V) [1/s] (lift-curve lag)."""

@@ -9,12 +9,14 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass, field
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
 from awe_core.frames import hover_euler_from_dcm
 from awe_core.params import Params
+from awe_core.scalar import clip
 from firmware_py.attitude import hover_body_rates, wrap_angle
 from firmware_py.gains import Gains
 from firmware_py.vehicle_state import VehicleState
@@ -36,8 +38,7 @@ class HoverSetpoint:
     yaw_rate: float = 0.0
 
 
-@dataclass(frozen=True, slots=True)
-class HoverOutput:
+class HoverOutput(NamedTuple):
     thrust: float
     rate_ref: Array
     angles_ref: Array
@@ -70,7 +71,7 @@ class HoverController:
         phi, theta, psi = hover_euler_from_dcm(state.H).tolist()
         k = self.gains.hover_attitude
         d_psi = k * wrap_angle(psi_ref - psi) + yaw_rate
-        d_psi = max(-self.max_yaw_rate, min(self.max_yaw_rate, d_psi))
+        d_psi = clip(d_psi, -self.max_yaw_rate, self.max_yaw_rate)
         return hover_body_rates(
             (phi, theta, psi), (k * (phi_ref - phi), k * (theta_ref - theta), d_psi)
         )
@@ -125,7 +126,7 @@ class HoverController:
         c, s = math.cos(psi_ref), math.sin(psi_ref)
         a = (fx * c + fy * s) / norm
         b = (-fx * s + fy * c) / norm
-        phi_ref = math.asin(max(-1.0, min(1.0, -b)))
+        phi_ref = math.asin(clip(-b, -1.0, 1.0))
         theta_ref = math.atan2(a, fz_dir / norm)
         rate_ref = self.attitude_rates(state, phi_ref, theta_ref, psi_ref, sp.yaw_rate)
         return HoverOutput(

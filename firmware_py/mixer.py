@@ -10,19 +10,19 @@ is kept before thrust (as PX4's control allocator desaturates).
 from __future__ import annotations
 
 from collections.abc import Callable
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
 from awe_core.params import Params
 from awe_core.rotor_geometry import allocation_matrix, si_coefficients
+from awe_core.scalar import clip
 
 Array = NDArray[np.float64]
 
 
-@dataclass(frozen=True, slots=True)
-class Allocation:
+class Allocation(NamedTuple):
     rotor_speeds: Array  # rad/s
     surfaces: Array  # deflections in [-1, 1] about x_B, y_B, z_B
     thrust: float  # N, what the rotors will deliver
@@ -58,17 +58,24 @@ class ControlAllocator:
         a0, a1, a2, a3 = self._per_thrust
         m0, m1, m2, m3 = m
         w = self.w2_max
-        lo = max(-m0 / a0, -m1 / a1, -m2 / a2, -m3 / a3)
-        hi = min((w - m0) / a0, (w - m1) / a1, (w - m2) / a2, (w - m3) / a3)
+        # the largest lower and smallest upper bound, compared by hand (max and min of four
+        # arguments cost ~0.15 us each; this runs every step)
+        lo, hi = -m0 / a0, (w - m0) / a0
+        for m_j, a_j in ((m1, a1), (m2, a2), (m3, a3)):
+            lo_j, hi_j = -m_j / a_j, (w - m_j) / a_j
+            if lo_j > lo:
+                lo = lo_j
+            if hi_j < hi:
+                hi = hi_j
         return lo, hi
 
     def _largest_feasible_scale(
         self, fixed: list[float], scaled: list[float], thrust: float | None
     ) -> float:
         """Largest s in [0, 1] for which fixed + s * scaled admits a thrust (``thrust`` itself if
-        given) inside [0, w_max^2] on every rotor (bisection; feasibility is monotone in s)."""
+        given) inside [0, w_max^2] on every rotor (closed form: each rotor bounds s linearly)."""
 
-        if thrust is not None:  # every rotor bounds s linearly: closed form
+        if thrust is not None:  # every rotor bounds s on its own
             best = 1.0
             for a, f, g in zip(self._per_thrust, fixed, scaled, strict=True):
                 base = thrust * a + f
@@ -80,17 +87,28 @@ class ControlAllocator:
                     best = min(best, base / -g)
             return max(best, 0.0)
 
-        def ok(s: float) -> bool:
-            lo, hi = self._thrust_interval([f + s * g for f, g in zip(fixed, scaled, strict=True)])
-            return lo <= hi if thrust is None else lo <= thrust <= hi
-
-        if ok(1.0):
-            return 1.0
-        s_lo, s_hi = 0.0, 1.0
-        for _ in range(30):
-            s = 0.5 * (s_lo + s_hi)
-            s_lo, s_hi = (s, s_hi) if ok(s) else (s_lo, s)
-        return s_lo
+        # a thrust exists iff every rotor's lower bound is below every rotor's upper bound:
+        # -(f_i + s g_i) / a_i <= (W - f_k - s g_k) / a_k for all (i, k), each linear in s
+        # (c + s d <= 0); the feasible s form an interval, its top is the answer
+        w = self.w2_max
+        lower = [(-f / a, -g / a) for a, f, g in zip(self._per_thrust, fixed, scaled, strict=True)]
+        upper = [
+            ((w - f) / a, -g / a) for a, f, g in zip(self._per_thrust, fixed, scaled, strict=True)
+        ]
+        s_min, s_max = 0.0, 1.0
+        for c_lo, d_lo in lower:
+            for c_hi, d_hi in upper:
+                c, d = c_lo - c_hi, d_lo - d_hi
+                if d > 0.0:
+                    s_max = min(s_max, -c / d)
+                elif d < 0.0:
+                    s_min = max(s_min, -c / d)
+                elif c > 0.0:
+                    return 0.0
+        if s_max < s_min:
+            return 0.0
+        # 1e-9 inside the boundary, so that rounding leaves the interval non-empty there
+        return 1.0 if s_max >= 1.0 else max(s_max - 1e-9, 0.0)
 
     def allocate(
         self,
@@ -116,9 +134,9 @@ class ControlAllocator:
             # per axis: the surface takes what it can, the rest is left to the rotors
             gx, gy, gz = self._surface_gain
             ax, ay, az = dynamic_pressure * gx, dynamic_pressure * gy, dynamic_pressure * gz
-            sx = max(-1.0, min(1.0, mx / ax))
-            sy = max(-1.0, min(1.0, my / ay))
-            sz = max(-1.0, min(1.0, mz / az))
+            sx = clip(mx / ax, -1.0, 1.0)
+            sy = clip(my / ay, -1.0, 1.0)
+            sz = clip(mz / az, -1.0, 1.0)
             surfaces = [sx, sy, sz]
             mx, my, mz = mx - sx * ax, my - sy * ay, mz - sz * az
         if rotor_yaw_filter is not None:
@@ -156,10 +174,10 @@ class ControlAllocator:
         a0, a1, a2, a3 = self._per_thrust
         m0, m1, m2, m3 = m
         w2s = [
-            min(max(u1 * a0 + m0, 0.0), w2_max),
-            min(max(u1 * a1 + m1, 0.0), w2_max),
-            min(max(u1 * a2 + m2, 0.0), w2_max),
-            min(max(u1 * a3 + m3, 0.0), w2_max),
+            clip(u1 * a0 + m0, 0.0, w2_max),
+            clip(u1 * a1 + m1, 0.0, w2_max),
+            clip(u1 * a2 + m2, 0.0, w2_max),
+            clip(u1 * a3 + m3, 0.0, w2_max),
         ]
         return Allocation(np.sqrt(np.array(w2s)), np.array(surfaces), u1, scale)
 

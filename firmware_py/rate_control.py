@@ -10,6 +10,8 @@ from __future__ import annotations
 import numpy as np
 from numpy.typing import ArrayLike, NDArray
 
+from awe_core.scalar import clip
+
 Array = NDArray[np.float64]
 
 
@@ -23,13 +25,13 @@ class RateController:
     def limit(self, rate_ref: ArrayLike) -> Array:
         """The reference clipped to the largest body rate [rad/s]."""
         m = self.max_rate
-        p, q, r = np.asarray(rate_ref, dtype=float).tolist()
-        return np.array([min(max(p, -m), m), min(max(q, -m), m), min(max(r, -m), m)])
+        p, q, r = _floats(rate_ref)
+        return np.array([clip(p, -m, m), clip(q, -m, m), clip(r, -m, m)])
 
     def update(self, rate_ref: ArrayLike, rates: ArrayLike) -> Array:
         """Body moment [N m] for a (limited) body-rate reference and measurement [rad/s]."""
-        p, q, r = np.asarray(rates, dtype=float).tolist()
-        pr, qr, rr = np.asarray(rate_ref, dtype=float).tolist()
+        p, q, r = _floats(rates)
+        pr, qr, rr = _floats(rate_ref)
         k = self.gain
         ex, ey, ez = k * (pr - p), k * (qr - q), k * (rr - r)
         (a, b, c), (d, e, f), (g, h, i) = self._inertia
@@ -42,3 +44,8 @@ class RateController:
                 g * ex + h * ey + i * ez + p * hy - q * hx,
             ]
         )
+
+
+def _floats(v: ArrayLike) -> list[float]:
+    """A 3-vector as plain floats (an array's own tolist when it is one: cheapest)."""
+    return v.tolist() if isinstance(v, np.ndarray) else [float(x) for x in v]

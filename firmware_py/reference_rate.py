@@ -11,6 +11,7 @@ anything the rate loop can follow (docs/control.md, "Taut-tether flight").
 
 from __future__ import annotations
 
+from awe_core.scalar import clip
 from firmware_py.attitude import wrap_angle
 
 
@@ -38,7 +39,7 @@ class ReferenceRate:
         first step after a reset."""
         if self._last is not None:
             raw = wrap_angle(angle - self._last) / self.dt
-            raw = max(-self.max_rate, min(self.max_rate, raw))
+            raw = clip(raw, -self.max_rate, self.max_rate)
             self.rate += self.alpha * (raw - self.rate)
         self._last = angle
         return self.rate

@@ -24,14 +24,17 @@ with elevation it would point away from the target (docs/control.md).
 from __future__ import annotations
 
 import math
+from collections.abc import Sequence
 from dataclasses import dataclass
 from enum import IntEnum
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
-from awe_core.frames import tether_euler_from_frames, tether_frame
+from awe_core.frames import dot3, tether_euler_from_rows, tether_frame, tether_frame_rows
 from awe_core.params import Params
+from awe_core.scalar import clip
 from firmware_py.attitude import tether_body_rates, wrap_angle
 from firmware_py.gains import Gains
 from firmware_py.reference_rate import ReferenceRate
@@ -45,9 +48,10 @@ Array = NDArray[np.float64]
 MAX_NOSE_DOWN = 0.5
 
 
-def velocity_angle(velocity: Array, L: Array) -> float:
-    """nu [rad] of a velocity in F, with L = tether_frame(...) (rows L_T, L_N, L_W)."""
-    return math.atan2(float(velocity @ L[2]), float(velocity @ L[1]))
+def velocity_angle(velocity: Sequence[float], L: Sequence[Sequence[float]]) -> float:
+    """nu [rad] of a velocity in F, with L = tether_frame(...) (rows L_T, L_N, L_W; arrays or
+    plain floats)."""
+    return math.atan2(float(dot3(velocity, L[2])), float(dot3(velocity, L[1])))
 
 
 def velocity_angle_reference(
@@ -172,8 +176,7 @@ class FigureEightPlanner:
         return self.side * self.target_azimuth, self.target_elevation
 
 
-@dataclass(frozen=True, slots=True)
-class TetheredOutput:
+class TetheredOutput(NamedTuple):
     thrust: float
     rate_ref: Array
     angles: Array  # (phi_L, theta_L, psi_L)
@@ -212,10 +215,14 @@ class TetheredController:
         (the attitude loop follows it). Without it, a slow climb of the figure (a radial inflow
         large against the speed along the path) flew at 15-30 deg, past the stall."""
         vx, _, vz = state.air_velocity.tolist()
+        return self._pitch(vx, vz, state.H[2].tolist(), L[0].tolist())
+
+    def _pitch(self, vx: float, vz: float, nose: list[float], tether: list[float]) -> float:
+        """:meth:`pitch_for` on plain floats: air velocity (x_B, z_B) [m/s], z_B and L_T in F."""
         alpha = math.atan2(-vx, vz)  # the plant's definition (sim/aerodynamics.py)
-        nx, ny, nz = state.H[2].tolist()  # the nose z_B in F
-        lt0, lt1, lt2 = L[0].tolist()
-        nose_up = math.asin(max(-1.0, min(1.0, nx * lt0 + ny * lt1 + nz * lt2)))
+        nx, ny, nz = nose
+        lt0, lt1, lt2 = tether
+        nose_up = math.asin(clip(nx * lt0 + ny * lt1 + nz * lt2, -1.0, 1.0))
         limit = self.max_alpha - (alpha - nose_up)
         return max(-MAX_NOSE_DOWN, min(self.pitch_offset, limit))
 
@@ -254,7 +261,7 @@ class TetheredController:
         force = m * (speed * self.k * nu_error - g * math.cos(elevation) * math.sin(nu))
         slope = self.params.tethered.design_side_force_slope
         lead = self.lead_gain * force / max(q_s * slope, 1e-6)
-        return max(-self.max_sideslip, min(self.max_sideslip, lead))
+        return clip(lead, -self.max_sideslip, self.max_sideslip)
 
     def set_pattern(self, pattern: TetheredPattern, state: VehicleState | None = None) -> None:
         """Aim at ``pattern`` from now on (with ``state``: the planner starts from it at once,
@@ -281,12 +288,14 @@ class TetheredController:
         )
 
     def update(self, state: VehicleState) -> TetheredOutput:
-        p, v = state.position, state.velocity
-        x, y, z = p.tolist()
+        # on plain floats (this runs every flight-software step; numpy costs ~1 us a call)
+        x, y, z = state.position.tolist()
+        vx, vy, vz = v = state.velocity.tolist()
+        H = state.H.tolist()  # rows x_B, y_B, z_B in F
         horizontal = math.hypot(x, y)
         azimuth = math.atan2(y, x)
         elevation = math.atan2(z, horizontal)
-        L = tether_frame(elevation, azimuth)
+        L = tether_frame_rows(elevation, azimuth)
         nu = velocity_angle(v, L)
         target = self.planner.target(azimuth, elevation, z)
         nu_ref = velocity_angle_reference(azimuth, elevation, *target)
@@ -297,39 +306,35 @@ class TetheredController:
                 self.planner.turning = 0.0  # the loop is done: back to shortest turns
             elif err * turning < 0.0:
                 err += turning * 2.0 * math.pi  # go round the long way: downwards
-        angles = tether_euler_from_frames(state.H, L)
-        phi_l, theta_l, psi_l = angles.tolist()
+        phi_l, theta_l, psi_l = angles = tether_euler_from_rows(H, L)
         k = self.k
         # The nose leads the air-relative velocity by the side-slip whose side force turns the
         # velocity at nu' = k (nu_ref - nu) and carries the weight's share across the path;
         # limited below the lateral wings' stall. nu = pi/2 - psi_L for a drone aligned with the
         # tether, so the nose heading is the air velocity's angle plus the lead.
-        air = state.H.T @ state.air_velocity  # velocity relative to the air, in F
+        bx, by, bz = state.air_velocity.tolist()
+        air = [H[0][i] * bx + H[1][i] * by + H[2][i] * bz for i in range(3)]  # H^T: in F
         nu_air = velocity_angle(air, L)
-        vx, vy, vz = v.tolist()
-        airspeed = state.airspeed
-        lead = self.sideslip_for(err, nu, elevation, airspeed, math.hypot(vx, vy, vz))
+        airspeed = math.sqrt(bx * bx + by * by + bz * bz)
+        lead = self.sideslip_for(err, nu, elevation, airspeed, math.sqrt(dot3(v, v)))
         psi_ref = math.pi / 2 - (nu_air + lead)
         self.lead, self.psi_ref = lead, psi_ref
         # heading rate: the reference's own rate (ReferenceRate: its difference over one step,
         # limited and low-passed at the rate pole) plus the pole-5 correction, so that a turning
         # reference is tracked without a lag of rate / k
         turn = self.heading_rate.update(psi_ref) + k * wrap_angle(psi_ref - psi_l)
-        turn = max(-self.max_turn_rate, min(self.max_turn_rate, turn))
-        phi_ref, theta_ref = self.tilt_reference(psi_l, self.pitch_for(state, L))
+        turn = clip(turn, -self.max_turn_rate, self.max_turn_rate)
+        phi_ref, theta_ref = self.tilt_reference(psi_l, self._pitch(bx, bz, H[2], L[0]))
         euler_rates = (-k * (phi_l - phi_ref), -k * (theta_l - theta_ref), turn)
-        rate_ref = tether_body_rates(angles, euler_rates)
-        # rotation of the tether frame: azimuth rate about z_F, elevation rate about L_W
+        # plus the rotation of the tether frame: azimuth rate about z_F, elevation rate about L_W
         r2 = x * x + y * y
         d_az = (x * vy - y * vx) / r2 if r2 > 1e-6 else 0.0
         d_el = (vz * horizontal - z * (x * vx + y * vy) / max(horizontal, 1e-6)) / (r2 + z * z)
-        lw0, lw1, lw2 = L[2].tolist()
-        # d_az z_F + d_el L_W, element by element as numpy would add them
-        omega_l = np.array(
-            [d_az * 0.0 + d_el * lw0, d_az * 0.0 + d_el * lw1, d_az * 1.0 + d_el * lw2]
+        omega_l = (d_el * L[2][0], d_el * L[2][1], d_az)  # in F
+        rate_ref = tether_body_rates(angles, euler_rates) + np.array([dot3(h, omega_l) for h in H])
+        return TetheredOutput(
+            self.thrust_for(airspeed), rate_ref, np.array(angles), nu, nu_ref, target
         )
-        rate_ref = rate_ref + state.H @ omega_l
-        return TetheredOutput(self.thrust_for(airspeed), rate_ref, angles, nu, nu_ref, target)
 
     def thrust_for(self, airspeed: float) -> float:
         """Rotor thrust along the nose [N]: tethered.thrust, plus a speed floor that pushes when

@@ -15,20 +15,18 @@ z_B points along f with x_B up.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
-from awe_core.frames import cross
+from awe_core.frames import cross_floats, dot3
 from awe_core.params import Params
 from firmware_py.attitude import rotation_error, slerp_dcm
 from firmware_py.gains import Gains
 from firmware_py.vehicle_state import VehicleState
 
 Array = NDArray[np.float64]
-
-UP = np.array([0.0, 0.0, 1.0])
 
 #: Tethered transition: share of the ramp spent pitching over to level flight before the roll
 #: about the nose onto the tether (the rest of the ramp).
@@ -37,25 +35,30 @@ TETHERED_PITCH_SHARE = 0.6
 
 def ramp_attitude(direction: Array, sigma: float) -> Array:
     """H_BF on the transition ramp at pitch-over angle sigma [rad] for flight direction f."""
-    f = np.array([direction[0], direction[1], 0.0])
-    f /= np.linalg.norm(f)
-    x_b = -f * math.cos(sigma) + UP * math.sin(sigma)
-    z_b = UP * math.cos(sigma) + f * math.sin(sigma)
-    y_b = cross(z_b, x_b)
-    return np.vstack([x_b, y_b, z_b])
+    fx, fy = float(direction[0]), float(direction[1])
+    n = math.hypot(fx, fy)
+    fx, fy = fx / n, fy / n
+    c, s = math.cos(sigma), math.sin(sigma)
+    x_b = (-fx * c, -fy * c, s)  # -f cos(sigma) + up sin(sigma)
+    z_b = (fx * s, fy * s, c)  # up cos(sigma) + f sin(sigma)
+    return np.array([x_b, cross_floats(z_b, x_b), z_b])
 
 
 def tethered_attitude(position: Array, direction: Array) -> Array:
     """H_BF with the upper wing x_B along the tether (outwards) and the nose z_B along the flight
     direction projected on the tangent plane: the attitude taut-tether flight starts from."""
-    x_b = np.asarray(position, dtype=float) / np.linalg.norm(position)
-    z_b = direction - (direction @ x_b) * x_b
-    z_b /= np.linalg.norm(z_b)
-    return np.vstack([x_b, cross(z_b, x_b), z_b])
+    p = np.asarray(position, dtype=float).tolist()
+    d = np.asarray(direction, dtype=float).tolist()
+    r = math.sqrt(dot3(p, p))
+    x_b = [c / r for c in p]
+    along = dot3(d, x_b)
+    z_b = [a - along * b for a, b in zip(d, x_b, strict=True)]
+    n = math.sqrt(dot3(z_b, z_b))
+    z_b = [c / n for c in z_b]
+    return np.array([x_b, cross_floats(z_b, x_b), z_b])
 
 
-@dataclass(frozen=True, slots=True)
-class TransitionOutput:
+class TransitionOutput(NamedTuple):
     thrust: float
     rate_ref: Array
     sigma: float

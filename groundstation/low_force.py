@@ -22,6 +22,7 @@ from __future__ import annotations
 import math
 
 from awe_core.params import LowForce, Winch
+from awe_core.scalar import clip
 
 
 def limit_torque(torque: float, drum_speed: float, winch: Winch) -> float:
@@ -29,7 +30,7 @@ def limit_torque(torque: float, drum_speed: float, winch: Winch) -> float:
     limit = winch.max_torque
     if abs(drum_speed) * limit > winch.max_power:
         limit = winch.max_power / abs(drum_speed)
-    return max(-limit, min(limit, torque))
+    return clip(torque, -limit, limit)
 
 
 class LowForceController:

@@ -485,11 +485,11 @@ def evaluate_gates(inputs: SupervisorInputs, params: Params, land_requested: boo
         Gate.ABOVE_PAD: math.hypot(p[0], p[1]) <= s.pad_radius and speed <= s.hold_max_speed,
         Gate.TOUCHED_DOWN: inputs.landed,
     }
-    mask = Gate.NONE
+    mask = 0  # on the int: an IntFlag's | costs ~1 us
     for gate, ok in conditions.items():
         if ok:
-            mask |= gate
-    return mask
+            mask |= gate.value
+    return Gate(mask)
 
 
 # --------------------------------------------------------------------------------------------------

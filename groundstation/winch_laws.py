@@ -46,6 +46,7 @@ import math
 from enum import IntEnum
 
 from awe_core.params import Params, Winch, WinchControl
+from awe_core.scalar import clip
 from groundstation.low_force import limit_torque
 
 # Low-pass time constant [s] of the force fed forward by the speed controllers (not in params.py).
@@ -256,7 +257,7 @@ class GenerationController(_ForceLimitedWinch):
         against the drone when it comes back. Under load the full bound holds min_force."""
         if self.config.min_force <= 0.0:
             return self.max_reel_in_speed
-        share = min(max(tether_force / self.config.min_force, 0.0), 1.0)
+        share = clip(tether_force / self.config.min_force, 0.0, 1.0)
         return self.max_reel_in_speed * share
 
     def update(self, tether_force: float, reel_speed: float) -> float:

@@ -16,13 +16,12 @@ from __future__ import annotations
 
 import math
 import struct
-from dataclasses import dataclass
 from typing import NamedTuple
 
 import numpy as np
 from numpy.typing import NDArray
 
-from awe_core.frames import quat_to_dcm
+from awe_core.frames import quat_to_dcm_rows
 from awe_core.params import Params
 from awe_core.rotor_geometry import RPM_TO_RAD_S
 from firmware_py.vehicle_state import VehicleState
@@ -63,7 +62,8 @@ def position_of(lat: int, lon: int) -> tuple[float, float]:
 
 _F32 = struct.Struct("<f")
 _F32_SAMPLE = struct.Struct("<17f")  # the float fields of one HilSample
-_F32_CONTROLS = struct.Struct(f"<{N_CONTROLS}f")
+_F32_USED = struct.Struct("<7f")  # four rotors, three surfaces
+_UNUSED_CONTROLS = (0.0,) * (N_CONTROLS - 7)
 
 
 def f32(x: float) -> float:
@@ -165,30 +165,30 @@ def hil_sample(
     )
     mg = 1000.0 / g
     lat, lon = lat_lon_of(x, y)
-    return HilSample(
-        time_usec=round(t * 1e6),
-        attitude_quaternion=(q0, q1, q2, q3),
-        rollspeed=rs,
-        pitchspeed=ps,
-        yawspeed=ys,
-        lat=lat,
-        lon=lon,
-        alt=_HOME_ALT_MM + round(z * 1000.0),
-        vx=_int16(vx * 100.0),
-        vy=_int16(-vy * 100.0),
-        vz=_int16(-vz * 100.0),
-        ind_airspeed=min(65535, round(airspeed * _ias_factor(rho) * 100.0)),
-        true_airspeed=min(65535, round(airspeed * 100.0)),
-        xacc_mg=_int16(fx * mg),
-        yacc_mg=_int16(fy * mg),
-        zacc_mg=_int16(fz * mg),
-        acc=(ax32, ay32, az32),
-        gyro=(rs, ps, ys),
-        mag=(mx32, my32, mz32),
-        abs_pressure=p32,
-        diff_pressure=dp32,
-        pressure_alt=alt32,
-        temperature=tc32,
+    return HilSample(  # positional: made 250 times a simulated second
+        round(t * 1e6),
+        (q0, q1, q2, q3),
+        rs,
+        ps,
+        ys,
+        lat,
+        lon,
+        _HOME_ALT_MM + round(z * 1000.0),
+        _int16(vx * 100.0),
+        _int16(-vy * 100.0),
+        _int16(-vz * 100.0),
+        min(65535, round(airspeed * _ias_factor(rho) * 100.0)),
+        min(65535, round(airspeed * 100.0)),
+        _int16(fx * mg),
+        _int16(fy * mg),
+        _int16(fz * mg),
+        (ax32, ay32, az32),
+        (rs, ps, ys),
+        (mx32, my32, mz32),
+        p32,
+        dp32,
+        alt32,
+        tc32,
     )
 
 
@@ -223,26 +223,38 @@ class HilEstimator:
 
     def estimate(self, s: HilSample) -> VehicleState:
         w, qx, qy, qz = s.attitude_quaternion
-        H = quat_to_dcm((w, qx, -qy, -qz))
+        rows = quat_to_dcm_rows((w, qx, -qy, -qz))
         z = (s.alt - _HOME_ALT_MM) / 1000.0
-        position = np.array([*position_of(s.lat, s.lon), z])
+        x, y = position_of(s.lat, s.lon)
         vx, vy, vz = s.vx / 100.0, -s.vy / 100.0, -s.vz / 100.0
         ax, ay, az = s.acc
-        acceleration = H.T @ np.array([ax, -ay, -az])
-        acceleration[2] -= self.g
+        f_b = (ax, -ay, -az)  # specific force in B
+        (h00, h01, h02), (h10, h11, h12), (h20, h21, h22) = rows
+        ux = vx - self.mean_wind(z)  # the air-relative velocity in F
         return VehicleState(
             t=s.time_usec * 1e-6,
-            position=position,
+            position=np.array([x, y, z]),
             velocity=np.array([vx, vy, vz]),
-            acceleration=acceleration,
-            H=H,
+            acceleration=np.array(  # H^T f_B + g_F
+                [
+                    h00 * f_b[0] + h10 * f_b[1] + h20 * f_b[2],
+                    h01 * f_b[0] + h11 * f_b[1] + h21 * f_b[2],
+                    h02 * f_b[0] + h12 * f_b[1] + h22 * f_b[2] - self.g,
+                ]
+            ),
+            H=np.array(rows),
             rates=np.array([s.rollspeed, -s.pitchspeed, -s.yawspeed]),
-            air_velocity=H @ np.array([vx - self.mean_wind(z), vy, vz]),
+            air_velocity=np.array(  # H (v - w)
+                [
+                    h00 * ux + h01 * vy + h02 * vz,
+                    h10 * ux + h11 * vy + h12 * vz,
+                    h20 * ux + h21 * vy + h22 * vz,
+                ]
+            ),
         )
 
 
-@dataclass(frozen=True, slots=True)
-class ActuatorControls:
+class ActuatorControls(NamedTuple):
     """HIL_ACTUATOR_CONTROLS: ``controls`` normalised as the message carries them (float32)."""
 
     time_usec: int
@@ -255,13 +267,18 @@ class ActuatorControls:
     ) -> ActuatorControls:
         """Rotor speed commands [rad/s] over the maximum speed, surface deflections in [-1, 1]."""
         w_max = params.propellers.max_speed * RPM_TO_RAD_S
-        values = [w / w_max for w in np.asarray(rotor_speeds).tolist()]
-        values += np.asarray(surfaces).tolist() + [0.0] * (N_CONTROLS - 7)
-        return ActuatorControls(time_usec, _F32_CONTROLS.unpack(_F32_CONTROLS.pack(*values)), armed)
+        w0, w1, w2, w3 = np.asarray(rotor_speeds).tolist()
+        s0, s1, s2 = np.asarray(surfaces).tolist()
+        used = _F32_USED.unpack(
+            _F32_USED.pack(w0 / w_max, w1 / w_max, w2 / w_max, w3 / w_max, s0, s1, s2)
+        )
+        return ActuatorControls(time_usec, used + _UNUSED_CONTROLS, armed)
 
     def rotor_speeds(self, params: Params) -> Array:
         """Rotor speed commands [rad/s]."""
-        return np.array(self.controls[0:4]) * (params.propellers.max_speed * RPM_TO_RAD_S)
+        w_max = params.propellers.max_speed * RPM_TO_RAD_S
+        c0, c1, c2, c3 = self.controls[0:4]
+        return np.array([c0 * w_max, c1 * w_max, c2 * w_max, c3 * w_max])
 
     def surfaces(self) -> Array:
         return np.array(self.controls[4:7])

@@ -287,9 +287,17 @@ def rk4_steps_packed(
     cD: Array,
     cS: Array,
     modes: Array,
+    meas: Array,
+    diag: Array,
 ) -> None:
-    """:func:`rk4_steps` on packed constants (the cheap entry point from Python)."""
-    rk4_steps(x, u, t, dt, n, unpack_constants(s, cL, cD, cS, modes))
+    """:func:`rk4_steps` on packed constants (the cheap entry point from Python), and the
+    measurement of the end state at t + n dt (``meas``, layout MEAS_*, and ``diag``: what
+    :func:`measure_packed` gives there). The simulator samples the sensors right after each
+    advance, before its inputs change: one kernel call instead of two, and the derivative's code
+    still hot (the separate call took 5 us in the loop against 1.5 us alone)."""
+    dx = np.empty(N_STATE)
+    rk4_steps(x, u, t, dt, n, unpack_constants(s, cL, cD, cS, modes), dx, diag)
+    measurement_of(x, dx, diag, meas)
 
 
 @njit(cache=True, error_model="numpy")
@@ -338,6 +346,12 @@ def measure_packed(
     """The true state as ideal sensors would give it (layout MEAS_*), plus the diagnostics."""
     dx = np.empty(N_STATE)
     derivative(x, u, t, unpack_constants(s, cL, cD, cS, modes), dx, diag)
+    measurement_of(x, dx, diag, out)
+
+
+@njit(cache=True, error_model="numpy", inline="always")
+def measurement_of(x: Array, dx: Array, diag: Array, out: Array) -> None:
+    """Fill ``out`` (layout MEAS_*) from the state, its derivative and the diagnostics there."""
     H = quat_dcm(x[9], x[10], x[11], x[12])
     vb = (x[3], x[4], x[5])
     wb = (x[6], x[7], x[8])
@@ -549,16 +563,22 @@ def derivative(x: Array, u: Array, t: float, C: PlantConstants, dx: Array, diag:
 
 
 @njit(cache=True, error_model="numpy")
-def rk4_steps(x: Array, u: Array, t: float, dt: float, n: int, C: PlantConstants) -> None:
-    """Advance x in place by n fixed RK4 steps of dt with inputs held; renormalise q each step."""
+def rk4_steps(
+    x: Array, u: Array, t: float, dt: float, n: int, C: PlantConstants, dx: Array, diag: Array
+) -> None:
+    """Advance x in place by n fixed RK4 steps of dt with inputs held; renormalise q each step.
+    ``dx`` and ``diag`` receive the derivative and the diagnostics at the end state (the first
+    stage of one more step)."""
     k = np.empty((4, N_STATE))
     xs = np.empty(N_STATE)
-    diag = np.empty(N_DIAG)
+    # the stages write a local buffer: writing the caller's array (which the compiler cannot
+    # prove apart from x and u) at every stage made the four steps 70 % slower
+    dg = np.empty(N_DIAG)
     # stage offsets and weights of the classical RK4 tableau (one call site keeps the inlined
     # derivative compact)
     offsets = (0.0, 0.5, 0.5, 1.0)
     weights = (1.0 / 6.0, 1.0 / 3.0, 1.0 / 3.0, 1.0 / 6.0)
-    for step in range(n):
+    for step in range(n + 1):
         ts = t + step * dt
         for stage in range(4):
             if stage == 0:
@@ -568,7 +588,15 @@ def rk4_steps(x: Array, u: Array, t: float, dt: float, n: int, C: PlantConstants
                 h = offsets[stage] * dt
                 for i in range(N_STATE):
                     xs[i] = x[i] + h * k[stage - 1, i]
-            derivative(xs, u, ts + offsets[stage] * dt, C, k[stage], diag)
+            derivative(xs, u, ts + offsets[stage] * dt, C, k[stage], dg)
+            if step == n:  # the end state: its derivative, no step
+                break
+        if step == n:
+            for i in range(N_STATE):
+                dx[i] = k[0, i]
+            for i in range(N_DIAG):
+                diag[i] = dg[i]
+            break
         for i in range(N_STATE):
             x[i] += dt * (
                 weights[0] * k[0, i]
@@ -600,7 +628,14 @@ class Plant:
         """State after ``n_steps`` RK4 steps from time t [s] with inputs u held."""
         x_next = np.array(x, dtype=float)
         rk4_steps_packed(
-            x_next, np.asarray(u, dtype=float), float(t), self.dt, int(n_steps), *self.packed
+            x_next,
+            np.asarray(u, dtype=float),
+            float(t),
+            self.dt,
+            int(n_steps),
+            *self.packed,
+            np.empty(N_MEAS),
+            np.empty(N_DIAG),
         )
         return x_next
 

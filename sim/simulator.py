@@ -218,9 +218,10 @@ class Simulator:
         # Plant.step without its argument conversions: a fresh state array, advanced in place
         x = self.x.copy()
         plant = self.plant
-        rk4_steps_packed(x, self.u, self.t, plant.dt, n, *plant.packed)
+        rk4_steps_packed(x, self.u, self.t, plant.dt, n, *plant.packed, self._meas, self._diag)
         self.x = x
         self.step_count = to_step
+        self._measured_at = to_step  # the kernel measured the end state with these inputs
         if not math.isfinite(sum(x.tolist())):  # NaN and inf propagate into the sum
             raise FloatingPointError(f"plant state not finite at t = {self.t:.3f} s")
 

@@ -93,3 +93,27 @@ def test_surfaces_carry_the_moments_first_in_flight():
     _, d1 = plant.derivative(x, u1, 0.0)
     delivered = [d1[D[k]] - d0[D[k]] for k in ("aero_mx", "aero_my", "aero_mz")]
     np.testing.assert_allclose(delivered, moment, rtol=1e-9)
+
+
+def _admits_a_thrust(fixed: list[float], scaled: list[float], s: float) -> bool:
+    lo, hi = ALLOCATOR._thrust_interval([f + s * g for f, g in zip(fixed, scaled, strict=True)])
+    return lo <= hi
+
+
+w2 = st.floats(-0.6, 1.2).map(lambda r: r * ALLOCATOR.w2_max)
+
+
+@given(st.lists(w2, min_size=4, max_size=4), st.lists(w2, min_size=4, max_size=4))
+def test_largest_feasible_scale_is_the_top_of_the_feasible_interval(fixed, scaled):
+    """Oracle: a dense scan of s in [0, 1] with the thrust interval itself. The answer admits a
+    thrust and, below 1, no s more than 1e-6 above it does; 0 when no s admits one."""
+    s = ALLOCATOR._largest_feasible_scale(fixed, scaled, None)
+    grid = np.linspace(0.0, 1.0, 2001).tolist()
+    feasible = [x for x in grid if _admits_a_thrust(fixed, scaled, x)]
+    if not feasible:
+        assert s == 0.0 or _admits_a_thrust(fixed, scaled, s)  # a sliver between grid points
+        return
+    assert _admits_a_thrust(fixed, scaled, s)
+    assert s >= max(feasible) - 1e-6
+    if s < 1.0:
+        assert not _admits_a_thrust(fixed, scaled, min(1.0, s + 1e-6))

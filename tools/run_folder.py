@@ -52,7 +52,10 @@ def per_second(rate_hz: float) -> int:
 
 class TimeSeriesLog:
     """A CSV time-series log written row by row and flushed every ``flush_every`` rows, so a crash
-    loses at most that many rows. Use as a context manager."""
+    loses at most that many rows. Use as a context manager.
+
+    The rows wait as numbers and are formatted together at each flush: the same file, and the
+    formatting runs with its code hot instead of once in every step of a busy loop."""
 
     def __init__(self, path: Path, columns: Sequence[str], flush_every: int = 100) -> None:
         self.path = path
@@ -61,18 +64,28 @@ class TimeSeriesLog:
         self._file: TextIO = path.open("w", newline="")
         csv.writer(self._file).writerow(self.columns)
         self._format = ",".join(["%.9g"] * len(self.columns)) + "\r\n"
+        self._pending: list[tuple[float, ...]] = []
         self._rows = 0
 
     def write(self, row: Sequence[float]) -> None:
         if len(row) != len(self.columns):
             raise ValueError(f"log row has {len(row)} values, expected {len(self.columns)}")
-        self._file.write(self._format % tuple(row))
+        self._pending.append(tuple(row))
         self._rows += 1
         if self._rows % self.flush_every == 0:
-            self._file.flush()
+            self.flush()
+
+    def flush(self) -> None:
+        """Write the waiting rows and hand them to the operating system."""
+        fmt = self._format
+        self._file.write("".join([fmt % row for row in self._pending]))
+        self._pending.clear()
+        self._file.flush()
 
     def close(self) -> None:
-        self._file.close()
+        if not self._file.closed:
+            self.flush()
+            self._file.close()
 
     def __enter__(self) -> TimeSeriesLog:
         return self
