@@ -512,6 +512,15 @@ class Supervisor:
     landing_glide_altitude: float = spec(
         50.0, "m", "landing: glide down to about this altitude before the transition", gt=0
     )
+    landing_glide_slope: float = spec(
+        0.0,
+        "-",
+        "landing glide: its altitude reference rises by this much per m of horizontal distance "
+        "from the pad (a cone: the glide gets down near the pad; 0: level). 0.12 lands in strong "
+        "wind far sooner, but the pitch-up into hover then climbs 1-5 m (docs/supervisor.md)",
+        ge=0,
+        le=0.5,
+    )
     reentry_glide_azimuth: float = spec(
         1.2,
         "rad",

@@ -133,12 +133,14 @@ class FlightNode:
         elif a == Action.TRANSITION_TO_HOVER:
             fsw.transition_to_hover(s)
         elif a == Action.FLY_FREE:
-            if p[3] <= 0:
+            slope = p[4] if len(p) > 4 else 0.0  # (optional)
+            if p[3] <= 0 or slope < 0:
                 return mavlink.MAV_RESULT_DENIED
             waypoint = np.array([p[0], p[1]])
-            fsw.fly_free(
-                s, FlightSetpoint(waypoints=[waypoint], loop=False, altitude=p[2], airspeed=p[3])
+            setpoint = FlightSetpoint(
+                waypoints=[waypoint], loop=False, altitude=p[2], airspeed=p[3], slope=slope
             )
+            fsw.fly_free(s, setpoint)
         elif a == Action.FLY_TETHERED_PATTERN:
             if p[0] not in Pattern._value2member_map_ or not 0.0 < p[1] < math.pi / 2:
                 return mavlink.MAV_RESULT_DENIED

@@ -341,7 +341,8 @@ class FlightSoftware:
         out = self.flight.update(state, self.flight_setpoint, dist)
         tm.angles_ref = out.angles_ref
         tm.waypoint_index = out.waypoint_index
-        tm.position_ref = np.array([math.nan, math.nan, self.flight_setpoint.altitude])
+        altitude_ref, _ = self.flight.altitude_reference(state, self.flight_setpoint)
+        tm.position_ref = np.array([math.nan, math.nan, altitude_ref])
         return self._output(state, out.thrust, out.rate_ref, None)
 
     def _end_transition(self, state: VehicleState) -> None:

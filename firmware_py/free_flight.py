@@ -36,13 +36,18 @@ Array = NDArray[np.float64]
 @dataclass(slots=True)
 class FlightSetpoint:
     """Waypoints (x, y) [m] flown in order and repeated when ``loop``; altitude [m]; airspeed
-    [m/s]. With no waypoints the course ``course`` [rad] is held."""
+    [m/s]. With no waypoints the course ``course`` [rad] is held.
+
+    ``slope`` [-]: the altitude reference rises by this much per metre of horizontal distance
+    from the last waypoint (a cone about it: a glide gets down to ``altitude`` only there; 0:
+    level)."""
 
     waypoints: list[Array] = field(default_factory=list)
     loop: bool = True
     altitude: float = 30.0
     airspeed: float = 28.0
     course: float = 0.0
+    slope: float = 0.0
 
 
 def circle_waypoints(radius: float, count: int) -> list[Array]:
@@ -121,7 +126,8 @@ class FreeFlightController:
         thrust = max(self.mass * (a_nose - (dx * nx + dy * ny + dz * nz) + self.g * nz), 0.0)
 
         # altitude -> climb rate -> flight-path angle -> pitch
-        climb_ref = self.k_alt * (sp.altitude - float(state.position[2]))
+        altitude_ref, altitude_rate = self.altitude_reference(state, sp)
+        climb_ref = altitude_rate + self.k_alt * (altitude_ref - float(state.position[2]))
         climb_ref = clip(climb_ref, -c.max_climb_rate, c.max_climb_rate)
         gamma_ref = math.asin(clip(climb_ref / airspeed, -0.5, 0.5))
         gamma = math.atan2(vz, max(ground_speed, 1.0))
@@ -158,6 +164,20 @@ class FreeFlightController:
         u = [-sum(k * xi for k, xi in zip(row, x, strict=True)) for row in self._gain]
         rate_ref = flight_body_rates(angles, u)
         return FlightOutput(thrust, rate_ref, np.array(angles_ref), course_ref, self.waypoint_index)
+
+    def altitude_reference(self, state: VehicleState, sp: FlightSetpoint) -> tuple[float, float]:
+        """Altitude reference [m] and its rate [m/s] as the drone moves: ``sp.altitude`` plus
+        ``sp.slope`` times the horizontal distance to the last waypoint (the rate fed forward, so
+        that a glide down the cone does not lag it by rate / k_alt)."""
+        if sp.slope <= 0.0 or not sp.waypoints:
+            return sp.altitude, 0.0
+        ex, ey = sp.waypoints[-1][:2].tolist()
+        px, py = state.position[:2].tolist()
+        vx, vy = state.velocity[:2].tolist()
+        dx, dy = px - ex, py - ey
+        distance = math.hypot(dx, dy)
+        rate = (dx * vx + dy * vy) / distance if distance > 1e-6 else 0.0
+        return sp.altitude + sp.slope * distance, sp.slope * rate
 
     def _path_bandwidth(self, qbar_s: float, airspeed: float) -> float:
         """Flight-path response to pitch, q S dcL/dalpha / (m V) [1/s] (lift-curve lag)."""

@@ -250,7 +250,9 @@ class Action(IntEnum):
     TRANSITION_TO_TETHERED = 6
     FLY_TETHERED = 7
     TRANSITION_TO_HOVER = 8
-    FLY_FREE = 9  # p2, p3: waypoint x, y in F [m] (held), p4: altitude [m], p5: airspeed [m/s]
+    #: p2, p3: waypoint x, y in F [m] (held), p4: altitude [m], p5: airspeed [m/s], p6: slope of
+    #: the altitude reference with the distance from the waypoint [-] (optional: NaN is 0, level)
+    FLY_FREE = 9
     #: p2: pattern (0 figure of eight, 1 rotation about the ground station), p3: target
     #: elevation [rad], p4: figure of eight: side target azimuth [rad]; rotation: azimuth lead of
     #: the target ahead of the drone [rad] (sign: direction), p5: figure of eight: switch azimuth
@@ -287,9 +289,13 @@ ARGUMENT_COUNT = {
     Action.TRANSITION_TO_TETHERED: 0,
     Action.FLY_TETHERED: 0,
     Action.TRANSITION_TO_HOVER: 0,
-    Action.FLY_FREE: 4,
+    Action.FLY_FREE: 5,
     Action.FLY_TETHERED_PATTERN: 5,
 }
+
+
+#: Arguments (by index into the action's) that may be left out (NaN, as unused params go): 0.
+OPTIONAL_ARGUMENTS = {Action.FLY_FREE: (4,)}
 
 
 def command_from_params(params: list[float]) -> DroneCommand:
@@ -299,6 +305,8 @@ def command_from_params(params: list[float]) -> DroneCommand:
         raise ValueError(f"param1 = {p1} is not an AWE action")
     action = Action(int(p1))
     args = tuple(params[1 : 1 + ARGUMENT_COUNT[action]])
+    optional = OPTIONAL_ARGUMENTS.get(action, ())
+    args = tuple(0.0 if i in optional and math.isnan(a) else a for i, a in enumerate(args))
     needs_finite = action not in (Action.LAND,)
     if needs_finite and not all(math.isfinite(a) for a in args):
         raise ValueError(f"{action.name}: arguments must be finite, got {args}")

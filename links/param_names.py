@@ -42,6 +42,7 @@ PREFIXES = {
 #: Abbreviations of words (and phrases, which are matched first) in names that are too long.
 ABBREVIATIONS = {
     "climb_descend": "CD",
+    "glide_slope": "GS",
     "reel_in": "RIN",
     "side_force": "SF",
     "time_constant": "TC",

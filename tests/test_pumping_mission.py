@@ -164,3 +164,26 @@ def test_in_strong_wind_the_figure_of_eight_keeps_its_target_and_its_pull(tmp_pa
     scores = {s.name: s for s in score_run(log, summary, params)}
     assert scores["velocity_angle_error"].value < 2.0
     _below_the_stall(log, params)
+
+
+#: The glide cone (supervisor.landing_glide_slope = 0.12, off by default): rotation at 7 m/s. The
+#: level glide ends 142 m from the pad and hovers back for 53 s; down the cone 39 m and 16 s,
+#: and the pitch-up into hover climbs 1.3 m (the level glide's 0.0 m: why the cone is opt-in).
+CONE_GLIDE_END_RADIUS = 60.0
+CONE_HOVER_BACK_BOUND = 25.0
+CONE_CLIMB_BOUND = 2.0
+
+
+def test_down_the_glide_cone_the_landing_glide_ends_near_the_pad(tmp_path):
+    params = make_params("supervisor.strategy=rotation", "supervisor.landing_glide_slope=0.12")
+    summary = run_in_process(params, PumpingMission(params, progress=False), tmp_path)
+    assert summary["completed"], summary["failure"]
+    assert summary["touchdown_speed_m_s"] < 0.5 and summary["touchdown_distance_m"] < 2.0
+    log = {k: np.asarray(v) for k, v in read_log(tmp_path / "log.csv").items()}
+    back = log["phase"] == Phase.TRANSITION_TO_HOVER
+    first = np.argmax(back)
+    assert np.hypot(log["x"][first], log["y"][first]) < CONE_GLIDE_END_RADIUS
+    assert log["z"][back].max() - log["z"][first] < CONE_CLIMB_BOUND
+    phases = {p["name"]: p for p in summary["phases"]}
+    hover_back = phases["HOVER_TO_PAD"]["end_s"] - phases["HOVER_TO_PAD"]["start_s"]
+    assert hover_back < CONE_HOVER_BACK_BOUND

@@ -8,11 +8,15 @@ import math
 
 import numpy as np
 import pytest
+from hypothesis import assume, given
+from hypothesis import strategies as st
 from pymavlink.dialects.v20 import common as mavlink
 
 from awe_core.frames import tether_frame
 from firmware_py.flight_node import FlightNode
 from firmware_py.flight_software import FlightSoftware
+from firmware_py.free_flight import FlightSetpoint, FreeFlightController
+from firmware_py.gains import Gains
 from firmware_py.modes import FlightMode
 from firmware_py.tethered_control import (
     FigureEightPlanner,
@@ -46,14 +50,14 @@ def test_actions_are_append_only_and_all_have_an_argument_count():
         ("FLY_TETHERED_PATTERN", 10),
     ]
     assert set(ARGUMENT_COUNT) == set(Action)
-    assert ARGUMENT_COUNT[Action.FLY_FREE] == 4
+    assert ARGUMENT_COUNT[Action.FLY_FREE] == 5  # the slope optional
     assert ARGUMENT_COUNT[Action.FLY_TETHERED_PATTERN] == 5
 
 
 @pytest.mark.parametrize(
     ("action", "args"),
     [
-        (Action.FLY_FREE, (50.0, -140.0, 150.0, 28.0)),
+        (Action.FLY_FREE, (50.0, -140.0, 150.0, 28.0, 0.08)),
         (Action.FLY_TETHERED_PATTERN, (1, 0.45, 0.5, 0, 0)),
     ],
 )
@@ -61,6 +65,19 @@ def test_new_commands_survive_the_codec(action, args):
     cmd = DroneCommand.make(action, *args)
     decoded = command_from_params(cmd.params())
     assert decoded == cmd
+
+
+def test_fly_free_without_its_slope_is_level_and_a_bad_one_is_refused():
+    """p6 (the slope) is optional: a sender that leaves it unused (NaN) gets a level glide."""
+    decoded = command_from_params(DroneCommand.make(Action.FLY_FREE, 5.0, 6.0, 50.0, 28.0).params())
+    assert decoded.args == (5.0, 6.0, 50.0, 28.0, 0.0)
+    node = _Node(make_params(), _crosswind_state())
+    node.fsw.arm()
+    node.fsw.fly_tethered(node.state)
+    assert node.command(decoded) == mavlink.MAV_RESULT_ACCEPTED
+    assert node.fsw.flight_setpoint.slope == 0.0
+    steep = DroneCommand.make(Action.FLY_FREE, 5.0, 6.0, 50.0, 28.0, -0.1)
+    assert node.command(command_from_params(steep.params())) == mavlink.MAV_RESULT_DENIED
 
 
 def _tethered_state(position, velocity) -> VehicleState:
@@ -267,3 +284,31 @@ def test_loyd_bound_matches_the_generation_law_optimum():
     v = np.linspace(0.0, u, 200001)
     assert np.max(c_f * (u - v) ** 2 * v) == pytest.approx(p, rel=1e-6)
     assert math.isnan(loyd_bound(1.225, 0.21, 1.8, math.nan, 7.0, 0.4))
+
+
+@given(
+    st.floats(-400.0, 400.0),
+    st.floats(-400.0, 400.0),
+    st.floats(-30.0, 30.0),
+    st.floats(-30.0, 30.0),
+    st.floats(0.0, 0.5),
+)
+def test_the_glide_cone_rises_with_the_distance_from_its_waypoint(x, y, vx, vy, slope):
+    """Oracle: alt + slope * |p - waypoint| by the formula, and its rate as the difference of that
+    formula over a short time along the velocity."""
+    assume(math.hypot(x - 20.0, y + 10.0) > 1.0)
+    ff = FreeFlightController(make_params(), Gains.from_poles(make_params().control))
+    sp = FlightSetpoint(waypoints=[np.array([20.0, -10.0])], loop=False, altitude=50.0, slope=slope)
+
+    def state(t: float) -> VehicleState:
+        p = np.array([x + vx * t, y + vy * t, 80.0])
+        z = np.zeros(3)
+        return VehicleState(t, p, np.array([vx, vy, -2.0]), z, np.eye(3), z, z)
+
+    ref, rate = ff.altitude_reference(state(0.0), sp)
+    assert ref == pytest.approx(50.0 + slope * math.hypot(x - 20.0, y + 10.0))
+    h = 1e-4
+    numeric = ff.altitude_reference(state(h), sp)[0] - ff.altitude_reference(state(-h), sp)[0]
+    assert rate == pytest.approx(numeric / (2 * h), abs=1e-5)
+    level = FlightSetpoint(waypoints=sp.waypoints, loop=False, altitude=50.0)
+    assert ff.altitude_reference(state(0.0), level) == (50.0, 0.0)

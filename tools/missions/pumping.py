@@ -206,7 +206,9 @@ class PumpingMission:
             return [DroneCommand.make(Action.FLY_FREE, x, y, s.reentry_glide_altitude, airspeed)]
         if request == DroneRequest.LANDING_GLIDE:
             self._pattern = ()
-            return [DroneCommand.make(Action.FLY_FREE, target[0], target[1], target[2], airspeed)]
+            slope = s.landing_glide_slope  # down a cone about the pad
+            x, y, z = target
+            return [DroneCommand.make(Action.FLY_FREE, x, y, z, airspeed, slope)]
         if request == DroneRequest.TRANSITION_TO_HOVER:
             return [DroneCommand.make(Action.TRANSITION_TO_HOVER)]
         if request == DroneRequest.LAND:
