@@ -513,11 +513,10 @@ class Supervisor:
         50.0, "m", "landing: glide down to about this altitude before the transition", gt=0
     )
     landing_glide_slope: float = spec(
-        0.0,
+        0.12,
         "-",
         "landing glide: its altitude reference rises by this much per m of horizontal distance "
-        "from the pad (a cone: the glide gets down near the pad; 0: level). 0.12 lands in strong "
-        "wind far sooner, but the pitch-up into hover then climbs 1-5 m (docs/supervisor.md)",
+        "from the pad (a cone: the glide gets down near the pad; 0: level, wherever it is)",
         ge=0,
         le=0.5,
     )

@@ -28,6 +28,11 @@ from firmware_py.vehicle_state import VehicleState
 
 Array = NDArray[np.float64]
 
+#: Back transition: the ramp runs this many times faster while the wing alone lifts more than
+#: the weight and the drone climbs (climb of the pitch-up at 7 / 14 m/s, cone glide: 1x 1.4 /
+#: 4.6 m, 1.5x 0.3 / 1.7 m, 2x 0.2 / 1.1 m, 3x 0.1 / 0.8 m; docs/control.md)
+LIFTING_PITCH_UP_SPEEDUP = 2.0
+
 #: Tethered transition: share of the ramp spent pitching over to level flight before the roll
 #: about the nose onto the tether (the rest of the ramp).
 TETHERED_PITCH_SHARE = 0.6
@@ -122,6 +127,11 @@ class TransitionController:
         nose = state.H[2]
         dist = disturbance
         step = self.rate * dt
+        if self.back and dist[2] > self.g and state.velocity[2] > 0.0:
+            # the wing alone lifts more than the weight and the drone climbs: through the lift's
+            # peak faster, past it the lift falls and the drag bleeds the speed (at the ramp's
+            # own rate the pitch-up out of a 28 m/s glide climbed 1.1-1.4 m, in strong wind 5 m)
+            step *= LIFTING_PITCH_UP_SPEEDUP
         if (self.target - self.sigma) * self.rate > 0:
             self.sigma = (
                 min(self.sigma + step, self.target)

@@ -24,11 +24,18 @@ from tools.scoring import score_run
 
 STRATEGIES = ("free-flight", "rotation", "climb-descend")
 #: The landing's transition to hover (phase TRANSITION_TO_HOVER, from the landing glide's gate
-#: at 55 m and 24-27 m/s): largest climb above its start [m] and fastest descent [m/s]. Measured
-#: 0.0 m and 4.0-5.0 m/s; before the back transition's forward-thrust bound and descending
-#: altitude reference the pitch-up zoomed 13-23 m and dived back at 13-17 m/s.
+#: at 55 m): largest climb above its start [m] and fastest descent [m/s]. Measured 0.0 m and
+#: 4.0-5.0 m/s out of the level glide (24-27 m/s); before the back transition's forward-thrust
+#: bound and descending altitude reference the pitch-up zoomed 13-23 m and dived back at
+#: 13-17 m/s. Down the glide cone (28 m/s) 1.1-1.4 m at the ramp's rate, 0.1-0.2 m since the
+#: ramp runs twice as fast while the wing lifts the drone.
 LANDING_CLIMB_BOUND = 1.0
 LANDING_DIVE_BOUND = 6.0
+#: Down the glide cone (supervisor.landing_glide_slope = 0.12) at 7 m/s the glide ends 39 m from
+#: the pad and the hover back takes 15 s; the level glide ended 121-142 m out and hovered back
+#: for 21-53 s (rotation the longest).
+CONE_GLIDE_END_RADIUS = 60.0
+CONE_HOVER_BACK_BOUND = 25.0
 
 
 @pytest.fixture(scope="module", params=STRATEGIES)
@@ -69,6 +76,18 @@ def test_the_landing_transition_to_hover_neither_zooms_nor_dives(mission_run):
     z = log["z"][back]
     assert z.max() - z[0] < LANDING_CLIMB_BOUND
     assert -log["vz"][back].min() < LANDING_DIVE_BOUND
+
+
+def test_down_the_glide_cone_the_landing_glide_ends_near_the_pad(mission_run):
+    """The landing glide's altitude reference is a cone about the pad (landing_glide_slope):
+    the glide's gate (55 m) can be reached only near the pad, so the hover back is short."""
+    _, summary, log = mission_run
+    back = log["phase"] == Phase.TRANSITION_TO_HOVER
+    first = np.argmax(back)
+    assert np.hypot(log["x"][first], log["y"][first]) < CONE_GLIDE_END_RADIUS
+    phases = {p["name"]: p for p in summary["phases"]}
+    hover_back = phases["HOVER_TO_PAD"]["end_s"] - phases["HOVER_TO_PAD"]["start_s"]
+    assert hover_back < CONE_HOVER_BACK_BOUND
 
 
 def test_two_cycles_with_positive_cycle_energy(mission_run):
@@ -164,26 +183,3 @@ def test_in_strong_wind_the_figure_of_eight_keeps_its_target_and_its_pull(tmp_pa
     scores = {s.name: s for s in score_run(log, summary, params)}
     assert scores["velocity_angle_error"].value < 2.0
     _below_the_stall(log, params)
-
-
-#: The glide cone (supervisor.landing_glide_slope = 0.12, off by default): rotation at 7 m/s. The
-#: level glide ends 142 m from the pad and hovers back for 53 s; down the cone 39 m and 16 s,
-#: and the pitch-up into hover climbs 1.3 m (the level glide's 0.0 m: why the cone is opt-in).
-CONE_GLIDE_END_RADIUS = 60.0
-CONE_HOVER_BACK_BOUND = 25.0
-CONE_CLIMB_BOUND = 2.0
-
-
-def test_down_the_glide_cone_the_landing_glide_ends_near_the_pad(tmp_path):
-    params = make_params("supervisor.strategy=rotation", "supervisor.landing_glide_slope=0.12")
-    summary = run_in_process(params, PumpingMission(params, progress=False), tmp_path)
-    assert summary["completed"], summary["failure"]
-    assert summary["touchdown_speed_m_s"] < 0.5 and summary["touchdown_distance_m"] < 2.0
-    log = {k: np.asarray(v) for k, v in read_log(tmp_path / "log.csv").items()}
-    back = log["phase"] == Phase.TRANSITION_TO_HOVER
-    first = np.argmax(back)
-    assert np.hypot(log["x"][first], log["y"][first]) < CONE_GLIDE_END_RADIUS
-    assert log["z"][back].max() - log["z"][first] < CONE_CLIMB_BOUND
-    phases = {p["name"]: p for p in summary["phases"]}
-    hover_back = phases["HOVER_TO_PAD"]["end_s"] - phases["HOVER_TO_PAD"]["start_s"]
-    assert hover_back < CONE_HOVER_BACK_BOUND
