@@ -197,8 +197,6 @@ class TetheredController:
         self.max_alpha = params.tethered.max_alpha
         self.pattern = TetheredPattern.traction(params)
         self.planner: FigureEightPlanner | RotationPlanner = FigureEightPlanner(params)
-        self.lead = 0.0  # last side-slip lead [rad] (telemetry)
-        self.psi_ref = 0.0  # last heading reference psi_L [rad] (telemetry)
         # the heading reference's own rate, for the turn's feed-forward
         self.heading_rate = ReferenceRate(
             1.0 / params.control.rate_hz, 1.0 / gains.rates, self.max_turn_rate
@@ -318,7 +316,6 @@ class TetheredController:
         airspeed = math.sqrt(bx * bx + by * by + bz * bz)
         lead = self.sideslip_for(err, nu, elevation, airspeed, math.sqrt(dot3(v, v)))
         psi_ref = math.pi / 2 - (nu_air + lead)
-        self.lead, self.psi_ref = lead, psi_ref
         # heading rate: the reference's own rate (ReferenceRate: its difference over one step,
         # limited and low-passed at the rate pole) plus the pole-5 correction, so that a turning
         # reference is tracked without a lag of rate / k
