@@ -141,6 +141,15 @@ def tether_frame_rows(elevation: float, azimuth: float) -> Rows:
     return (ce * ca, ce * sa, se), (-se * ca, -se * sa, ce), (sa, -ca, 0.0)
 
 
+def _rows(H: ArrayLike) -> Sequence[Sequence[float]]:
+    """A 3x3 matrix's rows as plain floats: an array's own values, rows of floats as they are."""
+    if isinstance(H, np.ndarray):
+        return H.tolist()
+    if isinstance(H, (list, tuple)) and isinstance(H[0], (list, tuple)):
+        return H
+    return np.asarray(H, dtype=float).tolist()
+
+
 def dot3(a: Sequence[float], b: Sequence[float]) -> float:
     """a . b of two 3-vectors given as plain floats."""
     return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]
@@ -157,10 +166,8 @@ def hover_euler_to_dcm(angles: ArrayLike) -> Array:
 
 def hover_euler_from_dcm(H: ArrayLike) -> Array:
     """(phi_h, theta_h, psi_h), paper eq. euler-ho, with atan2."""
-    (h00, h01, h02), (_, _, h12), (_, _, h22) = np.asarray(H, dtype=float).tolist()
-    return np.array(
-        [math.atan2(h12, h22), math.asin(max(-1.0, min(1.0, -h02))), math.atan2(h01, h00)]
-    )
+    (h00, h01, h02), (_, _, h12), (_, _, h22) = _rows(H)
+    return np.array([math.atan2(h12, h22), math.asin(clip(-h02, -1.0, 1.0)), math.atan2(h01, h00)])
 
 
 # --- free-flight set: X-Y-Z from the level-flight attitude ---------------------------------------
@@ -186,10 +193,8 @@ def flight_euler_from_dcm(H: ArrayLike) -> Array:
     The paper (eq. euler-ff) prints theta_f = asin(-H33) and psi_f = atan(H23/H13); its own X-Y-Z
     sequence gives the opposite signs for both, used here (docs/model.md, deviations).
     """
-    (_, _, h02), (_, _, h12), (h20, h21, h22) = np.asarray(H, dtype=float).tolist()
-    return np.array(
-        [math.atan2(h21, h20), math.asin(max(-1.0, min(1.0, h22))), math.atan2(-h12, h02)]
-    )
+    (_, _, h02), (_, _, h12), (h20, h21, h22) = _rows(H)
+    return np.array([math.atan2(h21, h20), math.asin(clip(h22, -1.0, 1.0)), math.atan2(-h12, h02)])
 
 
 # --- taut-tether set: relative to the tether frame L -------------------------------------------

@@ -230,7 +230,8 @@ class Simulator:
     def log_row(self) -> list[float]:
         self._measure()
         m, d, xs = self._meas.tolist(), self._diag.tolist(), self.x.tolist()
-        H = self._meas[MEAS_H].reshape(3, 3)
+        h = m[MEAS_H]
+        H = (h[0:3], h[3:6], h[6:9])  # rows of H_BF, plain floats
         x, y, z = m[MEAS_POS]
         return [
             self.t,
