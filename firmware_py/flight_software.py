@@ -29,7 +29,6 @@ from firmware_py.yaw_shaping import YawMomentShaper
 
 Array = NDArray[np.float64]
 
-#: Landing: descent speed near the pad [m/s] and the height below which it applies [m].
 # The modes the fixed-rate step tests, looked up once (an enum member's lookup costs ~70 ns in
 # Python 3.11; the step makes about ten)
 _IDLE, _HOVER, _LAND, _TETHERED = (
@@ -43,6 +42,7 @@ _TRANSITION_MODES = (FlightMode.TRANSITION_FORWARD, FlightMode.TRANSITION_BACK)
 #: free flight and the back transition keep their thrust in the allocation (see _output)
 _THRUST_KEPT_MODES = (FlightMode.FREE_FLIGHT, FlightMode.TRANSITION_BACK)
 
+#: Landing: descent speed near the pad [m/s] and the height below which it applies [m].
 LANDING_SPEED = 0.3
 LANDING_SLOW_HEIGHT = 4.0
 #: Touchdown: within this height of resting on the gear [m], slower than this [m/s], this long [s].
@@ -341,8 +341,7 @@ class FlightSoftware:
         out = self.flight.update(state, self.flight_setpoint, dist)
         tm.angles_ref = out.angles_ref
         tm.waypoint_index = out.waypoint_index
-        altitude_ref, _ = self.flight.altitude_reference(state, self.flight_setpoint)
-        tm.position_ref = np.array([math.nan, math.nan, altitude_ref])
+        tm.position_ref = np.array([math.nan, math.nan, out.altitude_ref])
         return self._output(state, out.thrust, out.rate_ref, None)
 
     def _end_transition(self, state: VehicleState) -> None:

@@ -63,6 +63,7 @@ class FlightOutput(NamedTuple):
     angles_ref: Array
     course_ref: float
     waypoint_index: int
+    altitude_ref: float  # m, the set-point's altitude, on the cone if it has a slope
 
 
 class FreeFlightController:
@@ -163,7 +164,9 @@ class FreeFlightController:
         x = (-err[0], euler_rates[0], -err[1], euler_rates[1], -err[2], euler_rates[2])
         u = [-sum(k * xi for k, xi in zip(row, x, strict=True)) for row in self._gain]
         rate_ref = flight_body_rates(angles, u)
-        return FlightOutput(thrust, rate_ref, np.array(angles_ref), course_ref, self.waypoint_index)
+        return FlightOutput(
+            thrust, rate_ref, np.array(angles_ref), course_ref, self.waypoint_index, altitude_ref
+        )
 
     def altitude_reference(self, state: VehicleState, sp: FlightSetpoint) -> tuple[float, float]:
         """Altitude reference [m] and its rate [m/s] as the drone moves: ``sp.altitude`` plus
