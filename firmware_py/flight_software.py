@@ -370,8 +370,7 @@ class FlightSoftware:
         """Rate loop (unless ``moment`` is given) and allocation; fills the telemetry."""
         tm = self.telemetry
         if moment is None:
-            rate_ref = self.rate_loop.limit(rate_ref)
-            moment = self.rate_loop.update(rate_ref, state.rates)
+            rate_ref, moment = self.rate_loop.limited_update(rate_ref, state.rates)
         if ground and thrust == 0.0:
             rotor_speeds, surfaces, delivered, scale = np.zeros(4), np.zeros(3), 0.0, 1.0
         else:
@@ -413,8 +412,8 @@ class FlightSoftware:
 
     def _update_landed(self, state: VehicleState, dt: float) -> None:
         near = state.position[2] < self.pad[2] + TOUCHDOWN_HEIGHT
-        slow = math.hypot(*state.velocity.tolist()) < TOUCHDOWN_SPEED
-        if near and slow:
+        # (the speed only near the pad: this runs every step)
+        if near and math.hypot(*state.velocity.tolist()) < TOUCHDOWN_SPEED:
             self._touchdown_timer += dt
         else:
             self._touchdown_timer = 0.0

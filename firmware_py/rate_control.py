@@ -24,14 +24,26 @@ class RateController:
 
     def limit(self, rate_ref: ArrayLike) -> Array:
         """The reference clipped to the largest body rate [rad/s]."""
-        m = self.max_rate
-        p, q, r = _floats(rate_ref)
-        return np.array([clip(p, -m, m), clip(q, -m, m), clip(r, -m, m)])
+        return np.array(self._limited(_floats(rate_ref)))
 
     def update(self, rate_ref: ArrayLike, rates: ArrayLike) -> Array:
         """Body moment [N m] for a (limited) body-rate reference and measurement [rad/s]."""
-        p, q, r = _floats(rates)
-        pr, qr, rr = _floats(rate_ref)
+        return self._moment(_floats(rate_ref), _floats(rates))
+
+    def limited_update(self, rate_ref: ArrayLike, rates: ArrayLike) -> tuple[Array, Array]:
+        """:meth:`limit`, then :meth:`update` on the limited reference: (limited reference
+        [rad/s], body moment [N m]), with one conversion of each vector (every step)."""
+        limited = self._limited(_floats(rate_ref))
+        return np.array(limited), self._moment(limited, _floats(rates))
+
+    def _limited(self, rate_ref: list[float]) -> list[float]:
+        m = self.max_rate
+        p, q, r = rate_ref
+        return [clip(p, -m, m), clip(q, -m, m), clip(r, -m, m)]
+
+    def _moment(self, rate_ref: list[float], rates: list[float]) -> Array:
+        p, q, r = rates
+        pr, qr, rr = rate_ref
         k = self.gain
         ex, ey, ez = k * (pr - p), k * (qr - q), k * (rr - r)
         (a, b, c), (d, e, f), (g, h, i) = self._inertia

@@ -5,7 +5,8 @@
 Values are kept exactly as the MAVLink fields carry them: integers where the field is an integer
 (lat/lon in 1e-7 deg, altitude in mm, velocities in cm/s), float32-rounded where it is a float. The
 in-process runner passes these same values without packing them, so both paths feed the flight
-software bit-identical inputs.
+software bit-identical inputs. The simulator encodes the samples (sim/hil_encoding.py, compiled);
+this module holds their content, the projection and the decoding, and needs no numba.
 
 Frames (docs/links.md): F (x_F downwind, z_F up) maps to NED as north = x_F, east = -y_F,
 down = -z_F; the body B maps to MAVLink's FRD body as x = x_B, y = -y_B, z = -z_B. Both are the
@@ -61,7 +62,6 @@ def position_of(lat: int, lon: int) -> tuple[float, float]:
 
 
 _F32 = struct.Struct("<f")
-_F32_SAMPLE = struct.Struct("<17f")  # the float fields of one HilSample
 _F32_USED = struct.Struct("<7f")  # four rotors, three surfaces
 _UNUSED_CONTROLS = (0.0,) * (N_CONTROLS - 7)
 
@@ -69,11 +69,6 @@ _UNUSED_CONTROLS = (0.0,) * (N_CONTROLS - 7)
 def f32(x: float) -> float:
     """``x`` rounded to the nearest float32, as a MAVLink float field carries it."""
     return _F32.unpack(_F32.pack(x))[0]
-
-
-def _int16(x: float) -> int:
-    r = round(x)  # (conditionals: cheaper than min and max, six times a sample)
-    return -32768 if r < -32768 else 32767 if r > 32767 else r
 
 
 class HilSample(NamedTuple):
@@ -104,97 +99,6 @@ class HilSample(NamedTuple):
     diff_pressure: float  # hPa
     pressure_alt: float  # m
     temperature: float  # deg C
-
-
-def hil_sample(
-    t: float,
-    position: list[float],
-    velocity: list[float],
-    acceleration: list[float],
-    H: list[float],
-    quaternion: list[float],
-    rates: list[float],
-    airspeed: float,
-    params: Params,
-) -> HilSample:
-    """Encode the true state as the HIL messages carry it: position, velocity, acceleration in F
-    [m, m/s, m/s^2], H_BF row-major (9 values) and the plant's quaternion (F onto B, scalar
-    first) of the same attitude, body rates [rad/s] and the true airspeed [m/s]."""
-    g = params.environment.gravity
-    rho = params.environment.air_density
-    w, qx, qy, qz = quaternion
-    h00, h01, h02, h10, h11, h12, h20, h21, h22 = H
-    ax, ay, az = acceleration
-    az += g
-    # specific force in FRD: C H (a - g_F); C flips y and z
-    fx = h00 * ax + h01 * ay + h02 * az
-    fy = -(h10 * ax + h11 * ay + h12 * az)
-    fz = -(h20 * ax + h21 * ay + h22 * az)
-    # magnetic field in FRD: C H C m_NED
-    mn, me, md = MAG_NED
-    mx = h00 * mn - h01 * me - h02 * md
-    my = -h10 * mn + h11 * me + h12 * md
-    mz = -h20 * mn + h21 * me + h22 * md
-    x, y, z = position
-    vx, vy, vz = velocity
-    p, q, r = rates
-    height = z + HOME_ALT_M
-    pressure = SEA_LEVEL_PRESSURE * (1.0 - 2.25577e-5 * height) ** 5.25588  # ISA troposphere
-    (q0, q1, q2, q3, rs, ps, ys, ax32, ay32, az32, mx32, my32, mz32, p32, dp32, alt32, tc32) = (
-        _F32_SAMPLE.unpack(
-            _F32_SAMPLE.pack(
-                w,
-                qx,
-                -qy,
-                -qz,  # C H C is the conjugation by the 180 deg turn about x
-                p,
-                -q,
-                -r,
-                fx,
-                fy,
-                fz,
-                mx,
-                my,
-                mz,
-                pressure,
-                0.5 * rho * airspeed * airspeed / 100.0,
-                height,
-                SEA_LEVEL_TEMPERATURE - 6.5e-3 * height,
-            )
-        )
-    )
-    mg = 1000.0 / g
-    lat, lon = lat_lon_of(x, y)
-    return HilSample(  # positional: made 250 times a simulated second
-        round(t * 1e6),
-        (q0, q1, q2, q3),
-        rs,
-        ps,
-        ys,
-        lat,
-        lon,
-        _HOME_ALT_MM + round(z * 1000.0),
-        _int16(vx * 100.0),
-        _int16(-vy * 100.0),
-        _int16(-vz * 100.0),
-        min(65535, round(airspeed * _ias_factor(rho) * 100.0)),
-        min(65535, round(airspeed * 100.0)),
-        _int16(fx * mg),
-        _int16(fy * mg),
-        _int16(fz * mg),
-        (ax32, ay32, az32),
-        (rs, ps, ys),
-        (mx32, my32, mz32),
-        p32,
-        dp32,
-        alt32,
-        tc32,
-    )
-
-
-def _ias_factor(rho: float) -> float:
-    """Indicated over true airspeed (sea-level density 1.225 kg/m^3)."""
-    return math.sqrt(rho / 1.225)
 
 
 class HilEstimator:
@@ -274,11 +178,15 @@ class ActuatorControls(NamedTuple):
         )
         return ActuatorControls(time_usec, used + _UNUSED_CONTROLS, armed)
 
+    def commands(self, params: Params) -> list[float]:
+        """Rotor speed commands [rad/s], then the surface deflections, as plain floats."""
+        w_max = params.propellers.max_speed * RPM_TO_RAD_S
+        c0, c1, c2, c3, s0, s1, s2 = self.controls[0:7]
+        return [c0 * w_max, c1 * w_max, c2 * w_max, c3 * w_max, s0, s1, s2]
+
     def rotor_speeds(self, params: Params) -> Array:
         """Rotor speed commands [rad/s]."""
-        w_max = params.propellers.max_speed * RPM_TO_RAD_S
-        c0, c1, c2, c3 = self.controls[0:4]
-        return np.array([c0 * w_max, c1 * w_max, c2 * w_max, c3 * w_max])
+        return np.array(self.commands(params)[0:4])
 
     def surfaces(self) -> Array:
         return np.array(self.controls[4:7])

@@ -19,6 +19,7 @@ from sim.aerodynamics import aero_force_moment
 from sim.ground import contact_force_moment
 from sim.propellers import hover_trim_speeds, si_coefficients
 from sim.state_layout import (  # noqa: F401 (re-exported: the plant's users find its layout here)
+    ACTUATOR_CMD,
     DIAGNOSTICS,
     DRUM_ANGLE,
     DRUM_SPEED,
@@ -289,15 +290,22 @@ def rk4_steps_packed(
     modes: Array,
     meas: Array,
     diag: Array,
-) -> None:
+) -> float:
     """:func:`rk4_steps` on packed constants (the cheap entry point from Python), and the
     measurement of the end state at t + n dt (``meas``, layout MEAS_*, and ``diag``: what
     :func:`measure_packed` gives there). The simulator samples the sensors right after each
     advance, before its inputs change: one kernel call instead of two, and the derivative's code
-    still hot (the separate call took 5 us in the loop against 1.5 us alone)."""
+    still hot (the separate call took 5 us in the loop against 1.5 us alone).
+
+    Returns the sum of the end state's elements: finite exactly when all of them are (NaN and
+    inf propagate into it), the caller's check without converting the state."""
     dx = np.empty(N_STATE)
     rk4_steps(x, u, t, dt, n, unpack_constants(s, cL, cD, cS, modes), dx, diag)
     measurement_of(x, dx, diag, meas)
+    total = 0.0
+    for i in range(N_STATE):
+        total += x[i]
+    return total
 
 
 @njit(cache=True, error_model="numpy")

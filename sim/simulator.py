@@ -14,13 +14,14 @@ from awe_core.frames import flight_euler_from_dcm, hover_euler_from_dcm
 from awe_core.params import Params
 from awe_core.rotor_geometry import RPM_TO_RAD_S
 from awe_core.schedule import Schedule
-from links.hil import ActuatorControls, HilSample, hil_sample
+from links.hil import ActuatorControls, HilSample
 from links.winch import Anemometer, DriveCommand, DriveState, Truth
+from sim.hil_encoding import hil_sample
 from sim.plant import (
+    ACTUATOR_CMD,
     DIAGNOSTICS,
     DRUM_ANGLE,
     DRUM_SPEED,
-    MEAS_ACC,
     MEAS_H,
     MEAS_POS,
     MEAS_RATES,
@@ -28,10 +29,7 @@ from sim.plant import (
     N_DIAG,
     N_INPUT,
     N_MEAS,
-    QUAT,
-    ROTOR_CMD,
     ROTORS,
-    SURFACES,
     WINCH_ENERGY,
     WINCH_TORQUE,
     D,
@@ -154,18 +152,7 @@ class Simulator:
 
     def hil_sample(self) -> HilSample:
         self._measure()
-        m = self._meas.tolist()
-        return hil_sample(
-            self.t,
-            m[MEAS_POS],
-            m[MEAS_VEL],
-            m[MEAS_ACC],
-            m[MEAS_H],
-            self.x[QUAT].tolist(),
-            m[MEAS_RATES],
-            self._diag[_AIRSPEED].item(),
-            self.params,
-        )
+        return hil_sample(self.t, self._meas, self.x, self._diag[_AIRSPEED].item(), self.params)
 
     def drive_state(self) -> DriveState:
         self._measure()
@@ -202,8 +189,7 @@ class Simulator:
     # --- what comes back ------------------------------------------------------------------------
 
     def apply_actuators(self, a: ActuatorControls) -> None:
-        self.u[ROTOR_CMD] = a.rotor_speeds(self.params)
-        self.u[SURFACES] = a.surfaces()
+        self.u[ACTUATOR_CMD] = a.commands(self.params)  # rotor speeds [rad/s], surfaces
         self._measured_at = -1  # the diagnostics depend on the inputs
 
     def apply_torque(self, cmd: DriveCommand) -> None:
@@ -218,11 +204,13 @@ class Simulator:
         # Plant.step without its argument conversions: a fresh state array, advanced in place
         x = self.x.copy()
         plant = self.plant
-        rk4_steps_packed(x, self.u, self.t, plant.dt, n, *plant.packed, self._meas, self._diag)
+        total = rk4_steps_packed(
+            x, self.u, self.t, plant.dt, n, *plant.packed, self._meas, self._diag
+        )
         self.x = x
         self.step_count = to_step
         self._measured_at = to_step  # the kernel measured the end state with these inputs
-        if not math.isfinite(sum(x.tolist())):  # NaN and inf propagate into the sum
+        if not math.isfinite(total):  # the state's sum: NaN and inf propagate into it
             raise FloatingPointError(f"plant state not finite at t = {self.t:.3f} s")
 
     # --- the log ------------------------------------------------------------------------------

@@ -26,6 +26,7 @@ N_INPUT = 8
 POS, VEL, RATES, QUAT, ROTORS = slice(0, 3), slice(3, 6), slice(6, 9), slice(9, 13), slice(13, 17)
 DRUM_ANGLE, DRUM_SPEED, WINCH_ENERGY = 17, 18, 19
 ROTOR_CMD, SURFACES, WINCH_TORQUE = slice(0, 4), slice(4, 7), 7
+ACTUATOR_CMD = slice(0, 7)  # what the flight software commands: ROTOR_CMD, then SURFACES
 
 #: Names of the diagnostic outputs computed with every derivative (index = position).
 DIAGNOSTICS = (

@@ -31,9 +31,9 @@ from links.hil import (
     HilEstimator,
     actuator_message,
     actuators_from_message,
+    f32,
     gps_message,
     hil_messages,
-    hil_sample,
     hil_sample_from_messages,
 )
 from links.winch import (
@@ -44,7 +44,18 @@ from links.winch import (
     WinchReport,
     WinchSetpoint,
 )
-from sim.plant import N_DIAG, N_STATE
+from sim.hil_encoding import hil_sample
+from sim.plant import (
+    MEAS_ACC,
+    MEAS_H,
+    MEAS_POS,
+    MEAS_RATES,
+    MEAS_VEL,
+    N_DIAG,
+    N_MEAS,
+    N_STATE,
+    QUAT,
+)
 
 PARAMS = load_params(overrides=["wind.speed=0"])
 
@@ -60,20 +71,21 @@ def through_the_wire(*msgs):
     return receiver.parse_buffer(data)
 
 
-def sample_for(H, position=(10.0, -20.0, 30.0), velocity=(1.0, 2.0, -3.0), acc=(0.1, 0.2, 0.3)):
+def sample_for(
+    H,
+    position=(10.0, -20.0, 30.0),
+    velocity=(1.0, 2.0, -3.0),
+    acc=(0.1, 0.2, 0.3),
+    rates=(0.1, -0.2, 0.3),
+    airspeed=25.0,
+):
+    """The simulator's encoding of a measurement (sim.plant's MEAS_* layout) and a quaternion."""
     H = np.asarray(H, dtype=float)
-    q = dcm_to_quat(H)
-    return hil_sample(
-        12.345,
-        list(position),
-        list(velocity),
-        list(acc),
-        H.reshape(-1).tolist(),
-        q.tolist(),
-        [0.1, -0.2, 0.3],
-        25.0,
-        PARAMS,
-    )
+    meas, x = np.zeros(N_MEAS), np.zeros(N_STATE)
+    meas[MEAS_POS], meas[MEAS_VEL], meas[MEAS_ACC] = position, velocity, acc
+    meas[MEAS_H], meas[MEAS_RATES] = H.reshape(-1), rates
+    x[QUAT] = dcm_to_quat(H)
+    return hil_sample(12.345, meas, x, airspeed, PARAMS)
 
 
 def test_hil_sample_survives_pymavlink_exactly():
@@ -113,6 +125,23 @@ def test_yaw_towards_plus_y_is_west_in_ned():
     # and the position: +y_F is west, i.e. a longitude below home
     s2 = sample_for(np.eye(3), position=(0.0, 100.0, 0.0))
     assert s2.lon < sample_for(np.eye(3), position=(0.0, 0.0, 0.0)).lon
+
+
+def test_the_encoded_fields_have_the_message_types_and_saturate_at_the_field_limits():
+    """Integers where the MAVLink field is an integer, float32 values where it is a float
+    (``f32``, the struct cast, is the oracle), and the int16 velocity and acceleration fields
+    and the uint16 airspeeds clamp instead of wrapping."""
+    s = sample_for(rot_x(0.3) @ rot_z(1.2), velocity=(1.234567, -2.345678, 0.5))
+    floats = [*s.attitude_quaternion, s.rollspeed, s.pitchspeed, s.yawspeed, *s.acc, *s.gyro]
+    floats += [*s.mag, s.abs_pressure, s.diff_pressure, s.pressure_alt, s.temperature]
+    assert all(type(v) is float and f32(v) == v for v in floats)
+    ints = [s.time_usec, s.lat, s.lon, s.alt, s.vx, s.vy, s.vz, s.ind_airspeed, s.true_airspeed]
+    assert all(type(v) is int for v in [*ints, s.xacc_mg, s.yacc_mg, s.zacc_mg])
+    assert (s.vx, s.vy, s.vz) == (123, 235, -50)  # cm/s, NED: east = -y_F, down = -z_F
+    fast = sample_for(np.eye(3), velocity=(400.0, -400.0, 0.0), acc=(0.0, 0.0, 400.0))
+    assert (fast.vx, fast.vy, fast.zacc_mg) == (32767, 32767, -32768)
+    assert sample_for(np.eye(3), airspeed=1000.0).true_airspeed == 65535
+    assert sample_for(np.eye(3), airspeed=1.005).true_airspeed == 100  # 100.49...: rounded
 
 
 def test_gps_message_parses():

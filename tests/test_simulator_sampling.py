@@ -28,3 +28,16 @@ def test_the_sample_after_an_advance_is_the_measurement_of_the_end_state(steps):
         assert sim._diag.tolist() == diag.tolist()
         sim._measured_at = -1  # measured afresh, the sample must not change
         assert sim.hil_sample() == sample
+
+
+@pytest.mark.parametrize("bad", [np.nan, np.inf])
+def test_an_advance_that_reaches_a_non_finite_state_raises(bad):
+    """The kernel returns the sum of the end state for this check: a NaN or inf anywhere in the
+    state propagates into it (here a rotor speed, which the equations carry on)."""
+    params = make_params()
+    sim = Simulator(params)
+    sim.advance(sim.step_count + 4)  # a finite state advances
+    sim.x = sim.x.copy()
+    sim.x[14] = bad
+    with pytest.raises(FloatingPointError, match="not finite"):
+        sim.advance(sim.step_count + 4)
