@@ -9,7 +9,7 @@ the winch process enters by itself when the supervisor is lost (awe_core/tension
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+from typing import NamedTuple
 
 from awe_core.params import Params
 from awe_core.tension_hold import TensionHold
@@ -18,10 +18,10 @@ from groundstation.supervisor import WinchMode
 from groundstation.winch_laws import GenerationController, ReentryController
 
 
-@dataclass(frozen=True, slots=True)
-class WinchMeasurement:
+class WinchMeasurement(NamedTuple):
     """What the winch controller reads: drum and load cell, and the drone's estimated position
-    and velocity in F (for the low-force length reference)."""
+    and velocity in F (for the low-force length reference). A NamedTuple: made at every winch
+    instant, its constructor is three times cheaper than a frozen dataclass's."""
 
     tether_length: float  # m
     reel_speed: float  # m/s, > 0 reels out

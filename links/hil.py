@@ -135,26 +135,39 @@ class HilEstimator:
         f_b = (ax, -ay, -az)  # specific force in B
         (h00, h01, h02), (h10, h11, h12), (h20, h21, h22) = rows
         ux = vx - self.mean_wind(z)  # the air-relative velocity in F
+        fx, fy, fz = f_b
+        # one array, and the state's vectors are views of it: 2.7 us against 3.6 us for six
+        # arrays, every step
+        a = np.array(
+            [
+                x,
+                y,
+                z,
+                vx,
+                vy,
+                vz,
+                h00 * fx + h10 * fy + h20 * fz,  # acceleration: H^T f_B + g_F
+                h01 * fx + h11 * fy + h21 * fz,
+                h02 * fx + h12 * fy + h22 * fz - self.g,
+                h00,
+                h01,
+                h02,
+                h10,
+                h11,
+                h12,
+                h20,
+                h21,
+                h22,
+                s.rollspeed,
+                -s.pitchspeed,
+                -s.yawspeed,
+                h00 * ux + h01 * vy + h02 * vz,  # air-relative velocity in B: H (v - w)
+                h10 * ux + h11 * vy + h12 * vz,
+                h20 * ux + h21 * vy + h22 * vz,
+            ]
+        )
         return VehicleState(
-            t=s.time_usec * 1e-6,
-            position=np.array([x, y, z]),
-            velocity=np.array([vx, vy, vz]),
-            acceleration=np.array(  # H^T f_B + g_F
-                [
-                    h00 * f_b[0] + h10 * f_b[1] + h20 * f_b[2],
-                    h01 * f_b[0] + h11 * f_b[1] + h21 * f_b[2],
-                    h02 * f_b[0] + h12 * f_b[1] + h22 * f_b[2] - self.g,
-                ]
-            ),
-            H=np.array(rows),
-            rates=np.array([s.rollspeed, -s.pitchspeed, -s.yawspeed]),
-            air_velocity=np.array(  # H (v - w)
-                [
-                    h00 * ux + h01 * vy + h02 * vz,
-                    h10 * ux + h11 * vy + h12 * vz,
-                    h20 * ux + h21 * vy + h22 * vz,
-                ]
-            ),
+            s.time_usec * 1e-6, a[0:3], a[3:6], a[6:9], a[9:18].reshape(3, 3), a[18:21], a[21:24]
         )
 
 

@@ -134,7 +134,8 @@ def merge_run_logs(folder: Path) -> Path | None:
     for header, rows in others:
         keep = [i for i, c in enumerate(header) if i > 0 and c not in columns]
         columns += [header[i] for i in keep]
-        joins.append((keep, [float(r.split(",", 1)[0]) for r in rows], rows))
+        whole = keep == list(range(1, len(header)))
+        joins.append((keep, whole, [float(r.split(",", 1)[0]) for r in rows], rows))
     out = folder / "log.csv"
     with out.open("w", newline="") as fo:
         fo.write(",".join(columns) + "\r\n")
@@ -143,7 +144,7 @@ def merge_run_logs(folder: Path) -> Path | None:
         for row in plant_rows:
             t = float(row.split(",", 1)[0])
             merged = row
-            for n, (keep, times, rows) in enumerate(joins):
+            for n, (keep, whole, times, rows) in enumerate(joins):
                 i = at[n]
                 while i + 1 < len(times) and times[i + 1] <= t + 1e-7:
                     i += 1
@@ -151,8 +152,11 @@ def merge_run_logs(folder: Path) -> Path | None:
                     break
                 if i != at[n]:
                     at[n] = i
-                    fields = rows[i].split(",")
-                    tails[n] = "".join("," + fields[j] for j in keep)
+                    if whole:  # every field after t: the row's own text
+                        tails[n] = rows[i][rows[i].index(",") :]
+                    else:
+                        fields = rows[i].split(",")
+                        tails[n] = "".join("," + fields[j] for j in keep)
                 merged += tails[n]
             else:
                 fo.write(merged + "\r\n")

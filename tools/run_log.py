@@ -22,6 +22,7 @@ from typing import Any, TextIO
 
 import numpy as np
 import pyarrow as pa
+import pyarrow.csv as pa_csv
 import pyarrow.parquet as pq
 
 from firmware_py.flight_node import FLIGHT_COLUMNS
@@ -221,17 +222,20 @@ def derive(columns: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
 
 def _read_csv_columns(path: Path) -> dict[str, np.ndarray]:
     with path.open(newline="") as f:
-        lines = f.read().splitlines()
-    header = lines[0].split(",")
-    # a component killed mid-write can leave a short last row: keep the complete ones
-    body = [line for line in lines[1:] if line and line.count(",") == len(header) - 1]
-    # np.loadtxt parses in C with the same string-to-double as float() (~3x faster than csv)
-    data = (
-        np.loadtxt(body, delimiter=",", dtype=float, ndmin=2)
-        if body
-        else np.empty((0, len(header)))
+        header = f.readline().rstrip("\r\n").split(",")
+    # Arrow's reader parses in C on both cores with a correctly rounded string-to-double (the
+    # same values as float(): ~2x faster than np.loadtxt). A component killed mid-write can
+    # leave a short last row: only the complete ones are kept. "nan" is a number, not a null.
+    table = pa_csv.read_csv(
+        path,
+        parse_options=pa_csv.ParseOptions(invalid_row_handler=lambda row: "skip"),
+        convert_options=pa_csv.ConvertOptions(
+            column_types=dict.fromkeys(header, pa.float64()),
+            null_values=[],
+            strings_can_be_null=False,
+        ),
     )
-    return {name: data[:, i] for i, name in enumerate(header)}
+    return {name: table.column(name).to_numpy() for name in header}
 
 
 def build_run_log(folder: Path) -> Path | None:
@@ -259,7 +263,11 @@ def build_run_log(folder: Path) -> Path | None:
         for c in SCHEMA
     ]
     out = folder / RUN_LOG
-    pq.write_table(pa.Table.from_arrays(arrays, schema=schema), out, compression="zstd")
+    # dictionary pages only for the integer columns: on the floats they cost most of the write
+    # time and made the file larger (7.2 against 5.8 MB for the default mission)
+    ints = [c.name for c in SCHEMA if c.kind != "float64"]
+    table = pa.Table.from_arrays(arrays, schema=schema)
+    pq.write_table(table, out, compression="zstd", use_dictionary=ints)
     return out
 
 

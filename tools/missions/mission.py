@@ -9,6 +9,7 @@ runs in-process and across processes.
 from __future__ import annotations
 
 from dataclasses import dataclass, field
+from functools import cached_property
 from typing import Any, Protocol
 
 import numpy as np
@@ -26,15 +27,23 @@ MISSION_COLUMNS = ("t", "phase", "gates", "cycle", "winch_mode")
 
 class TruthView:
     """The ground truth by name: ``state`` (sim.plant layout), the diagnostics ``d[name]``, the
-    position and velocity in F [m, m/s] and the rotor speeds [rpm]."""
+    position and velocity in F [m, m/s] and the rotor speeds [rpm]. The velocity and the rotor
+    speeds are computed when first read (a mission instant seldom needs them)."""
 
     def __init__(self, truth: Truth) -> None:
         values = truth.values
         self.state = x = np.array(values[:N_STATE])
         self.d = dict(zip(DIAGNOSTICS, values[N_STATE:], strict=True))
         self.position = x[POS]
-        self.velocity = quat_to_dcm(x[QUAT]).T @ x[VEL]
-        self.rotor_rpm = x[ROTORS] / RPM_TO_RAD_S
+
+    @cached_property
+    def velocity(self) -> np.ndarray:
+        x = self.state
+        return quat_to_dcm(x[QUAT]).T @ x[VEL]
+
+    @cached_property
+    def rotor_rpm(self) -> np.ndarray:
+        return self.state[ROTORS] / RPM_TO_RAD_S
 
 
 @dataclass(frozen=True)

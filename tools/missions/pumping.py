@@ -315,8 +315,11 @@ class PumpingMission:
                 g[0] += math.remainder(azimuth - self._last_azimuth, 2 * math.pi)
                 g[1] = max(g[1], elevation)
             self._last_azimuth = azimuth
+        if out.phase != Phase.LANDING or self.touchdown is not None:
+            self._speed_before = None  # (the speed only while it can touch down)
+            return
         speed = float(math.sqrt(float(truth.velocity @ truth.velocity)))
-        if out.phase == Phase.LANDING and self.touchdown is None and truth.d["ground_normal"] > 0:
+        if truth.d["ground_normal"] > 0:
             # the speed it hit the ground with: the instant before contact (contact brakes it
             # within a few ms, so the first instant in contact reads the braked speed)
             self.touchdown = {
