@@ -13,7 +13,7 @@ import time
 from pathlib import Path
 
 from awe_core.params import load_params
-from sim.plant import Plant, initial_state
+from sim.simulator import Simulator
 from tools.cli import make_mission
 from tools.closed_loop import run_in_process
 
@@ -23,10 +23,9 @@ def main() -> None:
     parser.add_argument("--mission", choices=("pumping", "hover-demo"), default="pumping")
     args = parser.parse_args()
     params = load_params()
-    # load the compiled kernels from the cache before timing (a one-time cost of ~0.3 s)
-    plant = Plant(params)
-    x = initial_state(params)
-    plant.step(x, plant.measure(x, x[:8] * 0, 0.0)[0][:8] * 0, 0.0, 1)
+    # load every compiled kernel the simulator calls from the cache before timing (a one-time
+    # cost of ~0.3 s; after a change to sim/, the compilation itself)
+    Simulator(params).load_kernels()
     with tempfile.TemporaryDirectory() as tmp:
         start = time.perf_counter()
         mission = make_mission(args.mission, params, False, 900.0)
