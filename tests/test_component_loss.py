@@ -41,7 +41,7 @@ TRACTION_START = 41.64  # s, in the reference flight of MISSION
 KILL_WINCH = 45.0  # s: 3.4 s into traction
 LOCKSTEP_END = 49.0  # s: the lockstep run's --max-time, 4 s after the abort
 #: Bounds stated for the landings (simulated s after the kill); measured in
-#: docs/reliability.md: winch 73 s, supervisor 24.5 s (killed in the take-off).
+#: docs/reliability.md: winch 56 s, supervisor 24.5 s (killed in the take-off).
 WINCH_LANDING_BOUND = 150.0
 SUPERVISOR_LANDING_BOUND = 60.0
 #: The transition to hover out of taut-tether flight takes at most this [s] (3.8-5.4 s measured).
