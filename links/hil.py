@@ -132,10 +132,9 @@ class HilEstimator:
         x, y = position_of(s.lat, s.lon)
         vx, vy, vz = s.vx / 100.0, -s.vy / 100.0, -s.vz / 100.0
         ax, ay, az = s.acc
-        f_b = (ax, -ay, -az)  # specific force in B
+        fx, fy, fz = ax, -ay, -az  # specific force in B
         (h00, h01, h02), (h10, h11, h12), (h20, h21, h22) = rows
         ux = vx - self.mean_wind(z)  # the air-relative velocity in F
-        fx, fy, fz = f_b
         # one array, and the state's vectors are views of it: 2.7 us against 3.6 us for six
         # arrays, every step
         a = np.array(

@@ -5,8 +5,9 @@ where it is a float), compiled.
 It runs 250 times a simulated second; compiled, one sample costs 1.4 us against 4.6 us for the
 same arithmetic interpreted (struct packing for the float32 rounding). numba's ``round`` is
 Python's (half to even, an int), and its float32 cast is the C cast that ``struct`` uses, so the
-fields are those of the interpreted encoder bit for bit (tests/test_links.py holds them to the
-field resolution against the state they encode, and through pymavlink's packing exactly).
+fields are those of the interpreted encoder it replaced, bit for bit (docs/model.md, speed).
+tests/test_links.py holds them to the field resolution against the state they encode, to the
+message's types and limits, and through pymavlink's packing exactly.
 Only the simulator imports this module: the flight software decodes (links.hil.HilEstimator)
 without numba.
 """

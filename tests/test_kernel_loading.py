@@ -77,3 +77,24 @@ def test_only_the_simulator_loads_the_plants_kernels(component):
     )
     out = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, check=True)
     assert out.stdout.strip() == "[]", out.stdout
+
+
+def test_the_cache_folder_changes_with_every_source_a_kernel_compiles_in(tmp_path):
+    """The HIL encoder freezes links/hil.py's constants and projection into its code: an edit
+    there must move the kernels to a fresh cache folder, as an edit in sim/ does (numba's own
+    index only watches the file that defines each kernel)."""
+    from sim import cache_key, kernel_sources
+
+    sources = kernel_sources()
+    names = {p.relative_to(p.parent.parent).as_posix() for p in sources}
+    assert {"links/hil.py", "sim/hil_encoding.py", "sim/plant.py"} <= names
+    copies = []
+    for i, src in enumerate(sources):
+        copy = tmp_path / str(i) / src.name
+        copy.parent.mkdir()
+        copy.write_bytes(src.read_bytes())
+        copies.append(copy)
+    assert cache_key(copies) == cache_key(sources)
+    hil = next(c for c in copies if c.name == "hil.py")
+    hil.write_text(hil.read_text().replace("MAG_NED = (0.216,", "MAG_NED = (0.217,"))
+    assert cache_key(copies) != cache_key(sources)

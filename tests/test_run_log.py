@@ -21,11 +21,12 @@ from awe_core.params import params_from_dict, params_to_dict
 from tests.conftest import make_params
 from tools.closed_loop import run_in_process
 from tools.missions.pumping import PumpingMission
-from tools.run_folder import create_run_folder
+from tools.run_folder import TimeSeriesLog, create_run_folder
 from tools.run_log import (
     SCHEMA,
     component_columns,
     read_run_log,
+    recovered_summary,
     schema_markdown,
     time_in_phase,
     write_csv,
@@ -155,3 +156,22 @@ def test_control_moments_are_logged(run):
     assert hover.any()
     # the rate loop asks for moments while it hovers: not all zero
     assert np.abs(np.c_[log["moment_x"], log["moment_y"], log["moment_z"]][hover]).max() > 0.0
+
+
+def test_a_mission_log_cut_short_still_tells_its_phases(tmp_path):
+    """A supervisor killed early: its mission log has the header at once (flushed on open), and
+    what it holds, up to a last row cut mid-write, gives the recovered summary; a log with no
+    header at all gives an empty one instead of an error."""
+    log = TimeSeriesLog(tmp_path / "mission.csv", ["t", "phase", "gates", "cycle", "winch_mode"])
+    assert (tmp_path / "mission.csv").read_text().startswith("t,phase,")  # before any row
+    assert recovered_summary(tmp_path) == {}
+    for k in range(6):
+        log.write([0.04 * k, 0.0 if k < 3 else 1.0, 0.0, 0.0, 0.0])
+    log.close()
+    with (tmp_path / "mission.csv").open("a") as f:
+        f.write("0.24,1")  # the row it was writing when it died
+    got = recovered_summary(tmp_path)
+    assert got["duration_s"] == pytest.approx(0.2)
+    assert [p["name"] for p in got["phases"]] == ["IDLE", "TAKEOFF"]
+    (tmp_path / "mission.csv").write_text("")
+    assert recovered_summary(tmp_path) == {}

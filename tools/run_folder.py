@@ -63,6 +63,7 @@ class TimeSeriesLog:
         self.flush_every = flush_every
         self._file: TextIO = path.open("w", newline="")
         csv.writer(self._file).writerow(self.columns)
+        self._file.flush()  # the header at once: a component killed early leaves a readable log
         self._format = ",".join(["%.9g"] * len(self.columns)) + "\r\n"
         self._pending: list[tuple[float, ...]] = []
         self._rows = 0

@@ -202,7 +202,7 @@ def recovered_summary(folder: Path) -> dict[str, Any]:
     if not path.exists():
         return {}
     cols = _read_csv_columns(path)
-    if len(cols["t"]) == 0:
+    if not cols or len(cols["t"]) == 0:
         return {}
     return {
         "phases": phase_records(cols["t"], cols["phase"]),
@@ -222,7 +222,10 @@ def derive(columns: Mapping[str, np.ndarray]) -> dict[str, np.ndarray]:
 
 def _read_csv_columns(path: Path) -> dict[str, np.ndarray]:
     with path.open(newline="") as f:
-        header = f.readline().rstrip("\r\n").split(",")
+        first = f.readline().rstrip("\r\n")
+    if not first:  # not even a header: its component died before it wrote one
+        return {}
+    header = first.split(",")
     # Arrow's reader parses in C on both cores with a correctly rounded string-to-double (the
     # same values as float(): ~2x faster than np.loadtxt). A component killed mid-write can
     # leave a short last row: only the complete ones are kept. "nan" is a number, not a null.
