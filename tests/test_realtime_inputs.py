@@ -174,10 +174,11 @@ def test_a_stopped_flight_software_in_the_air_stops_the_plant_and_the_drone_hove
     t = np.asarray(read_log(tmp_path / "flight.csv")["t"])
     t = t[t > 5.0]  # in the air (the start-up has gaps of its own)
     assert np.diff(t).max() < 0.5 * STOP_S * SPEED
-    report = next(
-        line for line in (tmp_path / "logs" / "sim.log").read_text().splitlines()
-        if "real time: waited" in line
-    )  # fmt: skip
+    sim_log = (tmp_path / "logs" / "sim.log").read_text().splitlines()
+    reports = [line for line in sim_log if "real time: waited" in line]
+    # (once in CI the line was missing: the log's end tells how the simulator stopped)
+    assert reports, "no wait report in sim.log; its end:\n" + "\n".join(sim_log[-15:])
+    report = reports[0]
     wall = float(report.split("flight software (")[1].split(" s)")[0])
     assert wall >= 0.9 * STOP_S, report
 
