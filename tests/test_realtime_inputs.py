@@ -124,7 +124,8 @@ def test_zero_never_waits_and_an_injected_delay_widens_the_budget(hil):
 
 
 def test_a_late_winch_controller_is_waited_for_a_lost_one_is_not():
-    inbox, peer, late = FakeInbox(), Peer(), LatePeers(AGE)
+    lines: list[str] = []
+    inbox, peer, late = FakeInbox(), Peer(), LatePeers(AGE, log=lines.append)
     inbox.q.put(DriveCommand(0, 10.0))
     assert late.torque(inbox, 16_000, True, peer).torque == 10.0
     threading.Timer(0.1, inbox.q.put, (DriveCommand(32_000, 12.0),)).start()
@@ -133,10 +134,16 @@ def test_a_late_winch_controller_is_waited_for_a_lost_one_is_not():
     took = time.monotonic() - called
     count, waited = late.waits["winch controller"]
     assert count == 1 and 0.09 <= waited <= took  # 0.09993 s in CI: the timer started first
+    # each wait is logged as it ends (a process killed later still leaves it)
+    assert lines == [
+        f"real time: late winch controller at t = 0.040 s: waited {waited:.3f} s of wall time, "
+        "got its command"
+    ]
     peer.lost = True  # the drive failsafe's case: no waiting for a controller that is gone
     start = time.monotonic()
     assert late.torque(inbox, 200_000, True, peer) is None
     assert time.monotonic() - start < 0.05 and late.waits["winch controller"][0] == 1
+    assert len(lines) == 1  # no wait, no line
 
 
 def test_a_stopped_flight_software_in_the_air_stops_the_plant_and_the_drone_hovers_on(tmp_path):
@@ -174,13 +181,12 @@ def test_a_stopped_flight_software_in_the_air_stops_the_plant_and_the_drone_hove
     t = np.asarray(read_log(tmp_path / "flight.csv")["t"])
     t = t[t > 5.0]  # in the air (the start-up has gaps of its own)
     assert np.diff(t).max() < 0.5 * STOP_S * SPEED
+    # each wait is logged as it ends (the total at the simulator's exit was missing once in CI:
+    # a process that does not get to its exit leaves these lines all the same)
     sim_log = (tmp_path / "logs" / "sim.log").read_text().splitlines()
-    reports = [line for line in sim_log if "real time: waited" in line]
-    # (once in CI the line was missing: the log's end tells how the simulator stopped)
-    assert reports, "no wait report in sim.log; its end:\n" + "\n".join(sim_log[-15:])
-    report = reports[0]
-    wall = float(report.split("flight software (")[1].split(" s)")[0])
-    assert wall >= 0.9 * STOP_S, report
+    waits = [line for line in sim_log if "real time: late flight software" in line]
+    wall = sum(float(line.split("waited ")[1].split(" s")[0]) for line in waits)
+    assert wall >= 0.9 * STOP_S, "\n".join(waits or sim_log[-15:])
 
 
 def component_pid(stack, name: str) -> int:

@@ -5,10 +5,10 @@ On a loaded machine a starved flight software (or winch controller) would let th
 command computed long ago: a 0.2 s stall at ``--speed 3`` is 0.6 s of simulated time on frozen rotor
 speeds, enough to tip the drone over. Instead the plant waits for a newer command (at most
 LATE_WAIT_MAX of wall time) and simulated time slips behind the wall clock by the wait, as
-Gazebo's real-time factor drops below 1 when PX4 lags in lockstep. Each wait is counted; the
-simulator logs the count and the wall time they took. A latency injected on a link
-(``faults.hil_delay``, ``faults.zenoh_delay``; wall time, each way) adds its round trip to that
-sender's budget: the injected lag is a test condition, not lateness.
+Gazebo's real-time factor drops below 1 when PX4 lags in lockstep. The simulator logs each wait
+of LOG_WAIT_MIN or longer as it ends, and on its way out the count and the wall time of all. A
+latency injected on a link (``faults.hil_delay``, ``faults.zenoh_delay``; wall time, each way)
+adds its round trip to that sender's budget: the injected lag is a test condition, not lateness.
 """
 
 from __future__ import annotations
@@ -26,6 +26,9 @@ from tools.stack.zenoh_link import Inbox
 #: Longest wall-clock wait for one late command [s]; then the plant runs on with what it has (a
 #: dead component is the launcher's to handle, a lost winch controller the drive failsafe's).
 LATE_WAIT_MAX = 1.0
+#: Waits at least this long [s of wall time] are logged one by one as they end (the many shorter
+#: ones of a busy machine only in the total at exit).
+LOG_WAIT_MIN = 0.01
 FLIGHT_SOFTWARE, WINCH_CONTROLLER = "flight software", "winch controller"  # the late senders
 
 
@@ -56,10 +59,18 @@ class LatePeers:
     """Real time: takes the newest commands, waits for a late sender (see the module)."""
 
     def __init__(
-        self, max_age: float, speed: float = 1.0, hil_delay: float = 0.0, zenoh_delay: float = 0.0
+        self,
+        max_age: float,
+        speed: float = 1.0,
+        hil_delay: float = 0.0,
+        zenoh_delay: float = 0.0,
+        log: Callable[[str], None] | None = None,
     ) -> None:
         """``max_age``: oldest command the plant flies on [s of simulated time], 0: never wait;
-        ``speed``: simulated over wall time; the links' injected latencies [wall s, each way]."""
+        ``speed``: simulated over wall time; the links' injected latencies [wall s, each way];
+        ``log``: told of each wait of LOG_WAIT_MIN or longer as it ends (a process killed later
+        still leaves them)."""
+        self.log = log
         self.waiting = max_age > 0
         self.budget_us = {  # per sender: max_age plus the injected round trip in simulated time
             FLIGHT_SOFTWARE: round((max_age + 2 * hil_delay * speed) * 1e6),
@@ -84,8 +95,15 @@ class LatePeers:
         since = time.monotonic()
         late = wait(t_us - self.budget_us[who])
         w = self.waits[who]
+        waited = time.monotonic() - since
         w[0] += 1
-        w[1] += time.monotonic() - since
+        w[1] += waited
+        if self.log is not None and waited >= LOG_WAIT_MIN:
+            outcome = "gave up" if late is None else "got its command"
+            self.log(
+                f"real time: late {who} at t = {t_us * 1e-6:.3f} s: waited {waited:.3f} s of "
+                f"wall time, {outcome}"
+            )
         # silent for LATE_WAIT_MAX: run on, with a new budget from here
         self.newest_us[who] = t_us if late is None else late.time_usec
         return late or got

@@ -92,7 +92,7 @@ def run_sim(ctx: ComponentContext) -> None:
     cfg = session_config(ctx.host, ctx.ports.zenoh, False, st.zenoh_protocol, st.zenoh_config_file)
     f = params.faults
     # real time: waits for a late flight software or winch controller
-    late = LatePeers(st.realtime_max_command_age, ctx.speed, f.hil_delay, f.zenoh_delay)
+    late = LatePeers(st.realtime_max_command_age, ctx.speed, f.hil_delay, f.zenoh_delay, ctx.log)
     with (
         zenoh.open(cfg) as session,
         TimeSeriesLog(
