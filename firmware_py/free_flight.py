@@ -79,11 +79,11 @@ class FreeFlightController:
         self.k_climb = gains.flight_altitude  # climb-rate (flight-path) loop pole
         self.k_alt = gains.flight_altitude / c.flight_path_separation
         self.waypoint_index = 0
-        self.leg_start: Array | None = None
+        self.leg_start: tuple[float, float] | None = None  # (x, y) in F [m]
 
     def reset(self) -> None:
         self.waypoint_index = 0
-        self.leg_start: Array | None = None
+        self.leg_start = None
 
     def _course_ref(self, state: VehicleState, sp: FlightSetpoint) -> float:
         """Course to a carrot point ``waypoint_lookahead`` ahead on the current leg (a leg starts
@@ -92,8 +92,8 @@ class FreeFlightController:
             return sp.course
         px, py = state.position[:2].tolist()
         if self.leg_start is None:
-            self.leg_start = np.array([px, py])
-        sx, sy = self.leg_start.tolist()
+            self.leg_start = (px, py)
+        sx, sy = self.leg_start
         for _ in range(len(sp.waypoints)):
             ex, ey = sp.waypoints[self.waypoint_index][:2].tolist()
             lx, ly = ex - sx, ey - sy
@@ -104,8 +104,7 @@ class FreeFlightController:
             last = self.waypoint_index == len(sp.waypoints) - 1 and not sp.loop
             if (along < length and not near) or last:
                 break
-            sx, sy = ex, ey
-            self.leg_start = np.array([ex, ey])
+            self.leg_start = sx, sy = ex, ey
             self.waypoint_index = (self.waypoint_index + 1) % len(sp.waypoints)
         ahead = min(along + self.params.control.waypoint_lookahead, length)
         return math.atan2(sy + uy * ahead - py, sx + ux * ahead - px)
