@@ -23,8 +23,10 @@ from tools.stack.ports import Ports, ports_for
 EXIT_LINK_LOST = 3
 
 
-class StoppedError(Exception):
-    """Raised in the main thread by SIGTERM or SIGINT: end the loop, flush, exit 0."""
+class StoppedError(BaseException):
+    """Raised in the main thread by SIGTERM or SIGINT: end the loop, flush, exit 0. Not an
+    Exception, as KeyboardInterrupt is not: library code that catches every Exception must not
+    swallow it (pymavlink's parser turns one raised while it builds a message into BAD_DATA)."""
 
 
 @dataclass(frozen=True)
