@@ -35,7 +35,10 @@ def test_closed_form_lqr_matches_the_riccati_solver(pole, q_angle, q_rate, r):
     R = r * np.eye(3)
     P = solve_continuous_are(A, B, Q, R)
     K_oracle = np.linalg.solve(R, B.T @ P)
-    np.testing.assert_allclose(flight_attitude_lqr(control), K_oracle, rtol=1e-9, atol=1e-12)
+    # the zero cross-axis gains at the matrix's scale: the solver leaves ~1e-14 of the largest
+    # gain there (1.1e-12 of 158 on one machine, 0 in the closed form)
+    zero_band = 1e-12 * np.abs(K_oracle).max()
+    np.testing.assert_allclose(flight_attitude_lqr(control), K_oracle, rtol=1e-9, atol=zero_band)
     np.testing.assert_allclose(
         axis_riccati(pole, q_angle, q_rate, r), P[:2, :2], rtol=1e-9, atol=1e-12
     )
