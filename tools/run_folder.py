@@ -77,10 +77,13 @@ class TimeSeriesLog:
             self.flush()
 
     def flush(self) -> None:
-        """Write the waiting rows and hand them to the operating system."""
+        """Write the waiting rows and hand them to the operating system. A stop signal raised in
+        here leaves every row written once: before the rows leave ``_pending`` they are still
+        waiting for close(), and nothing checks for signals between that and the write."""
         fmt = self._format
-        self._file.write("".join([fmt % row for row in self._pending]))
-        self._pending.clear()
+        text = "".join([fmt % row for row in self._pending])
+        self._pending = []
+        self._file.write(text)
         self._file.flush()
 
     def close(self) -> None:
