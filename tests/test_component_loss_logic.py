@@ -5,6 +5,7 @@ controller, the drive's watchdog, the supervisor's winch-lost abort."""
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 import pytest
 
@@ -18,6 +19,7 @@ from sim.drive_failsafe import DriveFailsafe
 from tests.conftest import make_params
 from tests.test_supervisor import drive_to, exit_fields, make_inputs
 from tests.test_supervisor import make_params as supervisor_params
+from tools.stack.firmware_process import Failsafes
 
 M = FlightMode
 TETHERED = VehicleView(M.TETHERED, armed=True, landed=False)
@@ -40,6 +42,38 @@ def test_monitor_is_lost_only_after_being_heard_and_silent_longer_than_its_timeo
     assert m.lost(11.5)
     m.heard(12.0)
     assert not m.lost(12.0)
+
+
+class SupervisorLink:
+    """The firmware process's supervisor link as Failsafes reads it: a count of the messages
+    handled, and whether it was told to forget its peer."""
+
+    def __init__(self) -> None:
+        self.heard, self.ending, self.generation, self.forgotten = 0, False, None, 0
+
+    def forget_supervisor(self) -> None:
+        self.forgotten += 1
+
+
+def test_what_a_failed_lockstep_wait_handled_does_not_undo_the_loss_it_declares():
+    """As a CI run's firmware log reads (one more answered wait than usual, 25 bundles sent again
+    against 10): the firmware sent a bundle again to a slow supervisor, which answered the copy
+    too and died at the next bundle; that repeated answer, handled while the firmware waited in
+    vain, counted as hearing the supervisor after the wait gave up, and the failsafe began one
+    mission instant late (5.044 s instead of 5.004 s)."""
+    ground = SupervisorLink()
+    ctx = SimpleNamespace(params=make_params(), log=lambda message: None)
+    node = SimpleNamespace(fsw=None, state=None)  # no flight software: only the monitors run
+    failsafes = Failsafes(ctx, node, ground, SimpleNamespace(received=0))
+    ground.heard = 3
+    failsafes.step(4.964)  # the answer to the bundle of 4.96 s
+    ground.heard = 4  # during the wait for 5.00 s: the answer to the copy of 4.96 s
+    failsafes.supervisor_lost()
+    failsafes.step(5.004)
+    assert failsafes.logic.supervisor.lost(5.004) and ground.forgotten == 1
+    ground.heard = 5  # a message after the loss: a supervisor that is back
+    failsafes.step(5.008)
+    assert not failsafes.logic.supervisor.lost(5.008)
 
 
 def test_monitor_with_a_wall_clock_needs_the_silence_on_both_clocks():

@@ -298,7 +298,10 @@ class Failsafes:
         self._forgotten = False
 
     def supervisor_lost(self) -> None:
-        """A lockstep wait for the supervisor's answer gave up."""
+        """A lockstep wait for the supervisor's answer gave up. What it handled meanwhile (e.g.
+        the answer to a bundle sent again, repeated by a supervisor that has died since) is no
+        sign of life after it: only a message from now on undoes the loss."""
+        self._heard = self.ground.heard
         self.logic.supervisor.declare_lost()
 
     def step(self, t: float) -> bool:
