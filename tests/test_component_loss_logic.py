@@ -44,6 +44,31 @@ def test_monitor_is_lost_only_after_being_heard_and_silent_longer_than_its_timeo
     assert not m.lost(12.0)
 
 
+def test_monitor_with_a_wall_clock_needs_the_silence_on_both_clocks():
+    """up --speed 4: 1 s simulated is 0.25 s of wall clock; a stall that short is no loss."""
+    m = LinkMonitor(1.0)
+    m.heard(10.0, wall=500.0)
+    assert not m.lost(11.2, wall=500.3)  # 1.2 s simulated, 0.3 s wall: a stall
+    assert m.lost(14.1, wall=501.03)  # silent 1.03 s of wall clock too
+    m.heard(15.0)  # heard without a wall clock: the simulated one alone counts
+    assert m.lost(16.01, wall=501.1)
+
+
+def fly_failsafe(views: list[tuple[float, VehicleView]], heard_until: float, delay: float = 10.0):
+    """Feed ``views`` (t, vehicle) to a failsafe whose supervisor is heard every 40 ms up to
+    ``heard_until``; the (t, output) of every update that said or did something."""
+    params = make_params(f"failsafe.supervisor_land_delay={delay}")
+    fs = LinkFailsafe(params.failsafe)
+    said = []
+    for t, view in views:
+        if t <= heard_until:
+            fs.supervisor.heard(t)
+        out = fs.update(t, 0.0, view)
+        if out.actions or out.messages:
+            said.append((t, out))
+    return fs, said
+
+
 class SupervisorLink:
     """The firmware process's supervisor link as Failsafes reads it: a count of the messages
     handled, and whether it was told to forget its peer."""
@@ -74,31 +99,6 @@ def test_what_a_failed_lockstep_wait_handled_does_not_undo_the_loss_it_declares(
     ground.heard = 5  # a message after the loss: a supervisor that is back
     failsafes.step(5.008)
     assert not failsafes.logic.supervisor.lost(5.008)
-
-
-def test_monitor_with_a_wall_clock_needs_the_silence_on_both_clocks():
-    """up --speed 4: 1 s simulated is 0.25 s of wall clock; a stall that short is no loss."""
-    m = LinkMonitor(1.0)
-    m.heard(10.0, wall=500.0)
-    assert not m.lost(11.2, wall=500.3)  # 1.2 s simulated, 0.3 s wall: a stall
-    assert m.lost(14.1, wall=501.03)  # silent 1.03 s of wall clock too
-    m.heard(15.0)  # heard without a wall clock: the simulated one alone counts
-    assert m.lost(16.01, wall=501.1)
-
-
-def fly_failsafe(views: list[tuple[float, VehicleView]], heard_until: float, delay: float = 10.0):
-    """Feed ``views`` (t, vehicle) to a failsafe whose supervisor is heard every 40 ms up to
-    ``heard_until``; the (t, output) of every update that said or did something."""
-    params = make_params(f"failsafe.supervisor_land_delay={delay}")
-    fs = LinkFailsafe(params.failsafe)
-    said = []
-    for t, view in views:
-        if t <= heard_until:
-            fs.supervisor.heard(t)
-        out = fs.update(t, 0.0, view)
-        if out.actions or out.messages:
-            said.append((t, out))
-    return fs, said
 
 
 def test_supervisor_lost_in_taut_tether_flight_holds_then_transitions_lands_and_disarms():
