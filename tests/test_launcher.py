@@ -155,6 +155,41 @@ def test_service_exiting_cleanly_is_a_failure(make_launcher):
     assert result.reason.startswith("winch died (exit 0)")
 
 
+# A stack component that never runs its stop handler, as when its main thread is held inside a
+# library call: SIGTERM is blocked before any thread starts (numpy's start with the mask), so it
+# stays pending; prints "ready" once run_component has set up its handlers.
+HELD_COMPONENT = """
+import signal
+signal.pthread_sigmask(signal.SIG_BLOCK, {signal.SIGTERM})
+import sys, time
+from pathlib import Path
+from awe_core.params import load_params
+from tools.stack.component import ComponentContext, run_component
+
+def held_in_a_library_call():
+    print("ready", flush=True)
+    time.sleep(60)
+
+ctx = ComponentContext.make("held", load_params(), 0, Path(sys.argv[1]), False, 1.0)
+sys.exit(run_component(ctx, held_in_a_library_call))
+"""
+
+
+def test_a_component_that_does_not_stop_writes_its_stack_before_the_kill(make_launcher, tmp_path):
+    launcher = make_launcher(
+        Component("held", [*py(HELD_COMPONENT), str(tmp_path)], dumps_stack=True)
+    )
+    launcher.start()
+    log = launcher.log_path("held")
+    wait_for(lambda: "ready" in log.read_text())
+    launcher.stop()
+    assert launcher.returncodes() == {"held": -9}
+    text = log.read_text()
+    assert "most recent call first" in text  # faulthandler's header, one per thread
+    assert "in held_in_a_library_call" in text  # where the main thread was held
+    assert "stopped" not in text  # it never ran its stop handler
+
+
 def test_child_ignoring_sigterm_is_killed_within_2_s(make_launcher):
     launcher = make_launcher(Component("stubborn", py(IGNORES_TERM)))
     launcher.start()

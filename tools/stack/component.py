@@ -4,6 +4,7 @@ clean ending on SIGTERM/Ctrl-C (logs flushed, sessions closed, exit 0)."""
 from __future__ import annotations
 
 import errno
+import faulthandler
 import os
 import signal
 import sys
@@ -17,6 +18,7 @@ import zenoh
 from awe_core.params import Params
 from awe_core.schedule import Schedule
 from tools.stack.errors import LinkTimeoutError
+from tools.stack.launcher import STACK_DUMP_SIGNAL
 from tools.stack.ports import Ports, ports_for
 
 #: Exit status of a component that gave up on a peer (lockstep timeout, lost link).
@@ -110,6 +112,8 @@ def run_component(ctx: ComponentContext, body: Callable[[], None]) -> int:
 
     signal.signal(signal.SIGTERM, stop)
     signal.signal(signal.SIGINT, stop)
+    # written by the C handler, so also when the main thread is held inside a library call
+    faulthandler.register(STACK_DUMP_SIGNAL, file=sys.stderr, all_threads=True)
     _realtime_priority(ctx)
     profile = os.environ.get("AWE_SITL_PROFILE", "").split(",")
     try:

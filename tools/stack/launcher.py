@@ -29,6 +29,11 @@ ROLES = ("main", "service")
 DEATH_GRACE_S = 1.0  # SIGTERM to SIGKILL when a component died
 END_GRACE_S = 5.0  # SIGTERM to SIGKILL at the end of a run or on Ctrl-C (they exit in ~0.5 s)
 REAP_TIMEOUT_S = 0.5  # after SIGKILL: longest wait for the kernel to reap a group leader
+#: Sent to a ``dumps_stack`` component still running at the end of its grace, before the
+#: SIGKILL: it writes every thread's Python stack to its log (tools/stack/component.py), so a hang
+#: can be read afterwards.
+STACK_DUMP_SIGNAL = signal.SIGUSR1
+STACK_DUMP_WAIT_S = 0.2  # for the dump to be written (it is written from the signal handler)
 LOG_TAIL_LINES = 20
 # Called with every Popen right after it is spawned (tests/process_guard.py tracks its group).
 SPAWN_HOOKS: list[Callable[[subprocess.Popen[bytes]], object]] = []
@@ -48,6 +53,8 @@ class Component:
     restart_after: float | None = None
     #: the restart's command line (None: argv), e.g. with its kill fault turned off
     restart_argv: list[str] | None = None
+    #: it writes its stacks on STACK_DUMP_SIGNAL (any other process would die of that signal)
+    dumps_stack: bool = False
 
     def __post_init__(self) -> None:
         if self.role not in ROLES:
@@ -110,14 +117,21 @@ def _killpg(proc: _Proc, sig: signal.Signals) -> None:
 
 
 def _stop_all(procs: list[_Proc], grace: float) -> None:
-    """SIGTERM every group, wait up to ``grace`` s for the leaders, SIGKILL every group, reap.
-    Takes at most grace + REAP_TIMEOUT_S seconds; safe to call again (continues where it left)."""
+    """SIGTERM every group, wait up to ``grace`` s for the leaders, ask the ones still running for
+    their stacks (STACK_DUMP_SIGNAL), SIGKILL every group, reap. Takes at most grace +
+    STACK_DUMP_WAIT_S + REAP_TIMEOUT_S seconds; safe to call again (continues where it left)."""
     live = [p for p in procs if not p.reaped]
     for p in live:
         _killpg(p, signal.SIGTERM)
     deadline = time.monotonic() + grace
     while time.monotonic() < deadline and any(_peek(p.popen) is None for p in live):
         time.sleep(0.01)
+    hung = [p for p in live if p.component.dumps_stack and _peek(p.popen) is None]
+    for p in hung:
+        with contextlib.suppress(ProcessLookupError, PermissionError):
+            os.kill(p.popen.pid, STACK_DUMP_SIGNAL)
+    if hung:
+        time.sleep(STACK_DUMP_WAIT_S)
     for p in live:  # also hits grandchildren left in a group whose leader already exited
         _killpg(p, signal.SIGKILL)
     deadline = time.monotonic() + REAP_TIMEOUT_S
@@ -325,7 +339,7 @@ class Launcher:
     def stop(self, grace: float = 1.0) -> None:
         """SIGTERM each component's process group, SIGKILL it after ``grace`` s, reap everything.
 
-        Returns within grace + 0.5 s; idempotent and safe in ``finally:``."""
+        Returns within grace + 0.7 s; idempotent and safe in ``finally:``."""
         _stop_all(self._procs, grace)
         if all(p.reaped for p in self._procs):
             self._finalizer.detach()

@@ -60,7 +60,7 @@ def make_component(name: str, argv: list[str], params: Params) -> Component:
     """The launcher's view of a component, with its injected kill and restart (params.faults)."""
     role = "main" if name == "supervisor" else "service"
     if name not in KILLABLE or getattr(params.faults, KILLABLE[name][0]) < 0:
-        return Component(name, argv, role=role)
+        return Component(name, argv, role=role, dumps_stack=True)
     kill, restart = KILLABLE[name]
     delay = getattr(params.faults, restart)
     return Component(
@@ -70,6 +70,7 @@ def make_component(name: str, argv: list[str], params: Params) -> Component:
         injected_kill=True,
         restart_after=delay if delay >= 0 else None,
         restart_argv=[*argv, "--set", f"faults.{kill}=-1"],  # the restart does not crash again
+        dumps_stack=True,
     )
 
 
