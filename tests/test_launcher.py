@@ -16,6 +16,7 @@ from pathlib import Path
 
 import pytest
 
+from tools.stack import launcher as launcher_module
 from tools.stack.launcher import Component, Launcher
 from tools.stack.ports import DEFAULT_PORTS, Ports, find_free_instance, ports_for
 
@@ -95,6 +96,7 @@ def test_main_exit_0_ends_the_run_and_stops_the_services(make_launcher):
     assert result.reason == "supervisor finished"
     assert (result.failed_component, result.interrupted) == (None, False)
     assert result.returncodes == {"sim": -signal.SIGTERM, "supervisor": 0, "winch": -15}
+    assert result.killed_at_stop == ()  # they all went at the SIGTERM
     assert not any(alive(pid) for pid in pids.values())
     assert polls and polls == sorted(polls) and polls[-1] >= 0.2
     assert (launcher.log_dir / "supervisor.log").read_text() == "done\n"
@@ -184,10 +186,32 @@ def test_a_component_that_does_not_stop_writes_its_stack_before_the_kill(make_la
     wait_for(lambda: "ready" in log.read_text())
     launcher.stop()
     assert launcher.returncodes() == {"held": -9}
+    assert launcher.killed_at_stop == ("held",)
     text = log.read_text()
     assert "most recent call first" in text  # faulthandler's header, one per thread
     assert "in held_in_a_library_call" in text  # where the main thread was held
     assert "stopped" not in text  # it never ran its stop handler
+
+
+def test_a_service_that_outlives_the_end_of_a_good_run_is_named(
+    make_launcher, monkeypatch, tmp_path
+):
+    monkeypatch.setattr(launcher_module, "END_GRACE_S", 0.3)  # the stop after a finished run
+    stubborn_log = tmp_path / "logs" / "stubborn.log"
+    ends_once_it_ignores = (
+        "import pathlib, time\n"
+        f"while 'ready' not in pathlib.Path({str(stubborn_log)!r}).read_text(): time.sleep(0.01)"
+    )
+    launcher = make_launcher(
+        Component("stubborn", py(IGNORES_TERM)),
+        Component("supervisor", py(ends_once_it_ignores), role="main"),
+        Component("winch", py(SERVICE)),
+    )
+    launcher.start()
+    result = launcher.wait()
+    assert result.ok, result.reason  # the mission itself ended well
+    assert result.killed_at_stop == ("stubborn",)
+    assert result.returncodes == {"stubborn": -9, "supervisor": 0, "winch": -15}
 
 
 def test_child_ignoring_sigterm_is_killed_within_2_s(make_launcher):

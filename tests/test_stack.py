@@ -23,6 +23,7 @@ from tools.missions.pumping import PumpingMission
 from tools.run_folder import create_run_folder
 from tools.run_log import read_run_log
 from tools.stack.stack_run import COMPONENTS
+from tools.stack.testing import assert_stopped_cleanly
 from tools.stack.testing import free_instance as find_free_instance
 from tools.stack.testing import stop_launcher as stop
 
@@ -93,6 +94,7 @@ def test_lockstep_flies_the_in_process_flight(tmp_path):
     assert proc.returncode == 1, proc.stderr
     assert "the mission did not complete: not landed after" in proc.stderr
     got = json.loads(proc.stdout)
+    assert_stopped_cleanly(got, out)
     assert got["transport"] == "lockstep" and ref["transport"] == "in-process"
     names = [p["name"] for p in got["phases"]]
     assert "TRACTION" in names

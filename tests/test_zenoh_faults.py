@@ -10,7 +10,7 @@ import re
 from tests.conftest import make_params
 from tools.run_folder import create_run_folder
 from tools.stack.stack_run import run_stack
-from tools.stack.testing import free_instance
+from tools.stack.testing import assert_stopped_cleanly, free_instance
 
 LOSS = 0.05
 MAX_TIME = 10.0  # s simulated: take-off under way; about 2 700 records on the six keys
@@ -23,6 +23,7 @@ def test_a_lockstep_run_goes_through_zenoh_loss(tmp_path):
     summary, result = run_stack(out, mission, free_instance(), progress=False)
     assert result.ok, result.reason
     assert summary["duration_s"] >= MAX_TIME - 0.1
+    assert_stopped_cleanly(summary, out)  # each wrote its counts on its way out
     logs = "".join((out / "logs" / f"{n}.log").read_text() for n in ("sim", "winch", "supervisor"))
     dropped = {k: int(n) for k, n in re.findall(r"zenoh: (\S+) (\d+) dropped by the loss", logs)}
     held = {

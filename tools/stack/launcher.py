@@ -77,6 +77,8 @@ class LaunchResult:
     interrupted: bool
     log_tail: str = ""
     faults: tuple[str, ...] = ()  # injected deaths and restarts, in order
+    #: still running at the end of their stop's grace, so SIGKILLed: their logs end early
+    killed_at_stop: tuple[str, ...] = ()
 
 
 @dataclass
@@ -116,21 +118,23 @@ def _killpg(proc: _Proc, sig: signal.Signals) -> None:
             os.killpg(proc.popen.pid, sig)
 
 
-def _stop_all(procs: list[_Proc], grace: float) -> None:
+def _stop_all(procs: list[_Proc], grace: float) -> list[_Proc]:
     """SIGTERM every group, wait up to ``grace`` s for the leaders, ask the ones still running for
     their stacks (STACK_DUMP_SIGNAL), SIGKILL every group, reap. Takes at most grace +
-    STACK_DUMP_WAIT_S + REAP_TIMEOUT_S seconds; safe to call again (continues where it left)."""
+    STACK_DUMP_WAIT_S + REAP_TIMEOUT_S seconds; safe to call again (continues where it left).
+    Returns the ones whose leader was still running at the end of the grace."""
     live = [p for p in procs if not p.reaped]
     for p in live:
         _killpg(p, signal.SIGTERM)
     deadline = time.monotonic() + grace
     while time.monotonic() < deadline and any(_peek(p.popen) is None for p in live):
         time.sleep(0.01)
-    hung = [p for p in live if p.component.dumps_stack and _peek(p.popen) is None]
-    for p in hung:
+    hung = [p for p in live if _peek(p.popen) is None]
+    dumping = [p for p in hung if p.component.dumps_stack]
+    for p in dumping:
         with contextlib.suppress(ProcessLookupError, PermissionError):
             os.kill(p.popen.pid, STACK_DUMP_SIGNAL)
-    if hung:
+    if dumping:
         time.sleep(STACK_DUMP_WAIT_S)
     for p in live:  # also hits grandchildren left in a group whose leader already exited
         _killpg(p, signal.SIGKILL)
@@ -141,6 +145,7 @@ def _stop_all(procs: list[_Proc], grace: float) -> None:
             p.reaped = True
         except subprocess.TimeoutExpired:  # uninterruptible sleep; retried by the next stop()
             pass
+    return hung
 
 
 def tail_of_log(path: Path, lines: int = LOG_TAIL_LINES) -> str:
@@ -179,6 +184,7 @@ class Launcher:
         self.log_dir = Path(log_dir)
         self.env = {**os.environ, "PYTHONUNBUFFERED": "1", **(env or {})}
         self._procs: list[_Proc] = []
+        self._killed_at_stop: list[str] = []
         self._started = 0.0
         self._finalizer = weakref.finalize(self, _stop_all, self._procs, 1.0)
 
@@ -216,6 +222,11 @@ class Launcher:
         except BaseException:
             self.stop()
             raise
+
+    @property
+    def killed_at_stop(self) -> tuple[str, ...]:
+        """Components still running at the end of a stop's grace (then SIGKILLed), in order."""
+        return tuple(self._killed_at_stop)
 
     def returncodes(self) -> dict[str, int | None]:
         return {p.component.name: _peek(p.popen) for p in self._procs}
@@ -320,27 +331,31 @@ class Launcher:
             self.stop(DEATH_GRACE_S if failed is not None else END_GRACE_S)
         codes = self.returncodes()
         done = tuple(faults)
+        stuck = self.killed_at_stop
         if interrupted:
             reason = f"interrupted ({interrupted}); all components stopped"
-            return LaunchResult(False, reason, None, codes, True, faults=done)
+            return LaunchResult(False, reason, None, codes, True, "", done, stuck)
         if ended_by is not None:
             name = main[0].component.name
             reason = f"{name} lost (injected fault); {ended_by.component.name} ended the run"
-            return LaunchResult(False, reason, None, codes, False, faults=done)
+            return LaunchResult(False, reason, None, codes, False, "", done, stuck)
         if failed is None:
             reason = f"{main[0].component.name} finished"
-            return LaunchResult(True, reason, None, codes, False, faults=done)
+            return LaunchResult(True, reason, None, codes, False, "", done, stuck)
         # a service exiting at all, or anything killed by a signal, died; main exiting != 0 failed
         died = failed.component.role != "main" or (rc is not None and rc < 0)
         name, verb = failed.component.name, "died" if died else "failed"
         reason = f"{name} {verb} ({_describe(rc)}); see {failed.log}"
-        return LaunchResult(False, reason, name, codes, False, tail_of_log(failed.log), done)
+        tail = tail_of_log(failed.log)
+        return LaunchResult(False, reason, name, codes, False, tail, done, stuck)
 
     def stop(self, grace: float = 1.0) -> None:
         """SIGTERM each component's process group, SIGKILL it after ``grace`` s, reap everything.
 
         Returns within grace + 0.7 s; idempotent and safe in ``finally:``."""
-        _stop_all(self._procs, grace)
+        for p in _stop_all(self._procs, grace):
+            if p.component.name not in self._killed_at_stop:
+                self._killed_at_stop.append(p.component.name)
         if all(p.reaped for p in self._procs):
             self._finalizer.detach()
 

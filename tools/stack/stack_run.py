@@ -8,6 +8,9 @@ the component's SIGKILL is a fault, restarts it after faults.restart_*_after wal
 kill turned off) if asked, and says so on stderr and in the summary's ``faults``; such a run is
 marked incomplete. Without the supervisor, the run ends when the flight software exits after its
 failsafe landing.
+
+A component still running when the launcher's grace ends is killed and named in the summary's
+``killed_at_stop`` (and on stderr); its log ends with its threads' stacks.
 """
 
 from __future__ import annotations
@@ -162,6 +165,10 @@ def run_stack(
     summary["wall_time_s"] = wall
     summary["startup_wall_time_s"] = show.startup
     summary["components_exit"] = result.returncodes
+    if result.killed_at_stop:  # hung at the end: its log ends in its threads' stacks
+        summary["killed_at_stop"] = list(result.killed_at_stop)
+        for name in result.killed_at_stop:
+            on_fault(f"{name} did not stop in time and was killed; see {logs / (name + '.log')}")
     write_json(path, summary)
     finish_run_logs(out)
     return summary, result

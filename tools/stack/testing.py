@@ -34,6 +34,7 @@ import pytest
 from pymavlink import mavutil
 
 from links.status_text import StatusTextAssembler
+from tools.stack.launcher import tail_of_log
 from tools.stack.mavlink_udp import enlarge_receive_buffer
 from tools.stack.ports import DEFAULT_PORTS, Ports, find_free_instance, ports_for
 
@@ -103,6 +104,19 @@ def command(conn, cmd: int, *params: float, timeout: float = 10.0) -> int:
     p = list(params) + [0.0] * (7 - len(params))
     conn.mav.command_long_send(1, 1, cmd, 0, *p)
     return receive(conn, "COMMAND_ACK", timeout, where=lambda m: m.command == cmd).result
+
+
+def assert_stopped_cleanly(summary: dict, out: Path, lines: int = 80) -> None:
+    """Every component of a stack run (``summary.json`` of run folder ``out``) exited 0 when it
+    was stopped. Otherwise the AssertionError carries the last ``lines`` lines of each other one's
+    log: for one killed because it did not stop in time, its threads' stacks."""
+    bad = {name: rc for name, rc in summary["components_exit"].items() if rc != 0}
+    tails = "".join(
+        f"\n--- logs/{name}.log (exit {rc}), its end:\n"
+        + tail_of_log(out / "logs" / f"{name}.log", lines)
+        for name, rc in bad.items()
+    )
+    assert not bad, f"not every component stopped cleanly: {bad}{tails}"
 
 
 def _start_time(pid: int) -> str | None:

@@ -25,6 +25,12 @@ from links.message_faults import MessageFaults, lost_marker, lost_time
 from links.winch import KEYS, Record, RecordError
 from tools.stack.errors import LinkTimeoutError
 
+#: Longest single wait of a main thread on an inbox [s]. A stop signal that the kernel hands to one
+#: of Zenoh's threads only trips Python's flag there: the main thread runs the handler at its next
+#: bytecode, so a wait must come back to Python well within the launcher's grace (a winch waiting
+#: out its 10 s lockstep timeout after the run ended was SIGKILLed, its last log lines lost).
+SIGNAL_CHECK_S = 0.1
+
 
 def session_config(
     host: str, hub_port: int, is_hub: bool, protocol: str = "tcp", config_file: str = ""
@@ -65,7 +71,8 @@ class Inbox:
         self.holds_lost = holds_lost
         self._last: Record | None = None
         # SimpleQueue: put and get in C, no Python-level condition (the callback runs on Zenoh's
-        # thread with the GIL); its blocking get is interruptible by signals like Queue's
+        # thread with the GIL); its blocking get is interruptible by a signal the main thread
+        # takes, and waits in slices (SIGNAL_CHECK_S) for one another thread takes
         self._queue: queue.SimpleQueue = queue.SimpleQueue()
         self._sub = session.declare_subscriber(key(prefix, record), self._on_sample)
 
@@ -112,7 +119,7 @@ class Inbox:
             if left <= 0:
                 raise LinkTimeoutError(f"no {self.record.__name__} for {timeout:g} s")
             try:
-                data = self._queue.get(timeout=left)
+                data = self._queue.get(timeout=min(left, SIGNAL_CHECK_S))
             except queue.Empty:
                 continue
             rec = self._decode(data)
