@@ -94,7 +94,7 @@ def test_lockstep_flies_the_in_process_flight(tmp_path):
     assert proc.returncode == 1, proc.stderr
     assert "the mission did not complete: not landed after" in proc.stderr
     got = json.loads(proc.stdout)
-    assert_stopped_cleanly(got, out)
+    assert_stopped_cleanly(out)
     assert got["transport"] == "lockstep" and ref["transport"] == "in-process"
     names = [p["name"] for p in got["phases"]]
     assert "TRACTION" in names

@@ -23,7 +23,7 @@ def test_a_lockstep_run_goes_through_zenoh_loss(tmp_path):
     summary, result = run_stack(out, mission, free_instance(), progress=False)
     assert result.ok, result.reason
     assert summary["duration_s"] >= MAX_TIME - 0.1
-    assert_stopped_cleanly(summary, out)  # each wrote its counts on its way out
+    assert_stopped_cleanly(out)  # each wrote its counts on its way out
     logs = "".join((out / "logs" / f"{n}.log").read_text() for n in ("sim", "winch", "supervisor"))
     dropped = {k: int(n) for k, n in re.findall(r"zenoh: (\S+) (\d+) dropped by the loss", logs)}
     held = {

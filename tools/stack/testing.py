@@ -14,12 +14,15 @@ and in a test::
 
 The stack is ``awe-sitl up`` (idle, real time, ``AWE_SITL_TEST_SPEED`` times the wall clock,
 default 3) on a free instance, with its run folder in the test's ``tmp_path``. It is stopped, all
-its processes with it, when the test ends, whether the test passed or failed.
+its processes with it, when the test ends, whether the test passed or failed; a test that passed
+fails if a component had to be killed because it did not stop in time (the message shows the end
+of its log).
 """
 
 from __future__ import annotations
 
 import contextlib
+import json
 import os
 import random
 import signal
@@ -106,17 +109,17 @@ def command(conn, cmd: int, *params: float, timeout: float = 10.0) -> int:
     return receive(conn, "COMMAND_ACK", timeout, where=lambda m: m.command == cmd).result
 
 
-def assert_stopped_cleanly(summary: dict, out: Path, lines: int = 80) -> None:
-    """Every component of a stack run (``summary.json`` of run folder ``out``) exited 0 when it
-    was stopped. Otherwise the AssertionError carries the last ``lines`` lines of each other one's
-    log: for one killed because it did not stop in time, its threads' stacks."""
-    bad = {name: rc for name, rc in summary["components_exit"].items() if rc != 0}
+def assert_stopped_cleanly(out: Path, lines: int = 80) -> None:
+    """No component of the stack run in run folder ``out`` had to be killed because it did not
+    stop in time (``summary.json``'s ``killed_at_stop``). Otherwise the AssertionError carries the
+    last ``lines`` lines of each such component's log: its threads' stacks."""
+    path = out / "summary.json"
+    killed = json.loads(path.read_text()).get("killed_at_stop", []) if path.exists() else []
     tails = "".join(
-        f"\n--- logs/{name}.log (exit {rc}), its end:\n"
-        + tail_of_log(out / "logs" / f"{name}.log", lines)
-        for name, rc in bad.items()
+        f"\n--- the end of logs/{name}.log:\n" + tail_of_log(out / "logs" / f"{name}.log", lines)
+        for name in killed
     )
-    assert not bad, f"not every component stopped cleanly: {bad}{tails}"
+    assert not killed, f"killed because they did not stop in time: {killed}{tails}"
 
 
 def _start_time(pid: int) -> str | None:
@@ -193,6 +196,7 @@ def stack_up(out: Path, *options: str) -> Iterator[StackUnderTest]:
     finally:
         stop_launcher(proc)
         client.close()
+    assert_stopped_cleanly(out)  # only after a test that passed: its own failure comes first
 
 
 @pytest.fixture
