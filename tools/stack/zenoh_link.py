@@ -28,7 +28,7 @@ from tools.stack.errors import LinkTimeoutError
 #: Longest single wait of a main thread on an inbox [s]. A stop signal that the kernel hands to one
 #: of Zenoh's threads only trips Python's flag there: the main thread runs the handler at its next
 #: bytecode, so a wait must come back to Python well within the launcher's grace (a winch waiting
-#: out its 10 s lockstep timeout after the run ended was SIGKILLed, its last log lines lost).
+#: out its 10 s lockstep timeout after the run ended is the likely cause of one SIGKILLed in CI).
 SIGNAL_CHECK_S = 0.1
 
 
