@@ -19,6 +19,7 @@ import time
 import pytest
 from pymavlink.dialects.v20 import common as mavlink
 
+from tests.test_launcher import wait_for
 from tools.stack.component import StoppedError
 from tools.stack.launcher import Component, Launcher
 
@@ -70,10 +71,7 @@ def test_a_stop_signal_another_thread_takes_ends_an_inbox_wait(tmp_path):
     log = launcher.log_path("waiter")
     try:
         launcher.start()
-        deadline = time.monotonic() + 60.0
-        while "ready" not in log.read_text():
-            assert time.monotonic() < deadline, log.read_text()
-            time.sleep(0.02)
+        wait_for(lambda: "ready" in log.read_text(), timeout=60.0)
         t0 = time.monotonic()
         launcher.stop(grace=2.0)
         stop_s = time.monotonic() - t0

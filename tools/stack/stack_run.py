@@ -168,7 +168,7 @@ def run_stack(
     if result.killed_at_stop:  # hung at the end: its log ends in its threads' stacks
         summary["killed_at_stop"] = list(result.killed_at_stop)
         for name in result.killed_at_stop:
-            on_fault(f"{name} did not stop in time and was killed; see {logs / (name + '.log')}")
+            on_fault(f"{name} did not stop in time and was killed; see {launcher.log_path(name)}")
     write_json(path, summary)
     finish_run_logs(out)
     return summary, result
