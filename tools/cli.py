@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import math
 import signal
 import sys
 from collections.abc import Callable, Sequence
@@ -122,6 +123,19 @@ def build_parser() -> argparse.ArgumentParser:
         _common(comp)
     steering = sub.add_parser("steering", help="steering-authority analysis (paper section 3)")
     _common(steering)
+    limit = sub.add_parser(
+        "traction-limit",
+        help="Loyd's bound of the traction on the wind alone, per tether length and drag law",
+    )
+    limit.add_argument("--wind", type=float, help="wind speed [m/s] (= --set wind.speed=...)")
+    limit.add_argument(
+        "--elevation",
+        type=float,
+        metavar="DEG",
+        help="elevation of the traction [deg, 0 to below 90] (default 15, the favourable end of "
+        "the paper's 15-30)",
+    )
+    _common(limit)
     params = sub.add_parser("params", help="print the effective parameter tree as TOML")
     params.add_argument(
         "--markdown", action="store_true", help="print the parameter reference table instead"
@@ -479,6 +493,30 @@ def _cmd_steering(args: argparse.Namespace, params: Params) -> int:
     return 0
 
 
+def _cmd_traction_limit(args: argparse.Namespace, params: Params) -> int:
+    from tools.run_folder import create_run_folder
+    from tools.traction_limit import (
+        ANALYSIS_JSON,
+        DEFAULT_ELEVATION_DEG,
+        check_conditions,
+        traction_limit_command,
+    )
+
+    elevation = DEFAULT_ELEVATION_DEG if args.elevation is None else args.elevation
+    try:
+        check_conditions(params.wind.speed, math.radians(elevation))
+    except ValueError as exc:
+        print(f"awe-sitl: error: {exc}", file=sys.stderr)
+        return 2
+    out = create_run_folder(args.out, "traction-limit", params)
+    traction_limit_command(params, out, args.json, elevation)
+    if args.json:
+        print(json.dumps(json.loads((out / ANALYSIS_JSON).read_text())))
+    else:
+        print(f"awe-sitl: traction limit written to {out}", file=sys.stderr)
+    return 0
+
+
 def _cmd_aero_tables(args: argparse.Namespace, params: Params) -> int:
     from sim.aero_tables import load_aero_tables
     from tools.aero_tables import plot_tables
@@ -557,6 +595,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "run": _cmd_run,
         "up": _cmd_up,
         "steering": _cmd_steering,
+        "traction-limit": _cmd_traction_limit,
         "aero-tables": _cmd_aero_tables,
         "log": _cmd_log,
         "plot": _cmd_plot,

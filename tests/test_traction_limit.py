@@ -1,0 +1,144 @@
+"""The traction limit (tools/traction_limit.py) against oracles outside it: the brute-force optimum
+of a kite's apparent-wind triangle over the table and the reel-out speed, Loyd's scaling with the
+wind along the tether, and the lumped tether-drag law's own symmetry."""
+
+from __future__ import annotations
+
+import itertools
+import json
+import math
+import subprocess
+import sys
+
+import numpy as np
+import pytest
+
+from awe_core.params import load_params
+from sim.aero_tables import load_aero_tables
+from tools.traction_limit import longest_tether_for, traction_limit
+
+EL_15 = math.radians(15.0)
+
+
+def _brute_force(
+    params, wind: float, elevation: float, length: float
+) -> tuple[float, float, float]:
+    """max over the table's angles of attack (side-slip 0) and over reel-out speeds of F v_r, with
+    F = 1/2 rho S sqrt(C_L^2 + C_D^2) v_a^2 and v_a = (u - v_r) sqrt(1 + E^2) (the kite flies
+    crosswind at E times the wind it sees along the tether): (power, force, alpha in deg)."""
+    tables = load_aero_tables()
+    t, rho, s = params.tether, params.environment.air_density, params.drone.wing_surface
+    beta = int(np.argmin(np.abs(tables.beta)))
+    u = wind * math.cos(elevation)
+    v_r = np.linspace(0.0, u, 30001)
+    best = (-1.0, 0.0, 0.0)
+    for i, alpha in enumerate(tables.alpha):
+        c_l = tables.cL[i, beta]
+        c_d = tables.cD[i, beta] + t.drag_factor * t.drag_coeff * t.diameter * length / s
+        if c_l <= 0.0:
+            continue
+        v_a = (u - v_r) * math.sqrt(1.0 + (c_l / c_d) ** 2)
+        force = 0.5 * rho * s * math.hypot(c_l, c_d) * v_a**2
+        k = int(np.argmax(force * v_r))
+        if force[k] * v_r[k] > best[0]:
+            best = (force[k] * v_r[k], force[k], math.degrees(alpha))
+    return best
+
+
+@pytest.mark.parametrize("length", [0.0, 280.0, 360.0])
+def test_the_bound_is_the_brute_force_optimum_of_the_apparent_wind_triangle(length):
+    params = load_params()
+    limit = traction_limit(params, 7.0, EL_15, length)
+    power, force, alpha = _brute_force(params, 7.0, EL_15, length)
+    assert limit.power_w == pytest.approx(power, rel=1e-6)
+    assert limit.force_n == pytest.approx(force, rel=1e-3)  # the grid's v_r step
+    assert limit.alpha_deg == pytest.approx(alpha, abs=1e-9)
+    assert limit.reel_out_mps == pytest.approx(7.0 * math.cos(EL_15) / 3.0)
+
+
+def test_without_tether_the_glide_ratio_is_the_airframes_and_the_bound_falls_with_length():
+    params = load_params()
+    tables = load_aero_tables()
+    bare = traction_limit(params, 7.0, EL_15, 0.0)
+    i = int(np.argmin(np.abs(tables.alpha - math.radians(bare.alpha_deg))))
+    j = int(np.argmin(np.abs(tables.beta)))
+    assert bare.tether_drag_coeff == 0.0
+    assert bare.glide_ratio == pytest.approx(tables.cL[i, j] / tables.cD[i, j], rel=1e-12)
+    powers = [traction_limit(params, 7.0, EL_15, L).power_w for L in range(0, 501, 50)]
+    assert all(a > b for a, b in itertools.pairwise(powers))
+
+
+def test_the_paper_law_at_a_length_is_the_plant_law_at_half_of_it():
+    """f c_D,l d L / S: the paper's f = 1/8 at L is the plant's 1/4 at L / 2."""
+    params = load_params()
+    assert params.tether.drag_factor == 0.25
+    paper = traction_limit(params, 7.0, EL_15, 300.0, drag_factor=1.0 / 8.0)
+    plant = traction_limit(params, 7.0, EL_15, 150.0)
+    assert paper.power_w == pytest.approx(plant.power_w, rel=1e-12)
+    assert paper.tether_drag_coeff == pytest.approx(plant.tether_drag_coeff, rel=1e-12)
+
+
+def test_the_bound_scales_with_the_cube_of_the_wind_along_the_tether():
+    params = load_params()
+    base = traction_limit(params, 7.0, 0.0, 280.0)
+    double = traction_limit(params, 14.0, 0.0, 280.0)
+    tilted = traction_limit(params, 7.0, math.radians(30.0), 280.0)
+    assert double.power_w == pytest.approx(8.0 * base.power_w, rel=1e-12)
+    assert double.force_n == pytest.approx(4.0 * base.force_n, rel=1e-12)
+    assert tilted.power_w == pytest.approx(math.cos(math.radians(30.0)) ** 3 * base.power_w)
+    assert double.alpha_deg == tilted.alpha_deg == base.alpha_deg  # the best C_L E^2 is kept
+
+
+def test_the_longest_tether_for_a_power_inverts_the_bound():
+    params = load_params()
+    length = longest_tether_for(params, 908.6, 7.0, EL_15)
+    assert 0.0 < length < params.tether.max_length
+    assert traction_limit(params, 7.0, EL_15, length).power_w >= 908.6
+    assert traction_limit(params, 7.0, EL_15, length + 0.02).power_w < 908.6
+    assert longest_tether_for(params, 1e7, 7.0, EL_15) == 0.0  # not even without a tether
+    assert longest_tether_for(params, 1.0, 7.0, EL_15) == params.tether.max_length
+
+
+@pytest.mark.parametrize(
+    ("wind", "elevation", "length", "message"),
+    [(0.0, 0.2, 100.0, "wind speed"), (7.0, math.pi / 2, 100.0, "elevation"),
+     (7.0, 0.2, -1.0, "tether length")],
+)  # fmt: skip
+def test_bad_conditions_are_refused(wind, elevation, length, message):
+    with pytest.raises(ValueError, match=message):
+        traction_limit(load_params(), wind, elevation, length)
+
+
+def _awe_sitl(*args: str, cwd) -> subprocess.CompletedProcess:
+    return subprocess.run(
+        [sys.executable, "-m", "tools.cli", "traction-limit", *args],
+        capture_output=True,
+        text=True,
+        cwd=cwd,
+        timeout=120,
+    )
+
+
+def test_the_command_writes_its_figure_and_json_and_prints_them(tmp_path):
+    proc = _awe_sitl("--out", str(tmp_path / "t"), "--json", "--wind", "9", cwd=tmp_path)
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(proc.stdout)
+    assert result["wind_speed_mps"] == 9.0
+    rows = {(r["tether_length_m"], r["drag_law"]): r for r in result["at_wind"]}
+    params = load_params()
+    expected = traction_limit(params, 9.0, EL_15, params.supervisor.reentry_end_length)
+    assert rows[(params.supervisor.reentry_end_length, "model")]["power_w"] == expected.power_w
+    png = (tmp_path / "t" / "traction_limit.png").read_bytes()
+    assert png.startswith(b"\x89PNG") and len(png) > 10_000
+    assert json.loads((tmp_path / "t" / "traction_limit.json").read_text()) == result
+
+    text = _awe_sitl("--out", str(tmp_path / "u"), cwd=tmp_path)
+    assert text.returncode == 0, text.stderr
+    assert "needs a tether of at most" in text.stdout and "written to" in text.stderr
+
+
+def test_the_command_refuses_an_elevation_outside_the_quarter_circle(tmp_path):
+    proc = _awe_sitl("--out", str(tmp_path / "t"), "--elevation", "95", cwd=tmp_path)
+    assert proc.returncode == 2
+    assert "elevation must be in [0, 90) deg, got 95" in proc.stderr
+    assert not (tmp_path / "t").exists()
