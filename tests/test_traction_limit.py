@@ -15,6 +15,7 @@ import pytest
 
 from awe_core.params import load_params
 from sim.aero_tables import load_aero_tables
+from sim.plant import Plant
 from tools.traction_limit import longest_tether_for, traction_limit
 
 EL_15 = math.radians(15.0)
@@ -142,3 +143,10 @@ def test_the_command_refuses_an_elevation_outside_the_quarter_circle(tmp_path):
     assert proc.returncode == 2
     assert "elevation must be in [0, 90) deg, got 95" in proc.stderr
     assert not (tmp_path / "t").exists()
+
+
+def test_a_table_without_lift_is_refused():
+    params = load_params()
+    C = Plant(params).constants
+    with pytest.raises(ValueError, match="no angle of attack gives lift"):
+        traction_limit(params, 7.0, EL_15, 100.0, constants=C._replace(cL=-np.abs(C.cL)))

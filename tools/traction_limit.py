@@ -8,7 +8,8 @@ coefficient tables, with the tether's drag lumped at the drone as the plant lump
     C_F = 1/2 rho S C_L E^2 (1 + 1/E^2)^(3/2),   E = C_L / (C_D + f c_D,l d L / S),
 
 maximised over the angle of attack (side-slip 0). It is an upper bound for flight without rotor
-thrust: gravity, the azimuth's cosine loss, side-slip and turns only lower it. The apparent speed
+thrust: gravity, the azimuth's cosine loss, side-slip and turns only lower it. ``v_w`` is the wind
+at the drone (``wind.speed``: uniform wind, the default; with shear, pass the wind aloft). The apparent speed
 at the optimum is ``(u - v_r*) sqrt(1 + E^2)``; below ``sqrt(2 m g / (rho S C_L))`` the lift
 cannot even carry the weight.
 
@@ -100,6 +101,8 @@ def traction_limit(
             p = loyd_bound(C.rho, C.surface, c_l[i], c_l[i] / c_d[i], wind_speed, elevation)
             if p > best:
                 best, best_i = p, i
+    if best_i < 0:
+        raise ValueError("aero table: no angle of attack gives lift at side-slip 0")
     cl, e = float(c_l[best_i]), float(c_l[best_i] / c_d[best_i])
     u = wind_speed * math.cos(elevation)
     v_r = u / 3.0
