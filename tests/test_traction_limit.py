@@ -9,6 +9,7 @@ import json
 import math
 import subprocess
 import sys
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -16,7 +17,12 @@ import pytest
 from awe_core.params import load_params
 from sim.aero_tables import load_aero_tables
 from sim.plant import Plant
-from tools.traction_limit import longest_tether_for, traction_limit
+from tools.traction_limit import (
+    flown_traction,
+    longest_tether_for,
+    traction_limit,
+    traction_limit_analysis,
+)
 
 EL_15 = math.radians(15.0)
 
@@ -150,3 +156,54 @@ def test_a_table_without_lift_is_refused():
     C = Plant(params).constants
     with pytest.raises(ValueError, match="no angle of attack gives lift"):
         traction_limit(params, 7.0, EL_15, 100.0, constants=C._replace(cL=-np.abs(C.cL)))
+
+
+def _sweep_folder(tmp_path, rows) -> Path:
+    """A sweep output folder holding only its run table, written by the sweep's own writer."""
+    from tools.sweep_command import write_table
+
+    folder = tmp_path / "sweep"
+    folder.mkdir()
+    write_table(rows, folder)
+    return folder
+
+
+def _run(strategy: str, wind: float, traction: float) -> dict:
+    return {"run_id": f"r{wind:g}{traction:g}", "strategy": strategy, "wind": wind,
+            "completed": True, "mean_traction_power_w": traction, "mean_cycle_power_w": 0.5}  # fmt: skip
+
+
+def test_a_sweeps_traction_is_set_beside_the_bound_at_the_traction_start(tmp_path):
+    folder = _sweep_folder(
+        tmp_path,
+        [_run("free-flight", 7.0, 270.0), _run("free-flight", 7.0, 290.0),
+         _run("free-flight", 9.0, 437.0), _run("rotation", 7.0, float("nan"))],
+    )  # fmt: skip
+    flown = flown_traction(folder)
+    assert flown == {"free-flight": [(7.0, 280.0), (9.0, 437.0)]}  # each wind's mean; NaN left out
+    assert flown_traction(folder / "sweep.parquet") == flown
+    params = load_params()
+    rows = traction_limit_analysis(params, flown=flown)["flown"]
+    start = params.supervisor.reentry_end_length
+    for r, (wind, power) in zip(rows, flown["free-flight"], strict=True):
+        bound = traction_limit(params, wind, EL_15, start).power_w
+        assert r["bound_at_traction_start_w"] == bound
+        assert r["share_of_bound"] == pytest.approx(power / bound, rel=1e-12)
+    assert traction_limit_analysis(params)["flown"] == []
+
+    text = _awe_sitl("--out", str(tmp_path / "t"), "--sweep", str(folder), cwd=tmp_path)
+    assert text.returncode == 0, text.stderr
+    assert "flown traction, free-flight" in text.stdout and "7 m/s 280 W" in text.stdout
+
+
+def test_a_folder_without_a_sweep_table_is_refused(tmp_path):
+    proc = _awe_sitl("--out", str(tmp_path / "t"), "--sweep", str(tmp_path), cwd=tmp_path)
+    assert proc.returncode == 2
+    assert "no sweep.parquet (give an awe-sitl sweep output folder)" in proc.stderr
+    assert not (tmp_path / "t").exists()
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    pq.write_table(pa.table({"x": [1.0]}), tmp_path / "sweep.parquet")  # not a run table
+    proc = _awe_sitl("--out", str(tmp_path / "t"), "--sweep", str(tmp_path), cwd=tmp_path)
+    assert proc.returncode == 2 and "not an awe-sitl sweep table" in proc.stderr

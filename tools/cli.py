@@ -135,6 +135,12 @@ def build_parser() -> argparse.ArgumentParser:
         help="elevation of the traction [deg, 0 to below 90] (default 15, the favourable end of "
         "the paper's 15-30)",
     )
+    limit.add_argument(
+        "--sweep",
+        type=Path,
+        metavar="DIR",
+        help="an awe-sitl sweep output folder: its flown mean traction power beside the bound",
+    )
     _common(limit)
     params = sub.add_parser("params", help="print the effective parameter tree as TOML")
     params.add_argument(
@@ -499,17 +505,19 @@ def _cmd_traction_limit(args: argparse.Namespace, params: Params) -> int:
         ANALYSIS_JSON,
         DEFAULT_ELEVATION_DEG,
         check_conditions,
+        flown_traction,
         traction_limit_command,
     )
 
     elevation = DEFAULT_ELEVATION_DEG if args.elevation is None else args.elevation
     try:
         check_conditions(params.wind.speed, math.radians(elevation))
+        flown = flown_traction(args.sweep) if args.sweep is not None else None
     except ValueError as exc:
         print(f"awe-sitl: error: {exc}", file=sys.stderr)
         return 2
     out = create_run_folder(args.out, "traction-limit", params)
-    traction_limit_command(params, out, args.json, elevation)
+    traction_limit_command(params, out, args.json, elevation, flown)
     if args.json:
         print(json.dumps(json.loads((out / ANALYSIS_JSON).read_text())))
     else:

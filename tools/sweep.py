@@ -230,11 +230,14 @@ def _num(v: Any) -> float:
     return math.nan if v is None else float(v)
 
 
-def power_curve(rows: Sequence[Mapping[str, Any]]) -> dict[str, list[tuple[float, float]]]:
-    """Per strategy: (wind, mean cycle power over that wind's runs with a cycle) points [m/s, W]."""
+def power_curve(
+    rows: Sequence[Mapping[str, Any]], key: str = "mean_cycle_power_w"
+) -> dict[str, list[tuple[float, float]]]:
+    """Per strategy: (wind, mean of ``key`` over that wind's runs where it is a number) points
+    [m/s, W]; by default the mean cycle power (runs with a cycle)."""
     curve: dict[str, dict[float, list[float]]] = {}
     for r in rows:
-        p = r.get("mean_cycle_power_w")
+        p = r.get(key)
         if p is None or not math.isfinite(p):
             continue
         curve.setdefault(r["strategy"], {}).setdefault(r["wind"], []).append(p)

@@ -32,9 +32,12 @@ from awe_core.params import Params
 from sim.plant import Plant, PlantConstants
 from sim.tether import equivalent_drag_coefficient
 from tools.missions.pumping import loyd_bound
+from tools.sweep import power_curve
 
 PNG = "traction_limit.png"
 ANALYSIS_JSON = "traction_limit.json"
+#: The run table of an ``awe-sitl sweep`` output folder.
+SWEEP_TABLE = "sweep.parquet"
 
 #: The paper's lumping of the tether drag, c_D,l d L / (8 S_up) (its eq. "drag_total"); the plant
 #: uses 1/4 (tether.drag_factor, docs/model.md): DESIGN.md section 5.
@@ -148,6 +151,50 @@ def longest_tether_for(
     return lo
 
 
+def flown_traction(sweep: Path) -> dict[str, list[tuple[float, float]]]:
+    """Per strategy: (wind [m/s], mean traction power [W]) points of an ``awe-sitl sweep``
+    output folder (its sweep.parquet, or that file), averaged over each wind's runs."""
+    import pyarrow as pa
+    import pyarrow.parquet as pq
+
+    path = sweep / SWEEP_TABLE if sweep.is_dir() else sweep
+    if not path.is_file():
+        raise ValueError(f"{sweep}: no {SWEEP_TABLE} (give an awe-sitl sweep output folder)")
+    try:
+        table = pq.read_table(path)
+    except (pa.ArrowException, OSError) as exc:
+        raise ValueError(f"{path}: not an awe-sitl sweep table ({exc})") from None
+    missing = sorted({"strategy", "wind", "mean_traction_power_w"} - set(table.column_names))
+    if missing:
+        raise ValueError(f"{path}: not an awe-sitl sweep table (no column {', '.join(missing)})")
+    return power_curve(table.to_pylist(), "mean_traction_power_w")
+
+
+def _flown_rows(
+    params: Params,
+    flown: dict[str, list[tuple[float, float]]],
+    elevation: float,
+    constants: PlantConstants,
+) -> list[dict[str, Any]]:
+    """Each flown point beside the bound at the traction's start (its shortest tether, the
+    plant's drag law) at the same wind; the bound is for this parameter tree."""
+    length = params.supervisor.reentry_end_length
+    out = []
+    for strategy, points in flown.items():
+        for wind, power in points:
+            bound = traction_limit(params, wind, elevation, length, None, constants).power_w
+            out.append(
+                {
+                    "strategy": strategy,
+                    "wind_speed_mps": wind,
+                    "mean_traction_power_w": power,
+                    "bound_at_traction_start_w": bound,
+                    "share_of_bound": power / bound,
+                }
+            )
+    return out
+
+
 def _row(limit: TractionLimit, length: float, law: str) -> dict[str, Any]:
     return {"tether_length_m": length, "drag_law": law, **limit._asdict()}
 
@@ -160,11 +207,14 @@ def analysis_lengths(params: Params) -> list[float]:
 
 
 def traction_limit_analysis(
-    params: Params, elevation_deg: float = DEFAULT_ELEVATION_DEG
+    params: Params,
+    elevation_deg: float = DEFAULT_ELEVATION_DEG,
+    flown: dict[str, list[tuple[float, float]]] | None = None,
 ) -> dict[str, Any]:
     """The bound at ``wind.speed`` for each length of :func:`analysis_lengths` under the plant's
     drag law and the paper's, the longest tether that reaches the paper's traction, and curves
-    of power and force against wind speed (JSON-ready)."""
+    of power and force against wind speed (JSON-ready); with ``flown`` (:func:`flown_traction`)
+    also those points beside the bound."""
     C = _constants(params)
     el = math.radians(elevation_deg)
     wind = params.wind.speed
@@ -198,6 +248,7 @@ def traction_limit_analysis(
         "target_force_n": list(TARGET_FORCE_N),
         "wind_speeds_mps": WIND_SPEEDS.tolist(),
         "curves": curves,
+        "flown": _flown_rows(params, flown, el, C) if flown else [],
     }
 
 
@@ -240,6 +291,17 @@ def plot_traction_limit(result: dict[str, Any], path: str | Path) -> Path:
         ax.set_xlim(v[0], v[-1])
         ax.set_ylabel(f"Loyd's bound [{unit}]")
     ax_p.plot([7.0], [result["paper_traction_w"]], "k*", ms=11, label="paper: 908.6 W at 7 m/s")
+    markers = iter("osD^v")
+    for strategy in dict.fromkeys(r["strategy"] for r in result["flown"]):
+        points = [r for r in result["flown"] if r["strategy"] == strategy]
+        ax_p.plot(
+            [r["wind_speed_mps"] for r in points],
+            [r["mean_traction_power_w"] for r in points],
+            next(markers, "o"),
+            mfc="none",
+            color="tab:purple",
+            label=f"flown (sweep, rotors on): {strategy}",
+        )
     ax_p.set_title("traction power at the optimum, best angle of attack", fontsize=11)
     ax_f.set_title("tether force at the optimum", fontsize=11)
     ax_p.legend(fontsize=8, loc="upper left", framealpha=0.95)
@@ -271,6 +333,16 @@ def format_summary(result: dict[str, Any]) -> str:
             f"{r['power_w']:5.0f} W  {r['force_n']:4.0f} N  {r['reel_out_mps']:4.2f} m/s  "
             f"{r['apparent_speed_mps']:4.1f} m/s  {r['weight_speed_mps']:7.1f} m/s"
         )
+    for strategy in dict.fromkeys(r["strategy"] for r in result["flown"]):
+        points = ", ".join(
+            f"{r['wind_speed_mps']:g} m/s {r['mean_traction_power_w']:.0f} W "
+            f"({r['share_of_bound']:.2f})"
+            for r in result["flown"]
+            if r["strategy"] == strategy
+        )
+        lines.append(
+            f"flown traction, {strategy} (share of the bound at the start length): {points}"
+        )
     longest = result["longest_tether_for_paper_traction_m"]
     lines.append(
         f"{result['paper_traction_w']:g} W (the paper's traction) needs a tether of at most "
@@ -281,14 +353,18 @@ def format_summary(result: dict[str, Any]) -> str:
 
 
 def traction_limit_command(
-    params: Params, out_dir: Path, as_json: bool, elevation_deg: float = DEFAULT_ELEVATION_DEG
+    params: Params,
+    out_dir: Path,
+    as_json: bool,
+    elevation_deg: float = DEFAULT_ELEVATION_DEG,
+    flown: dict[str, list[tuple[float, float]]] | None = None,
 ) -> dict[str, Any]:
     """Run the analysis; write ``traction_limit.png`` and ``traction_limit.json`` into
     ``out_dir`` (created if needed). Prints the table unless ``as_json`` (the caller then prints
-    the JSON, so stdout stays valid JSON)."""
+    the JSON, so stdout stays valid JSON). ``flown``: see :func:`traction_limit_analysis`."""
     out = Path(out_dir)
     out.mkdir(parents=True, exist_ok=True)
-    result = traction_limit_analysis(params, elevation_deg)
+    result = traction_limit_analysis(params, elevation_deg, flown)
     plot_traction_limit(result, out / PNG)
     result["files"] = {"figure_png": PNG, "analysis_json": ANALYSIS_JSON}
     (out / ANALYSIS_JSON).write_text(json.dumps(result, indent=2, allow_nan=False) + "\n")
