@@ -182,6 +182,8 @@ def _flown_rows(
     out = []
     for strategy, points in flown.items():
         for wind, power in points:
+            if wind <= 0.0:
+                continue  # no bound in still air (and no traction either)
             bound = traction_limit(params, wind, elevation, length, None, constants).power_w
             out.append(
                 {
