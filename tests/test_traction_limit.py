@@ -126,7 +126,16 @@ def _awe_sitl(*args: str, cwd) -> subprocess.CompletedProcess:
     )
 
 
-def test_the_command_writes_its_figure_and_json_and_prints_them(tmp_path):
+def _in_process(capsys, *args: str) -> tuple[int, str, str]:
+    """The command through tools.cli.main in this process: (exit code, stdout, stderr)."""
+    from tools.cli import main
+
+    rc = main(["traction-limit", *args])
+    captured = capsys.readouterr()
+    return rc, captured.out, captured.err
+
+
+def test_the_command_writes_its_figure_and_json_and_prints_them(tmp_path, capsys):
     proc = _awe_sitl("--out", str(tmp_path / "t"), "--json", "--wind", "9", cwd=tmp_path)
     assert proc.returncode == 0, proc.stderr
     result = json.loads(proc.stdout)
@@ -139,15 +148,15 @@ def test_the_command_writes_its_figure_and_json_and_prints_them(tmp_path):
     assert png.startswith(b"\x89PNG") and len(png) > 10_000
     assert json.loads((tmp_path / "t" / "traction_limit.json").read_text()) == result
 
-    text = _awe_sitl("--out", str(tmp_path / "u"), cwd=tmp_path)
-    assert text.returncode == 0, text.stderr
-    assert "needs a tether of at most" in text.stdout and "written to" in text.stderr
+    rc, out, err = _in_process(capsys, "--out", str(tmp_path / "u"))
+    assert rc == 0, err
+    assert "needs a tether of at most" in out and "written to" in err
 
 
-def test_the_command_refuses_an_elevation_outside_the_quarter_circle(tmp_path):
-    proc = _awe_sitl("--out", str(tmp_path / "t"), "--elevation", "95", cwd=tmp_path)
-    assert proc.returncode == 2
-    assert "elevation must be in [0, 90) deg, got 95" in proc.stderr
+def test_the_command_refuses_an_elevation_outside_the_quarter_circle(tmp_path, capsys):
+    rc, _, err = _in_process(capsys, "--out", str(tmp_path / "t"), "--elevation", "95")
+    assert rc == 2
+    assert "elevation must be in [0, 90) deg, got 95" in err
     assert not (tmp_path / "t").exists()
 
 
@@ -173,7 +182,7 @@ def _run(strategy: str, wind: float, traction: float) -> dict:
             "completed": True, "mean_traction_power_w": traction, "mean_cycle_power_w": 0.5}  # fmt: skip
 
 
-def test_a_sweeps_traction_is_set_beside_the_bound_at_the_traction_start(tmp_path):
+def test_a_sweeps_traction_is_set_beside_the_bound_at_the_traction_start(tmp_path, capsys):
     folder = _sweep_folder(
         tmp_path,
         [_run("free-flight", 7.0, 270.0), _run("free-flight", 7.0, 290.0),
@@ -191,19 +200,19 @@ def test_a_sweeps_traction_is_set_beside_the_bound_at_the_traction_start(tmp_pat
         assert r["share_of_bound"] == pytest.approx(power / bound, rel=1e-12)
     assert traction_limit_analysis(params)["flown"] == []
 
-    text = _awe_sitl("--out", str(tmp_path / "t"), "--sweep", str(folder), cwd=tmp_path)
-    assert text.returncode == 0, text.stderr
-    assert "flown traction, free-flight" in text.stdout and "7 m/s 280 W" in text.stdout
+    rc, out, err = _in_process(capsys, "--out", str(tmp_path / "t"), "--sweep", str(folder))
+    assert rc == 0, err
+    assert "flown traction, free-flight" in out and "7 m/s 280 W" in out
 
 
-def test_a_folder_without_a_sweep_table_is_refused(tmp_path):
-    proc = _awe_sitl("--out", str(tmp_path / "t"), "--sweep", str(tmp_path), cwd=tmp_path)
-    assert proc.returncode == 2
-    assert "no sweep.parquet (give an awe-sitl sweep output folder)" in proc.stderr
+def test_a_folder_without_a_sweep_table_is_refused(tmp_path, capsys):
+    rc, _, err = _in_process(capsys, "--out", str(tmp_path / "t"), "--sweep", str(tmp_path))
+    assert rc == 2
+    assert "no sweep.parquet (give an awe-sitl sweep output folder)" in err
     assert not (tmp_path / "t").exists()
     import pyarrow as pa
     import pyarrow.parquet as pq
 
     pq.write_table(pa.table({"x": [1.0]}), tmp_path / "sweep.parquet")  # not a run table
-    proc = _awe_sitl("--out", str(tmp_path / "t"), "--sweep", str(tmp_path), cwd=tmp_path)
-    assert proc.returncode == 2 and "not an awe-sitl sweep table" in proc.stderr
+    rc, _, err = _in_process(capsys, "--out", str(tmp_path / "t"), "--sweep", str(tmp_path))
+    assert rc == 2 and "not an awe-sitl sweep table" in err
