@@ -7,8 +7,6 @@ from __future__ import annotations
 import itertools
 import json
 import math
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
@@ -17,6 +15,7 @@ import pytest
 from awe_core.params import load_params
 from sim.aero_tables import load_aero_tables
 from sim.plant import Plant
+from tests.test_cli import awe_sitl
 from tools.traction_limit import (
     flown_traction,
     longest_tether_for,
@@ -116,16 +115,6 @@ def test_bad_conditions_are_refused(wind, elevation, length, message):
         traction_limit(load_params(), wind, elevation, length)
 
 
-def _awe_sitl(*args: str, cwd) -> subprocess.CompletedProcess:
-    return subprocess.run(
-        [sys.executable, "-m", "tools.cli", "traction-limit", *args],
-        capture_output=True,
-        text=True,
-        cwd=cwd,
-        timeout=120,
-    )
-
-
 def _in_process(capsys, *args: str) -> tuple[int, str, str]:
     """The command through tools.cli.main in this process: (exit code, stdout, stderr)."""
     from tools.cli import main
@@ -136,7 +125,9 @@ def _in_process(capsys, *args: str) -> tuple[int, str, str]:
 
 
 def test_the_command_writes_its_figure_and_json_and_prints_them(tmp_path, capsys):
-    proc = _awe_sitl("--out", str(tmp_path / "t"), "--json", "--wind", "9", cwd=tmp_path)
+    proc = awe_sitl(
+        "traction-limit", "--out", str(tmp_path / "t"), "--json", "--wind", "9", cwd=tmp_path
+    )
     assert proc.returncode == 0, proc.stderr
     result = json.loads(proc.stdout)
     assert result["wind_speed_mps"] == 9.0
