@@ -334,14 +334,16 @@ class Launcher:
         stuck = self.killed_at_stop
         if interrupted:
             reason = f"interrupted ({interrupted}); all components stopped"
-            return LaunchResult(False, reason, None, codes, True, "", done, stuck)
+            return LaunchResult(False, reason, None, codes, True, faults=done, killed_at_stop=stuck)
         if ended_by is not None:
             name = main[0].component.name
             reason = f"{name} lost (injected fault); {ended_by.component.name} ended the run"
-            return LaunchResult(False, reason, None, codes, False, "", done, stuck)
+            return LaunchResult(
+                False, reason, None, codes, False, faults=done, killed_at_stop=stuck
+            )
         if failed is None:
             reason = f"{main[0].component.name} finished"
-            return LaunchResult(True, reason, None, codes, False, "", done, stuck)
+            return LaunchResult(True, reason, None, codes, False, faults=done, killed_at_stop=stuck)
         # a service exiting at all, or anything killed by a signal, died; main exiting != 0 failed
         died = failed.component.role != "main" or (rc is not None and rc < 0)
         name, verb = failed.component.name, "died" if died else "failed"
