@@ -151,6 +151,15 @@ def test_the_command_refuses_an_elevation_outside_the_quarter_circle(tmp_path, c
     assert not (tmp_path / "t").exists()
 
 
+def test_parameters_without_a_tether_are_refused(tmp_path, capsys):
+    rc, out, err = _in_process(
+        capsys, "--out", str(tmp_path / "t"), "--set", "tether.enabled=false"
+    )
+    assert rc == 2 and out == ""
+    assert "tether.enabled is false" in err
+    assert not (tmp_path / "t").exists()
+
+
 def test_a_table_without_lift_is_refused():
     params = load_params()
     C = Plant(params).constants

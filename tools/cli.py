@@ -505,6 +505,7 @@ def _cmd_traction_limit(args: argparse.Namespace, params: Params) -> int:
         ANALYSIS_JSON,
         DEFAULT_ELEVATION_DEG,
         check_conditions,
+        check_tethered,
         flown_traction,
         traction_limit_command,
     )
@@ -512,6 +513,7 @@ def _cmd_traction_limit(args: argparse.Namespace, params: Params) -> int:
     elevation = DEFAULT_ELEVATION_DEG if args.elevation is None else args.elevation
     try:
         check_conditions(params.wind.speed, math.radians(elevation))
+        check_tethered(params)
         flown = flown_traction(args.sweep) if args.sweep is not None else None
     except ValueError as exc:
         print(f"awe-sitl: error: {exc}", file=sys.stderr)

@@ -78,6 +78,13 @@ def check_conditions(wind_speed: float, elevation: float) -> None:
         raise ValueError(f"elevation must be in [0, 90) deg, got {math.degrees(elevation):g}")
 
 
+def check_tethered(params: Params) -> None:
+    """ValueError when the parameters have no tether (``tether.enabled`` false): traction power
+    is drawn through the tether, so there is no bound to give."""
+    if not params.tether.enabled:
+        raise ValueError("tether.enabled is false: without a tether there is no traction to bound")
+
+
 def traction_limit(
     params: Params,
     wind_speed: float,
@@ -217,6 +224,7 @@ def traction_limit_analysis(
     drag law and the paper's, the longest tether that reaches the paper's traction, and curves
     of power and force against wind speed (JSON-ready); with ``flown`` (:func:`flown_traction`)
     also those points beside the bound."""
+    check_tethered(params)
     C = _constants(params)
     el = math.radians(elevation_deg)
     wind = params.wind.speed
