@@ -9,11 +9,13 @@ slack tether; one full turn round the ground station; a climb above 60 deg eleva
 
 from __future__ import annotations
 
+import json
 from pathlib import Path
 
 import numpy as np
 import pytest
 
+from awe_core.params import params_to_toml
 from firmware_py.modes import FlightMode
 from groundstation.supervisor import Phase, WinchMode
 from tests.conftest import make_params
@@ -43,9 +45,10 @@ def mission_run(request, tmp_path_factory):
     strategy = request.param
     out = tmp_path_factory.mktemp(strategy)
     params = make_params(f"supervisor.strategy={strategy}")
+    (out / "params.toml").write_text(params_to_toml(params))  # as the CLI's run folder has it
     summary = run_in_process(params, PumpingMission(params, progress=False), out)
     log = {k: np.asarray(v) for k, v in read_log(Path(out) / "log.csv").items()}
-    return strategy, summary, log
+    return strategy, summary, log, out
 
 
 def _phases(summary) -> list[str]:
@@ -53,7 +56,7 @@ def _phases(summary) -> list[str]:
 
 
 def test_mission_ends_landed_on_the_pad(mission_run):
-    _, summary, _ = mission_run
+    _, summary, _, _ = mission_run
     assert summary["completed"], summary["failure"]
     assert summary["landed"]
     assert summary["touchdown_speed_m_s"] < 0.5
@@ -70,7 +73,7 @@ def test_mission_ends_landed_on_the_pad(mission_run):
 def test_the_landing_transition_to_hover_neither_zooms_nor_dives(mission_run):
     """The pitch-up out of the landing glide bleeds the glide's speed by drag, not by climbing:
     the drone reaches hover near the glide's end altitude, descending as the glide did."""
-    _, _, log = mission_run
+    _, _, log, _ = mission_run
     back = log["phase"] == Phase.TRANSITION_TO_HOVER
     assert back.any()
     z = log["z"][back]
@@ -81,7 +84,7 @@ def test_the_landing_transition_to_hover_neither_zooms_nor_dives(mission_run):
 def test_down_the_glide_cone_the_landing_glide_ends_near_the_pad(mission_run):
     """The landing glide's altitude reference is a cone about the pad (landing_glide_slope):
     the glide's gate (55 m) can be reached only near the pad, so the hover back is short."""
-    _, summary, log = mission_run
+    _, summary, log, _ = mission_run
     back = log["phase"] == Phase.TRANSITION_TO_HOVER
     first = np.argmax(back)
     assert np.hypot(log["x"][first], log["y"][first]) < CONE_GLIDE_END_RADIUS
@@ -91,7 +94,7 @@ def test_down_the_glide_cone_the_landing_glide_ends_near_the_pad(mission_run):
 
 
 def test_two_cycles_with_positive_cycle_energy(mission_run):
-    _, summary, _ = mission_run
+    _, summary, _, _ = mission_run
     assert summary["completed_cycles"] == 2
     for cycle in summary["cycles"]:
         assert cycle["traction_energy_j"] > 0
@@ -108,7 +111,7 @@ def test_two_cycles_with_positive_cycle_energy(mission_run):
 
 
 def test_reentry_is_flown_as_its_strategy_says(mission_run):
-    strategy, summary, log = mission_run
+    strategy, summary, log, _ = mission_run
     reentry = log["phase"] == Phase.REENTRY
     names = _phases(summary)
     if strategy == "free-flight":
@@ -146,7 +149,7 @@ def test_the_low_force_winch_reels_in_within_its_bound_and_never_snatches(missio
     no faster than low_force.max_reel_in_speed, and the tether never pulls beyond the generation
     law's upper force limit (before the bound, the climb-descend landing glide reeled 115 m of
     slack in at 46.8 m/s and snatched the tether taut at 1202 N)."""
-    _, _, log = mission_run
+    _, _, log, _ = mission_run
     params = make_params()
     low_force = log["winch_mode"] == WinchMode.LOW_FORCE
     assert -log["reel_speed"][low_force].min() <= params.low_force.max_reel_in_speed * 1.001
@@ -183,3 +186,30 @@ def test_in_strong_wind_the_figure_of_eight_keeps_its_target_and_its_pull(tmp_pa
     scores = {s.name: s for s in score_run(log, summary, params)}
     assert scores["velocity_angle_error"].value < 2.0
     _below_the_stall(log, params)
+
+
+def test_the_calibration_command_checks_the_flown_run(mission_run, tmp_path, capsys):
+    """``awe-sitl calibration`` on the run folder: its values are the summary's and the log's
+    (read here from log.csv, the command reads log.parquet), the common targets apply to every
+    strategy and the paper's traction targets only to free flight."""
+    from tools.calibration import SETTLED_HALF_FIGURES
+    from tools.cli import main
+
+    strategy, summary, log, folder = mission_run
+    assert main(["calibration", str(folder), "--out", str(tmp_path / "c"), "--json"]) == 0
+    result = json.loads(capsys.readouterr().out)
+    (run,) = result["runs"]
+    checks = {c["name"]: c for c in run["checks"]}
+    assert run["strategy"] == strategy and run["wind_speed_mps"] == 7.0
+    assert checks["traction_power"]["value"] == summary["mean_traction_power_w"]
+    assert checks["completed_cycles"]["value"] == 2 and checks["completed_cycles"]["met"]
+    assert checks["touchdown_speed"]["met"] == (summary["touchdown_speed_m_s"] <= 0.5)
+    settled = (log["phase"] == int(Phase.TRACTION)) & (log["half_figures"] >= SETTLED_HALF_FIGURES)
+    assert checks["force_mean"]["value"] == pytest.approx(log["tether_force"][settled].mean())
+    assert checks["elevation_min"]["value"] == pytest.approx(
+        np.degrees(log["elevation"][settled].min())
+    )
+    stated = strategy == "free-flight"
+    assert (checks["force_mean"]["met"] is not None) == stated
+    assert checks["loyd_share"]["met"] is not None
+    assert (tmp_path / "c" / "calibration.png").read_bytes().startswith(b"\x89PNG")

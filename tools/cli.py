@@ -142,6 +142,21 @@ def build_parser() -> argparse.ArgumentParser:
         help="an awe-sitl sweep output folder: its flown mean traction power beside the bound",
     )
     _common(limit)
+    calibration = sub.add_parser(
+        "calibration",
+        help="check pumping runs against the paper's calibration targets (DESIGN.md section 4)",
+    )
+    calibration.add_argument(
+        "runs",
+        type=Path,
+        nargs="+",
+        metavar="RUN",
+        help="a run folder, or a compare or sweep output folder (every run in it)",
+    )
+    calibration.add_argument(
+        "--out", type=Path, help="output folder (default runs/<date>-<time>-calibration)"
+    )
+    calibration.add_argument("--json", action="store_true", help="print the result as JSON")
     params = sub.add_parser("params", help="print the effective parameter tree as TOML")
     params.add_argument(
         "--markdown", action="store_true", help="print the parameter reference table instead"
@@ -527,6 +542,24 @@ def _cmd_traction_limit(args: argparse.Namespace, params: Params) -> int:
     return 0
 
 
+def _cmd_calibration(args: argparse.Namespace, params: Params) -> int:
+    from tools.calibration import CALIBRATION_JSON, calibration_command, find_runs
+    from tools.run_folder import new_output_folder
+
+    try:
+        runs = find_runs(args.runs)
+    except ValueError as exc:
+        print(f"awe-sitl: error: {exc}", file=sys.stderr)
+        return 2
+    out = new_output_folder(args.out, "calibration")
+    calibration_command(runs, out, args.json)
+    if args.json:
+        print((out / CALIBRATION_JSON).read_text(), end="")
+    else:
+        print(f"awe-sitl: calibration of {len(runs)} runs written to {out}", file=sys.stderr)
+    return 0
+
+
 def _cmd_aero_tables(args: argparse.Namespace, params: Params) -> int:
     from sim.aero_tables import load_aero_tables
     from tools.aero_tables import plot_tables
@@ -606,6 +639,7 @@ def main(argv: Sequence[str] | None = None) -> int:
         "up": _cmd_up,
         "steering": _cmd_steering,
         "traction-limit": _cmd_traction_limit,
+        "calibration": _cmd_calibration,
         "aero-tables": _cmd_aero_tables,
         "log": _cmd_log,
         "plot": _cmd_plot,

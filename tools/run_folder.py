@@ -15,6 +15,13 @@ from awe_core.params import Params, params_to_toml
 
 def create_run_folder(out: Path | None, job: str, params: Params) -> Path:
     """Make the run folder (``out`` or ``runs/<date>-<time>-<job>``) and write params.toml into it."""
+    out = new_output_folder(out, job)
+    (out / "params.toml").write_text(params_to_toml(params))
+    return out
+
+
+def new_output_folder(out: Path | None, job: str) -> Path:
+    """Make the folder ``out`` (or ``runs/<date>-<time>-<job>``, numbered if it exists)."""
     if out is None:
         stamp = _dt.datetime.now().strftime("%Y%m%d-%H%M%S")
         out = Path("runs") / f"{stamp}-{job}"
@@ -23,7 +30,6 @@ def create_run_folder(out: Path | None, job: str, params: Params) -> Path:
             n += 1
             out = Path("runs") / f"{stamp}-{job}-{n}"
     out.mkdir(parents=True, exist_ok=True)
-    (out / "params.toml").write_text(params_to_toml(params))
     return out
 
 
