@@ -32,6 +32,7 @@ from tools.strategy_comparison import (
     PAPER_CYCLE_W,
     PAPER_EFFICIENCY,
     PAPER_TRACTION_W,
+    as_number,
     comparison_row,
     ranking_verdict,
 )
@@ -128,25 +129,20 @@ def _over(values: np.ndarray, reduce: Callable[[np.ndarray], float]) -> float:
     return float(reduce(values)) if values.size else math.nan
 
 
-def _number(summary: Mapping[str, Any], key: str) -> float:
-    v = summary.get(key)
-    return float(v) if isinstance(v, int | float) and not isinstance(v, bool) else math.nan
-
-
 def run_values(log: Log, summary: Mapping[str, Any]) -> dict[str, float]:
     """The value of each target's quantity in one run (NaN where the run has none)."""
     on = settled_traction(log)
     force, reel = log["tether_force"][on], log["reel_speed"][on]
     elevation, azimuth = np.degrees(log["elevation"][on]), np.degrees(log["azimuth"][on])
     flown = np.column_stack([log[c] for c in STATE_COLUMNS])
-    traction, loyd = (_number(summary, k) for k in ("mean_traction_power_w", "loyd_bound_w"))
+    traction, loyd = (as_number(summary.get(k)) for k in ("mean_traction_power_w", "loyd_bound_w"))
     return {
-        "completed_cycles": _number(summary, "completed_cycles"),
-        "touchdown_speed": _number(summary, "touchdown_speed_m_s"),
-        "touchdown_distance": _number(summary, "touchdown_distance_m"),
-        "max_tether_force": _number(summary, "max_tether_force_n"),
+        "completed_cycles": as_number(summary.get("completed_cycles")),
+        "touchdown_speed": as_number(summary.get("touchdown_speed_m_s")),
+        "touchdown_distance": as_number(summary.get("touchdown_distance_m")),
+        "max_tether_force": as_number(summary.get("max_tether_force_n")),
         "non_finite_rows": float(np.count_nonzero(~np.isfinite(flown).all(axis=1))),
-        "cycle_efficiency": _number(summary, "cycle_efficiency"),
+        "cycle_efficiency": as_number(summary.get("cycle_efficiency")),
         "loyd_share": traction / loyd if loyd > 0.0 else math.nan,
         "elevation_min": _over(elevation, np.min),
         "elevation_max": _over(elevation, np.max),
@@ -155,7 +151,7 @@ def run_values(log: Log, summary: Mapping[str, Any]) -> dict[str, float]:
         "force_variation": _over(force, np.ptp),
         "reel_out_mean": _over(reel, np.mean),
         "traction_power": traction,
-        "cycle_power": _number(summary, "mean_cycle_power_w"),
+        "cycle_power": as_number(summary.get("mean_cycle_power_w")),
     }
 
 
@@ -208,7 +204,7 @@ def calibration_result(runs: Sequence[tuple[str, Log, Mapping[str, Any], Params]
         ok, text = ranking_verdict(at_wind)
         if ok is not None:
             rankings.append({"wind_speed_mps": wind, "as_paper": ok, "text": text})
-    return {"runs": rows, "rankings": rankings, "paper_rotation_efficiency": PAPER_EFFICIENCY}
+    return {"runs": rows, "rankings": rankings, "paper_efficiency": PAPER_EFFICIENCY}
 
 
 def _band(c: Mapping[str, Any]) -> str:
@@ -221,7 +217,7 @@ def _band(c: Mapping[str, Any]) -> str:
 
 
 #: Column heads of the text table.
-SHORT = {"free-flight": "ff", "rotation": "rot", "climb-descend": "cd"}
+STRATEGY_ABBREVIATIONS = {"free-flight": "ff", "rotation": "rot", "climb-descend": "cd"}
 
 
 def format_summary(result: Mapping[str, Any]) -> str:
@@ -229,7 +225,8 @@ def format_summary(result: Mapping[str, Any]) -> str:
     not a target of that run's strategy), then the rankings."""
     runs = result["runs"]
     head = ["target", "unit", "band", "paper"] + [
-        f"{SHORT.get(r['strategy'], r['strategy'])} {r['wind_speed_mps']:g}" for r in runs
+        f"{STRATEGY_ABBREVIATIONS.get(r['strategy'], r['strategy'])} {r['wind_speed_mps']:g}"
+        for r in runs
     ]
     lines = []
     for i, c in enumerate(runs[0]["checks"] if runs else []):

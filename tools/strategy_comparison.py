@@ -44,19 +44,20 @@ def comparison_row(strategy: str, summary: Mapping[str, Any] | None) -> Row:
         "completed": bool(summary.get("completed", False)),
         "landed": bool(summary.get("landed", False)),
         "completed_cycles": int(summary.get("completed_cycles") or 0),
-        "mean_traction_power_w": _number(summary.get("mean_traction_power_w")),
+        "mean_traction_power_w": as_number(summary.get("mean_traction_power_w")),
         "mean_reentry_power_w": reentry_e / reentry_t if reentry_t > 0 else math.nan,
-        "mean_cycle_power_w": _number(summary.get("mean_cycle_power_w")),
-        "cycle_efficiency": _number(summary.get("cycle_efficiency")),
-        "mean_cycle_rotor_power_w": _number(summary.get("mean_cycle_rotor_power_w")),
-        "net_mean_cycle_power_w": _number(summary.get("net_mean_cycle_power_w")),
-        "max_tether_force_n": _number(summary.get("max_tether_force_n")),
-        "touchdown_speed_m_s": _number(summary.get("touchdown_speed_m_s")),
+        "mean_cycle_power_w": as_number(summary.get("mean_cycle_power_w")),
+        "cycle_efficiency": as_number(summary.get("cycle_efficiency")),
+        "mean_cycle_rotor_power_w": as_number(summary.get("mean_cycle_rotor_power_w")),
+        "net_mean_cycle_power_w": as_number(summary.get("net_mean_cycle_power_w")),
+        "max_tether_force_n": as_number(summary.get("max_tether_force_n")),
+        "touchdown_speed_m_s": as_number(summary.get("touchdown_speed_m_s")),
         "failure": summary.get("failure") or summary.get("abort_reason"),
     }
 
 
-def _number(v: Any) -> float:
+def as_number(v: Any) -> float:
+    """``v`` as a float if it is a number (not a bool), else NaN (a summary's null or absent key)."""
     return float(v) if isinstance(v, int | float) and not isinstance(v, bool) else math.nan
 
 
