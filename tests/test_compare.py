@@ -158,6 +158,13 @@ def test_compare_flies_each_strategy_in_the_same_conditions(tmp_path):
         assert (out / s / "pumping.png").stat().st_size > 0
     for name in ("comparison.png", "comparison.md", "comparison.json", "params.toml"):
         assert (out / name).stat().st_size > 0
+    calibration = json.loads((out / "calibration.json").read_text())
+    assert [r["strategy"] for r in calibration["runs"]] == ["rotation", "free-flight"]
+    assert result["calibration"] == {
+        r["strategy"]: {"met": r["met"], "applicable": r["applicable"]} for r in calibration["runs"]
+    }
+    assert result["calibration"]["rotation"]["applicable"] == 7  # the paper's traction and
+    assert result["calibration"]["free-flight"]["applicable"] == 15  # cycle targets: free flight
 
 
 def test_ctrl_c_stops_the_strategies_in_flight(tmp_path):

@@ -117,8 +117,16 @@ def test_local_cluster_and_existing_scheduler_give_the_same_table(tmp_path):
     b = (tmp_path / "remote" / "sweep.csv").read_text()
     assert a == b
     assert len(a.splitlines()) == 3
-    for name in ("sweep.parquet", "power_curve.png", "report.md"):
+    for name in ("sweep.parquet", "power_curve.png", "report.md", "calibration.png"):
         assert (tmp_path / "remote" / name).exists()
+    # every run against the paper's targets: 6 s of a mission completes no cycle
+    calibration = json.loads((tmp_path / "remote" / "calibration.json").read_text())
+    spread = TRUNCATION * MONTE_CARLO["wind.speed"].sigma  # the draws' wind around 6 and 8 m/s
+    winds = sorted(r["wind_speed_mps"] for r in calibration["runs"])
+    assert winds == pytest.approx([6.0, 8.0], abs=spread)
+    for run in calibration["runs"]:
+        cycles = next(c for c in run["checks"] if c["name"] == "completed_cycles")
+        assert run["strategy"] == "rotation" and cycles["met"] is False
     info = json.loads((tmp_path / "remote" / "sweep.json").read_text())
     assert info["scheduler"] == address and info["runs"] == 2
 

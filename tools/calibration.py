@@ -387,3 +387,11 @@ def calibration_command(runs: Sequence[Path], out_dir: Path, as_json: bool) -> d
     if not as_json:
         print(format_summary(result))
     return result
+
+
+def calibrate_flown(folders: Sequence[Path], out_dir: Path) -> dict[str, Any] | None:
+    """:func:`calibration_command` without the table on those of ``folders`` that left a run log
+    and a summary (the runs of a compare or a pumping sweep; a run that died left none); None
+    when none did."""
+    flown = [f for f in folders if (f / "summary.json").exists() and (f / "log.parquet").exists()]
+    return calibration_command(find_runs(flown), out_dir, as_json=True) if flown else None

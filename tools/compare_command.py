@@ -9,7 +9,9 @@ into ``OUT/<strategy>/`` (a whole run folder: logs, summary, scores, figures). A
 
 ``OUT`` gets ``comparison.png`` (the paper's bar figure), ``comparison.md`` (the table, the
 paper's numbers beside ours, the ranking check) and ``comparison.json`` (the rows, the ranking
-and each strategy's summary); ``--json`` prints the latter on stdout.
+and each strategy's summary); ``--json`` prints the latter on stdout. ``calibration.json`` and
+``calibration.png`` check the flown runs against the paper's calibration targets
+(tools.calibration); comparison.json says how many each met.
 """
 
 from __future__ import annotations
@@ -23,6 +25,8 @@ from pathlib import Path
 from typing import Any
 
 from awe_core.params import ConfigError, Params
+from tools.calibration import PNG as CALIBRATION_PNG
+from tools.calibration import calibrate_flown
 from tools.run_folder import create_run_folder, write_json
 from tools.stack.launcher import Component, Launcher, tail_of_log
 from tools.strategy_comparison import (
@@ -140,11 +144,25 @@ def compare_command(args: argparse.Namespace, params: Params) -> int:
         "summaries": summaries,
         "folder": str(out),
     }
+    calibration = calibrate_flown([out / s for s in strategies], out)
+    if calibration is not None:
+        result["calibration"] = {
+            r["strategy"]: {"met": r["met"], "applicable": r["applicable"]}
+            for r in calibration["runs"]
+        }
     write_json(out / "comparison.json", result)
     if args.json:
         print(json.dumps(json.loads((out / "comparison.json").read_text())))
     elif progress:
         print(table, file=sys.stderr)
+    if calibration is not None and progress and not args.json:
+        met = ", ".join(
+            f"{s} {c['met']} of {c['applicable']}" for s, c in result["calibration"].items()
+        )
+        print(
+            f"awe-sitl compare: the paper's calibration targets met: {met} ({CALIBRATION_PNG})",
+            file=sys.stderr,
+        )
     failed = [r["strategy"] for r in rows if not r["completed"]]
     if failed and progress:
         print(f"awe-sitl compare: not completed: {', '.join(failed)}", file=sys.stderr)

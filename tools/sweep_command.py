@@ -3,7 +3,9 @@
 The client plans the runs (tools.sweep), submits one task per run (tools.sweep_runner.fly_one, the
 task's key is the run id), collects the rows as the tasks finish and writes, in ``--out``:
 ``runs/<run_id>/`` (each run's folder), ``sweep.parquet`` and ``sweep.csv`` (one row per run),
-``power_curve.png``, ``report.md`` and ``sweep.json`` (what was asked, wall time, cluster).
+``power_curve.png``, ``report.md`` and ``sweep.json`` (what was asked, wall time, cluster), and
+for the pumping mission ``calibration.json`` and ``calibration.png`` (every run against the paper's
+calibration targets, tools.calibration).
 
 The cluster: an embedded LocalCluster (``--workers`` processes, one thread each, on 127.0.0.1, no
 dashboard) unless ``--scheduler ADDRESS`` names an existing one; its workers must import this
@@ -26,6 +28,7 @@ from pathlib import Path
 from typing import Any
 
 from awe_core.params import ConfigError, Params, params_to_toml
+from tools.calibration import calibrate_flown
 from tools.scoring import SCORES
 from tools.sweep import (
     RunSpec,
@@ -221,6 +224,8 @@ def sweep_command(args: argparse.Namespace, params: Params) -> int:
     wall = time.monotonic() - start
     write_table(rows, out)
     plot_power_curve(rows, out / "power_curve.png")
+    if args.mission == "pumping":  # the paper's targets against wind speed, every run
+        calibrate_flown([out / "runs" / r["run_id"] for r in rows], out)
     severities = {s.name: s.severity for s in SCORES}
     title = f"Sweep: {args.mission}, {len(runs)} runs" + (
         f", Monte Carlo seed {args.seed}" if args.samples else ""
