@@ -179,6 +179,16 @@ def test_a_folder_without_a_pumping_run_log_is_refused(tmp_path, capsys, summary
     assert not (tmp_path / "c").exists()
 
 
+def test_a_folder_whose_runs_all_lack_a_run_log_is_refused(tmp_path, capsys):
+    parent = tmp_path / "sweep"
+    parent.mkdir()
+    _folder(parent, "r0000", {"job": "pumping"})
+    _folder(parent, "r0001", {"job": "pumping"})
+    assert main(["calibration", str(parent), "--out", str(tmp_path / "c")]) == 2
+    assert "no run in it can be checked" in capsys.readouterr().err
+    assert not (tmp_path / "c").exists()
+
+
 def test_a_missing_folder_is_refused(tmp_path, capsys):
     assert main(["calibration", str(tmp_path / "nowhere"), "--out", str(tmp_path / "c")]) == 2
     assert "no such folder" in capsys.readouterr().err

@@ -10,6 +10,7 @@ slack tether; one full turn round the ground station; a climb above 60 deg eleva
 from __future__ import annotations
 
 import json
+import shutil
 from pathlib import Path
 
 import numpy as np
@@ -213,3 +214,17 @@ def test_the_calibration_command_checks_the_flown_run(mission_run, tmp_path, cap
     assert (checks["force_mean"]["met"] is not None) == stated
     assert checks["loyd_share"]["met"] is not None
     assert (tmp_path / "c" / "calibration.png").read_bytes().startswith(b"\x89PNG")
+    # below a folder (a sweep's), a run that left no run log is left out and named
+    parent = tmp_path / "sweep"
+    (parent / "died").mkdir(parents=True)
+    (parent / "died" / "summary.json").write_text(json.dumps({"job": "pumping"}))
+    shutil.copytree(folder, parent / "flown")
+    assert main(["calibration", str(parent), "--out", str(tmp_path / "d"), "--json"]) == 0
+    captured = capsys.readouterr()
+    result = json.loads(captured.out)
+    assert [r["run"] for r in result["runs"]] == [str(parent / "flown")]
+    assert result["runs"][0]["checks"] == run["checks"]
+    assert result["left_out"] == [
+        f"{parent / 'died'}: no run log (log.parquet); did the run finish?"
+    ]
+    assert "left out" in captured.err

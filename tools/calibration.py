@@ -338,33 +338,45 @@ def _check(run: Mapping[str, Any], name: str) -> Mapping[str, Any]:
     return next(c for c in run["checks"] if c["name"] == name)
 
 
-def find_runs(folders: Sequence[Path]) -> list[Path]:
-    """The pumping run folders among ``folders``: each one itself if it holds a summary.json,
-    else every run folder below it (a compare or sweep output folder), in name order.
-    ValueError for a folder that is neither, or a run that is not a pumping run."""
+def unusable(run: Path) -> str | None:
+    """Why the run folder ``run`` cannot be checked (None: it can)."""
+    job = json.loads((run / "summary.json").read_text()).get("job")
+    if job != "pumping":
+        return f"a {job!r} run, not a pumping mission's"
+    if not (run / "log.parquet").exists():
+        return "no run log (log.parquet); did the run finish?"
+    if not read_run_params_toml(run):
+        # its strategy, wind and force limit would be guessed from the defaults
+        return "its run log holds no parameter tree"
+    return None
+
+
+def find_runs(folders: Sequence[Path]) -> tuple[list[Path], list[str]]:
+    """The pumping run folders among ``folders`` and what was left out: each folder itself if it
+    holds a summary.json, else every run folder below it (a compare or sweep output folder), in
+    name order. Below a folder, a run that cannot be checked is left out with the reason (a sweep
+    may hold a run that died); ValueError for a named run that cannot be, or a folder with no
+    run to check."""
     runs: list[Path] = []
-    for folder in folders:
-        folder = Path(folder)
+    skipped: list[str] = []
+    for folder in map(Path, folders):
         if not folder.is_dir():
             raise ValueError(f"{folder}: no such folder")
-        found = (
-            [folder]
-            if (folder / "summary.json").exists()
-            else [p.parent for p in sorted(folder.glob("**/summary.json"))]
-        )
-        if not found:
+        if (folder / "summary.json").exists():
+            if (why := unusable(folder)) is not None:
+                raise ValueError(f"{folder}: {why}")
+            runs.append(folder)
+            continue
+        below = [p.parent for p in sorted(folder.glob("**/summary.json"))]
+        if not below:
             raise ValueError(f"{folder}: no run folder in it (no summary.json)")
-        for run in found:
-            job = json.loads((run / "summary.json").read_text()).get("job")
-            if job != "pumping":
-                raise ValueError(f"{run}: a {job!r} run, not a pumping mission's")
-            if not (run / "log.parquet").exists():
-                raise ValueError(f"{run}: no run log (log.parquet); did the run finish?")
-            if not read_run_params_toml(run):
-                # its strategy, wind and force limit would be guessed from the defaults
-                raise ValueError(f"{run}: its run log holds no parameter tree")
-            runs.append(run)
-    return runs
+        reasons = {run: unusable(run) for run in below}
+        usable = [run for run, why in reasons.items() if why is None]
+        skipped += [f"{run}: {why}" for run, why in reasons.items() if why is not None]
+        if not usable:
+            raise ValueError(f"{folder}: no run in it can be checked ({skipped[-1]})")
+        runs += usable
+    return runs, skipped
 
 
 def read_run(run: Path) -> tuple[Log, dict[str, Any], Params]:
@@ -374,13 +386,17 @@ def read_run(run: Path) -> tuple[Log, dict[str, Any], Params]:
     return read_run_log(run), json.loads((run / "summary.json").read_text()), run_params(run)
 
 
-def calibration_command(runs: Sequence[Path], out_dir: Path, as_json: bool) -> dict[str, Any]:
-    """Check ``runs`` (from :func:`find_runs`); write ``calibration.json`` and ``calibration.png``
-    into ``out_dir`` and, unless ``as_json``, print the table."""
+def calibration_command(
+    runs: Sequence[Path], out_dir: Path, as_json: bool, left_out: Sequence[str] = ()
+) -> dict[str, Any]:
+    """Check ``runs`` (from :func:`find_runs`, with what it ``left_out``); write
+    ``calibration.json`` and ``calibration.png`` into ``out_dir`` and, unless ``as_json``, print
+    the table."""
     from tools.run_folder import write_json
 
     labelled = [(str(run), *read_run(run)) for run in runs]
     result = calibration_result(labelled)
+    result["left_out"] = list(left_out)
     plot_calibration(result, out_dir / PNG)
     result["files"] = {"figure_png": PNG, "calibration_json": CALIBRATION_JSON}
     write_json(out_dir / CALIBRATION_JSON, result)
@@ -393,5 +409,5 @@ def calibrate_flown(folders: Sequence[Path], out_dir: Path) -> dict[str, Any] | 
     """:func:`calibration_command` without the table on those of ``folders`` that left a run log
     and a summary (the runs of a compare or a pumping sweep; a run that died left none); None
     when none did."""
-    flown = [f for f in folders if (f / "summary.json").exists() and (f / "log.parquet").exists()]
-    return calibration_command(find_runs(flown), out_dir, as_json=True) if flown else None
+    flown = [f for f in folders if (f / "summary.json").exists() and unusable(f) is None]
+    return calibration_command(flown, out_dir, as_json=True) if flown else None

@@ -547,12 +547,14 @@ def _cmd_calibration(args: argparse.Namespace, params: Params) -> int:
     from tools.run_folder import new_output_folder
 
     try:
-        runs = find_runs(args.runs)
+        runs, skipped = find_runs(args.runs)
     except ValueError as exc:
         print(f"awe-sitl: error: {exc}", file=sys.stderr)
         return 2
+    for note in skipped:
+        print(f"awe-sitl: calibration: left out {note}", file=sys.stderr)
     out = new_output_folder(args.out, "calibration")
-    calibration_command(runs, out, args.json)
+    calibration_command(runs, out, args.json, skipped)
     if args.json:
         print((out / CALIBRATION_JSON).read_text(), end="")
     else:
