@@ -156,6 +156,11 @@ def test_three_strategies_at_one_wind_are_ranked_as_the_paper_ranks_them():
     assert calibration_result(mixed)["rankings"] == []
     text = format_summary(good)
     assert "ranking at 7 m/s: as in the paper" in text and "ff 7" in text and "15/15" in text
+    # two runs of one strategy at one wind: their columns say which folder each is
+    twice = [("runs/a", *good_run[1:]) for good_run in _runs({"free-flight": 0.8})]
+    twice += [("runs/b", *good_run[1:]) for good_run in _runs({"free-flight": 0.7})]
+    head = format_summary(calibration_result(twice)).splitlines()[0]
+    assert "ff 7 a" in head and "ff 7 b" in head
 
 
 def _folder(tmp_path, name: str, summary: dict | None):

@@ -224,10 +224,13 @@ def format_summary(result: Mapping[str, Any]) -> str:
     """The checks as a text table, one column per run (``!``: outside the band; in brackets:
     not a target of that run's strategy), then the rankings."""
     runs = result["runs"]
-    head = ["target", "unit", "band", "paper"] + [
+    columns = [
         f"{STRATEGY_ABBREVIATIONS.get(r['strategy'], r['strategy'])} {r['wind_speed_mps']:g}"
         for r in runs
     ]
+    if len(set(columns)) < len(columns):  # runs of one strategy and wind: name their folders
+        columns = [f"{c} {Path(r['run']).name}" for c, r in zip(columns, runs, strict=True)]
+    head = ["target", "unit", "band", "paper", *columns]
     lines = []
     for i, c in enumerate(runs[0]["checks"] if runs else []):
         paper = "" if c["paper"] is None else f"{c['paper']:g}"
@@ -247,7 +250,8 @@ def format_summary(result: Mapping[str, Any]) -> str:
         for row in [head, *lines]
     ]
     text.append(
-        "columns: strategy (ff free-flight, rot rotation, cd climb-descend) and wind [m/s]; "
+        "columns: strategy (ff free-flight, rot rotation, cd climb-descend) and wind [m/s] (and "
+        "the run folder where those repeat); "
         "! outside the band; (in brackets) stated by the paper for free flight only"
     )
     for r in result["rankings"]:
