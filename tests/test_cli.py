@@ -120,3 +120,30 @@ def test_pumping_run_writes_summary_and_plots(tmp_path):
     for name in ("pumping.png", "pumping_path.png", "log.csv", "params.toml"):
         assert (out / name).stat().st_size > 0
     assert 'strategy = "rotation"' in (out / "params.toml").read_text()
+
+
+def test_a_plant_that_diverges_ends_the_run_as_failed_with_its_folder_whole(tmp_path, capsys):
+    """In-process as in lockstep (where the simulator exits 1): a plant state that leaves the
+    finite numbers ends the run, which exits 1 with the reason, its summary, logs and figures
+    written, and no traceback."""
+    from tools.cli import main
+
+    out = tmp_path / "run"
+    argv = ["run", "--in-process", "--set", "wind.speed=1e9", "--out", str(out), "--quiet"]
+    assert main(argv) == 1
+    err = capsys.readouterr().err
+    assert "the mission did not complete: simulation: plant state not finite at t = " in err
+    summary = json.loads((out / "summary.json").read_text())
+    assert summary["completed"] is False and summary["incomplete"] is True
+    for name in ("log.parquet", "scores.json", "pumping.png"):
+        assert (out / name).stat().st_size > 0, name
+
+
+def test_a_max_time_that_is_not_positive_is_refused_before_a_run_folder(tmp_path, capsys):
+    from tools.cli import main
+
+    for value in ("0", "-5", "nan"):
+        out = tmp_path / value
+        assert main(["run", "--in-process", "--max-time", value, "--out", str(out)]) == 2
+        assert f"--max-time: must be > 0 s, got {value}" in capsys.readouterr().err
+        assert not out.exists()

@@ -625,6 +625,8 @@ def main(argv: Sequence[str] | None = None) -> int:
         Schedule.from_params(params)
         if hasattr(args, "instance"):
             _check_stack_args(args, params)
+        if getattr(args, "max_time", None) is not None and not args.max_time > 0.0:
+            raise ConfigError(f"--max-time: must be > 0 s, got {args.max_time:g}")
     except ConfigError as exc:
         print(f"awe-sitl: error: {exc}", file=sys.stderr)
         return 2

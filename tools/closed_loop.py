@@ -210,15 +210,21 @@ class ClosedLoop:
 
 def run_in_process(params: Params, mission: Mission, out_dir: Path) -> dict[str, Any]:
     """Fly ``mission`` to its end; writes the component logs, log.csv, the run log log.parquet
-    (tools.run_log) and summary.json into ``out_dir`` and returns the summary."""
+    (tools.run_log) and summary.json into ``out_dir`` and returns the summary. A plant whose
+    state stops being finite ends the run there: not completed, the reason in ``failure``."""
     loop = ClosedLoop(params, mission=mission, log_dir=out_dir)
+    diverged = None
     try:
         while loop.tick():
             pass
+    except FloatingPointError as exc:  # the plant's state left the finite numbers: the run
+        diverged = str(exc)  # ends there, as the lockstep simulator's exit 1 ends it
     finally:
         loop.close()
         summary = mission.summary()
         summary["transport"] = "in-process"
+        if diverged is not None:
+            summary.update(completed=False, incomplete=True, failure=f"simulation: {diverged}")
         faults = [
             f"{name} killed (injected fault) at t = {t:g} s"
             for name, t, alive in (
