@@ -197,3 +197,6 @@ def test_a_folder_whose_runs_all_lack_a_run_log_is_refused(tmp_path, capsys):
 def test_a_missing_folder_is_refused(tmp_path, capsys):
     assert main(["calibration", str(tmp_path / "nowhere"), "--out", str(tmp_path / "c")]) == 2
     assert "no such folder" in capsys.readouterr().err
+    (tmp_path / "file").write_text("")
+    assert main(["calibration", str(tmp_path / "file"), "--out", str(tmp_path / "c")]) == 2
+    assert "file: not a folder" in capsys.readouterr().err

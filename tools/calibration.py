@@ -365,7 +365,7 @@ def find_runs(folders: Sequence[Path]) -> tuple[list[Path], list[str]]:
     skipped: list[str] = []
     for folder in map(Path, folders):
         if not folder.is_dir():
-            raise ValueError(f"{folder}: no such folder")
+            raise ValueError(f"{folder}: {'not a folder' if folder.exists() else 'no such folder'}")
         if (folder / "summary.json").exists():
             if (why := unusable(folder)) is not None:
                 raise ValueError(f"{folder}: {why}")
