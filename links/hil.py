@@ -25,6 +25,7 @@ from numpy.typing import NDArray
 from awe_core.frames import quat_to_dcm_rows
 from awe_core.params import Params
 from awe_core.rotor_geometry import RPM_TO_RAD_S
+from awe_core.wind_profile import mean_wind_speed
 from firmware_py.vehicle_state import VehicleState
 
 Array = NDArray[np.float64]
@@ -119,11 +120,10 @@ class HilEstimator:
         self.min_height = w.min_height
 
     def mean_wind(self, height: float) -> float:
-        """Mean wind speed along x_F at ``height`` [m] (same law as the plant's mean wind)."""
-        if self.shear <= 0.0:
-            return self.wind_speed
-        h = max(height, self.min_height)
-        return self.wind_speed * (h / self.reference_height) ** self.shear
+        """Mean wind speed along x_F at ``height`` [m] (the plant's law, sim.wind)."""
+        return mean_wind_speed(
+            height, self.wind_speed, self.shear, self.reference_height, self.min_height
+        )
 
     def estimate(self, s: HilSample) -> VehicleState:
         w, qx, qy, qz = s.attitude_quaternion

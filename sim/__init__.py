@@ -15,8 +15,9 @@ import sys
 from pathlib import Path
 
 #: Sources outside this package that a kernel compiles in: the HIL encoder
-#: (sim/hil_encoding.py) freezes links/hil.py's projection and field constants into its code.
-COMPILED_FROM = ("links/hil.py",)
+#: (sim/hil_encoding.py) freezes links/hil.py's projection and field constants into its code,
+#: and the wind (sim/wind.py) compiles awe_core/wind_profile.py's law.
+COMPILED_FROM = ("links/hil.py", "awe_core/wind_profile.py")
 
 
 def kernel_sources() -> list[Path]:

@@ -18,6 +18,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 from awe_core.params import Wind
+from awe_core.wind_profile import mean_wind_speed
 
 #: std of the lateral and vertical components relative to the longitudinal one (IEC 61400-1).
 LATERAL_RATIO = 0.8
@@ -45,6 +46,9 @@ def turbulence_modes(wind: Wind) -> NDArray[np.float64]:
     return modes
 
 
+_mean_wind_speed = njit(cache=True, error_model="numpy", inline="always")(mean_wind_speed)
+
+
 @njit(cache=True, error_model="numpy", inline="always")
 def wind_velocity(
     x: float,
@@ -59,9 +63,7 @@ def wind_velocity(
     modes: NDArray[np.float64],
 ):
     """Wind velocity in F [m/s] at position (x, y, z) [m] and time t [s]."""
-    h = z if z > min_height else min_height
-    mean = speed * (h / reference_height) ** shear_exponent if shear_exponent > 0.0 else speed
-    wx = mean
+    wx = _mean_wind_speed(z, speed, shear_exponent, reference_height, min_height)
     wy = 0.0
     wz = 0.0
     if sigma > 0.0:

@@ -87,7 +87,7 @@ def test_the_cache_folder_changes_with_every_source_a_kernel_compiles_in(tmp_pat
 
     sources = kernel_sources()
     names = {p.relative_to(p.parent.parent).as_posix() for p in sources}
-    assert {"links/hil.py", "sim/hil_encoding.py", "sim/plant.py"} <= names
+    assert {"links/hil.py", "awe_core/wind_profile.py", "sim/wind.py", "sim/plant.py"} <= names
     copies = []
     for i, src in enumerate(sources):
         copy = tmp_path / str(i) / src.name
@@ -97,4 +97,10 @@ def test_the_cache_folder_changes_with_every_source_a_kernel_compiles_in(tmp_pat
     assert cache_key(copies) == cache_key(sources)
     hil = next(c for c in copies if c.name == "hil.py")
     hil.write_text(hil.read_text().replace("MAG_NED = (0.216,", "MAG_NED = (0.217,"))
+    assert cache_key(copies) != cache_key(sources)
+    # the wind compiles the profile's law in: an edit there moves the cache too
+    hil.write_bytes(next(s for s in sources if s.name == "hil.py").read_bytes())
+    assert cache_key(copies) == cache_key(sources)
+    profile = next(c for c in copies if c.name == "wind_profile.py")
+    profile.write_text(profile.read_text().replace("** shear_exponent", "** (shear_exponent)"))
     assert cache_key(copies) != cache_key(sources)

@@ -21,6 +21,7 @@ from tools.traction_limit import (
     longest_tether_for,
     traction_limit,
     traction_limit_analysis,
+    wind_at_drone,
 )
 
 EL_15 = math.radians(15.0)
@@ -216,3 +217,39 @@ def test_a_folder_without_a_sweep_table_is_refused(tmp_path, capsys):
     pq.write_table(pa.table({"x": [1.0]}), tmp_path / "sweep.parquet")  # not a run table
     rc, _, err = _in_process(capsys, "--out", str(tmp_path / "t"), "--sweep", str(tmp_path))
     assert rc == 2 and "not an awe-sitl sweep table" in err
+
+
+SHEAR = ("wind.shear_exponent=0.14", "wind.reference_height=10", "wind.min_height=1")
+
+
+def test_with_shear_each_length_gets_the_wind_at_its_height():
+    """The bound of each length is Loyd's at the power law's wind at L sin(theta): its ratio to
+    the uniform wind's bound is that wind's ratio cubed (E does not depend on the wind)."""
+    sheared, uniform = load_params(overrides=SHEAR), load_params()
+    assert wind_at_drone(sheared, 7.0, EL_15, 0.0) == pytest.approx(7.0 * 0.1**0.14)  # 1 m
+    sheared_rows = traction_limit_analysis(sheared)["at_wind"]
+    uniform_rows = traction_limit_analysis(uniform)["at_wind"]
+    for a, b in zip(sheared_rows, uniform_rows, strict=True):
+        length = a["tether_length_m"]
+        ratio = (max(length * math.sin(EL_15), 1.0) / 10.0) ** 0.14
+        assert a["wind_at_drone_mps"] == pytest.approx(7.0 * ratio, rel=1e-12)
+        assert a["power_w"] == pytest.approx(b["power_w"] * ratio**3, rel=1e-9)
+        assert a["glide_ratio"] == b["glide_ratio"]
+
+
+def test_with_shear_the_longest_tether_is_found_past_the_bounds_rise():
+    """With shear the bound first rises with the length (more wind aloft), then falls (more
+    tether drag): the longest tether that reaches a power lies on the falling side even when
+    the airframe alone (L = 0, wind at 1 m) does not reach it."""
+    params = load_params(overrides=SHEAR)
+    C = Plant(params).constants
+
+    def bound(length: float) -> float:
+        wind = wind_at_drone(params, 7.0, EL_15, length)
+        return traction_limit(params, wind, EL_15, length, constants=C).power_w
+
+    assert bound(0.0) < 908.6 < bound(100.0)
+    longest = longest_tether_for(params, 908.6, 7.0, EL_15, constants=C)
+    assert 100.0 < longest < params.tether.max_length
+    assert bound(longest) >= 908.6 > bound(longest + 0.02)
+    assert all(bound(L) < 908.6 for L in np.arange(longest + 1.0, params.tether.max_length, 5.0))

@@ -9,7 +9,9 @@ coefficient tables, with the tether's drag lumped at the drone as the plant lump
 
 maximised over the angle of attack (side-slip 0). It is an upper bound for flight without rotor
 thrust: gravity, the azimuth's cosine loss, side-slip and turns only lower it. ``v_w`` is the wind
-at the drone (``wind.speed``: uniform wind, the default; with shear, pass the wind aloft). The apparent speed
+at the drone: :func:`traction_limit` takes it as given; the analysis and :func:`longest_tether_for`
+take ``wind.speed`` (the wind at ``wind.reference_height``) up to the drone's height L sin(theta)
+with the plant's shear law (:func:`wind_at_drone`; uniform wind by default). The apparent speed
 at the optimum is ``(u - v_r*) sqrt(1 + E^2)``; below ``sqrt(2 m g / (rho S C_L))`` the lift
 cannot even carry the weight.
 
@@ -29,6 +31,7 @@ from typing import Any, NamedTuple
 import numpy as np
 
 from awe_core.params import Params
+from awe_core.wind_profile import mean_wind_speed
 from sim.plant import Plant, PlantConstants
 from sim.tether import equivalent_drag_coefficient
 from tools.missions.pumping import loyd_bound
@@ -129,6 +132,18 @@ def traction_limit(
     )
 
 
+def wind_at_drone(params: Params, wind_speed: float, elevation: float, length: float) -> float:
+    """Mean wind [m/s] at a drone on a tether of ``length`` [m] at ``elevation`` [rad] (height
+    L sin(theta)) for ``wind_speed`` at ``wind.reference_height``: the plant's shear law."""
+    w = params.wind
+    height = length * math.sin(elevation)
+    return mean_wind_speed(height, wind_speed, w.shear_exponent, w.reference_height, w.min_height)
+
+
+#: Step [m] of the search over tether lengths in :func:`longest_tether_for` (then bisected).
+LENGTH_STEP_M = 1.0
+
+
 def longest_tether_for(
     params: Params,
     power: float,
@@ -137,21 +152,27 @@ def longest_tether_for(
     drag_factor: float | None = None,
     constants: PlantConstants | None = None,
 ) -> float:
-    """The longest tether [m] whose :func:`traction_limit` still reaches ``power`` [W]: 0 when
-    not even the airframe alone reaches it, ``tether.max_length`` when the whole drum does
-    (the bound falls with the length: bisection to 1 cm)."""
+    """The longest tether [m] whose :func:`traction_limit` still reaches ``power`` [W], for
+    ``wind_speed`` at the reference height (:func:`wind_at_drone`): 0 when no length does,
+    ``tether.max_length`` when the whole drum does. With shear the bound need not fall with the
+    length (the wind grows with the height), so the lengths are searched from the drum's end
+    down in steps of :data:`LENGTH_STEP_M` and the last step is bisected to 1 cm."""
     C = constants if constants is not None else _constants(params)
 
     def reaches(length: float) -> bool:
-        return (
-            traction_limit(params, wind_speed, elevation, length, drag_factor, C).power_w >= power
-        )
+        wind = wind_at_drone(params, wind_speed, elevation, length)
+        return traction_limit(params, wind, elevation, length, drag_factor, C).power_w >= power
 
-    lo, hi = 0.0, params.tether.max_length
-    if not reaches(lo):
-        return 0.0
+    hi = params.tether.max_length
     if reaches(hi):
         return hi
+    steps = math.ceil(hi / LENGTH_STEP_M)
+    lo = next(
+        (k * LENGTH_STEP_M for k in range(steps - 1, -1, -1) if reaches(k * LENGTH_STEP_M)), None
+    )
+    if lo is None:
+        return 0.0
+    hi = min(lo + LENGTH_STEP_M, hi)
     while hi - lo > 0.01:
         mid = 0.5 * (lo + hi)
         lo, hi = (mid, hi) if reaches(mid) else (lo, mid)
@@ -191,7 +212,8 @@ def _flown_rows(
         for wind, power in points:
             if wind <= 0.0:
                 continue  # no bound in still air (and no traction either)
-            bound = traction_limit(params, wind, elevation, length, None, constants).power_w
+            at_drone = wind_at_drone(params, wind, elevation, length)
+            bound = traction_limit(params, at_drone, elevation, length, None, constants).power_w
             out.append(
                 {
                     "strategy": strategy,
@@ -204,8 +226,13 @@ def _flown_rows(
     return out
 
 
-def _row(limit: TractionLimit, length: float, law: str) -> dict[str, Any]:
-    return {"tether_length_m": length, "drag_law": law, **limit._asdict()}
+def _row(limit: TractionLimit, length: float, law: str, wind: float) -> dict[str, Any]:
+    return {
+        "tether_length_m": length,
+        "drag_law": law,
+        "wind_at_drone_mps": wind,
+        **limit._asdict(),
+    }
 
 
 def analysis_lengths(params: Params) -> list[float]:
@@ -234,8 +261,13 @@ def traction_limit_analysis(
         for law, f in laws.items():
             if length == 0.0 and law == "paper":
                 continue  # no tether: the law does not matter
-            rows.append(_row(traction_limit(params, wind, el, length, f, C), length, law))
-            limits = [traction_limit(params, v, el, length, f, C) for v in WIND_SPEEDS]
+            at_drone = wind_at_drone(params, wind, el, length)
+            limit = traction_limit(params, at_drone, el, length, f, C)
+            rows.append(_row(limit, length, law, at_drone))
+            limits = [
+                traction_limit(params, wind_at_drone(params, v, el, length), el, length, f, C)
+                for v in WIND_SPEEDS
+            ]
             curves.append(
                 {
                     "tether_length_m": length,
@@ -246,6 +278,8 @@ def traction_limit_analysis(
             )
     return {
         "wind_speed_mps": wind,
+        "reference_height_m": params.wind.reference_height,
+        "shear_exponent": params.wind.shear_exponent,
         "elevation_deg": elevation_deg,
         "drag_factors": laws,
         "at_wind": rows,
@@ -328,17 +362,22 @@ def plot_traction_limit(result: dict[str, Any], path: str | Path) -> Path:
 
 def format_summary(result: dict[str, Any]) -> str:
     """The table at the run's wind speed, one row per tether length and drag law."""
+    shear = result["shear_exponent"]
+    wind = f"{result['wind_speed_mps']:g} m/s wind" + (
+        f" at {result['reference_height_m']:g} m (shear exponent {shear:g})" if shear > 0 else ""
+    )
     lines = [
-        f"Loyd's bound at {result['wind_speed_mps']:g} m/s wind, {result['elevation_deg']:g} deg "
-        "elevation, best angle of attack, no rotor thrust:",
-        f"{'tether':>7}  {'f':>6}  {'dC_D':>5}  {'alpha':>5}  {'C_L':>4}  {'E':>5}  "
+        f"Loyd's bound at {wind}, {result['elevation_deg']:g} deg elevation, best angle of "
+        "attack, no rotor thrust:",
+        f"{'tether':>7}  {'wind':>8}  {'f':>6}  {'dC_D':>5}  {'alpha':>5}  {'C_L':>4}  {'E':>5}  "
         f"{'power':>7}  {'force':>6}  {'reel-out':>8}  {'airspeed':>8}  {'lift=weight':>11}",
     ]
     factors = result["drag_factors"]
     for r in result["at_wind"]:
         f = "-" if r["tether_length_m"] == 0.0 else f"1/{1.0 / factors[r['drag_law']]:g}"
         lines.append(
-            f"{r['tether_length_m']:>5g} m  {f:>6}  {r['tether_drag_coeff']:5.3f}  "
+            f"{r['tether_length_m']:>5g} m  {r['wind_at_drone_mps']:4.2f} m/s  {f:>6}  "
+            f"{r['tether_drag_coeff']:5.3f}  "
             f"{r['alpha_deg']:5.1f}  {r['lift_coeff']:4.2f}  {r['glide_ratio']:5.2f}  "
             f"{r['power_w']:5.0f} W  {r['force_n']:4.0f} N  {r['reel_out_mps']:4.2f} m/s  "
             f"{r['apparent_speed_mps']:4.1f} m/s  {r['weight_speed_mps']:7.1f} m/s"
