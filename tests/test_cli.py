@@ -120,6 +120,9 @@ def test_pumping_run_writes_summary_and_plots(tmp_path):
     for name in ("pumping.png", "pumping_path.png", "log.csv", "params.toml"):
         assert (out / name).stat().st_size > 0
     assert 'strategy = "rotation"' in (out / "params.toml").read_text()
+    # the paper's calibration targets: rotation has the 7 common ones; one cycle misses two
+    assert summary["calibration_targets_met"].endswith(" of 7")
+    assert "completed_cycles" in summary["calibration_targets_missed"]
 
 
 def test_a_plant_that_diverges_ends_the_run_as_failed_with_its_folder_whole(tmp_path, capsys):

@@ -1,5 +1,6 @@
 """What a finished run leaves besides its logs: scores.json (tools.scoring), the scores in
-summary.json, and the figures (tools.run_figures). The same for ``awe-sitl run`` and for each run of
+summary.json (and for a pumping run how many of the paper's calibration targets it met,
+tools.calibration), and the figures (tools.run_figures). The same for ``awe-sitl run`` and for each run of
 a sweep."""
 
 from __future__ import annotations
@@ -8,6 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from awe_core.params import Params
+from tools.calibration import check_run
 from tools.run_folder import write_json
 from tools.run_log import RUN_LOG, read_run_log
 from tools.scoring import Score, score_run, scores_summary
@@ -18,9 +20,16 @@ def score_folder(folder: Path, summary: dict[str, Any], params: Params) -> list[
     summary to ``summary`` (in place). No run log (the run died early): no scores."""
     if not (folder / RUN_LOG).exists():
         return []
-    scores = score_run(read_run_log(folder), summary, params)
+    log = read_run_log(folder)
+    scores = score_run(log, summary, params)
     write_json(folder / "scores.json", {"scores": [s.as_dict() for s in scores]})
     summary.update(scores_summary(scores))
+    if summary.get("job") == "pumping":  # the paper's targets, as `awe-sitl calibration` has them
+        checks = check_run(log, summary, params)
+        applicable = [c for c in checks if c.met is not None]
+        met = sum(1 for c in applicable if c.met)
+        summary["calibration_targets_met"] = f"{met} of {len(applicable)}"
+        summary["calibration_targets_missed"] = [c.name for c in applicable if not c.met]
     return scores
 
 
