@@ -8,11 +8,12 @@ import contextlib
 import math
 import time
 
+import pytest
 from pymavlink import mavutil
 from pymavlink.dialects.v20 import common as mavlink
 
 from links.hil import lat_lon_of
-from tools.stack.testing import command, receive, receive_saying
+from tools.stack.testing import command, receive, receive_saying, stack_up
 
 MISSION = mavlink.MAV_MISSION_TYPE_MISSION
 REL = mavlink.MAV_FRAME_GLOBAL_RELATIVE_ALT_INT
@@ -137,7 +138,20 @@ def test_mavsdk_uploads_downloads_and_flies_a_raw_mission(awe_stack):
         until(lambda: not telemetry.armed(), 30, "not disarmed after touchdown")
 
 
-def test_mavsdk_flies_a_mission_with_power_generation_to_its_landing(awe_stack):
+#: The traction of the MAVSDK generation mission ends at this tether length [m] (from 280 m):
+#: 10 s of traction instead of 56 s, the mission 145 s instead of 196 s simulated (17 s less
+#: of the test at 3x real time); what the test checks is the mission protocol, not the power.
+SHORT_TRACTION_END = 300.0
+
+
+@pytest.fixture
+def generation_stack(tmp_path):
+    """``awe-sitl up`` with the shorter traction."""
+    with stack_up(tmp_path, "--set", f"supervisor.traction_end_length={SHORT_TRACTION_END:g}") as s:
+        yield s
+
+
+def test_mavsdk_flies_a_mission_with_power_generation_to_its_landing(generation_stack):
     """MAVSDK-Python mission_raw: take-off, one pumping cycle (AWE_START_GENERATION item, free
     flight reentry), land. The supervisor flies the cycle and its landing; the mission finishes
     with the drone disarmed on the pad."""
@@ -151,7 +165,7 @@ def test_mavsdk_flies_a_mission_with_power_generation_to_its_landing(awe_stack):
         MissionItem(1, frame_mission, AWE_START_GENERATION, 0, 1, 1, 0, 0, 0, 0, 0, 0, MISSION),
         MissionItem(2, REL, mavlink.MAV_CMD_NAV_LAND, 0, 1, 0, 0, 0, NAN, 0, 0, 0.0, MISSION),
     ]
-    with mavsdk_drone(awe_stack.ports.api) as (mission, action, telemetry):
+    with mavsdk_drone(generation_stack.ports.api) as (mission, action, telemetry):
         mission.upload_mission(items)
         until(lambda: telemetry.health_all_ok(), 30, "MAVSDK never saw the vehicle healthy")
         action.arm()
@@ -165,7 +179,9 @@ def test_mavsdk_flies_a_mission_with_power_generation_to_its_landing(awe_stack):
         assert math.hypot(position.north_m, position.east_m) < 2.0  # on the pad
     # the generation item is reached only when the supervisor has landed the drone (ground.tlog)
     time.sleep(1.0)  # the tlog is flushed every 0.5 s
-    log = mavutil.mavlink_connection(str(awe_stack.out / "ground.tlog"), dialect="development")
+    log = mavutil.mavlink_connection(
+        str(generation_stack.out / "ground.tlog"), dialect="development"
+    )
     height = None
     while (m := log.recv_match(type=["GLOBAL_POSITION_INT", "MISSION_ITEM_REACHED"])) is not None:
         if m.get_type() == "GLOBAL_POSITION_INT":
