@@ -120,7 +120,8 @@ class HilEstimator:
         self.min_height = w.min_height
 
     def mean_wind(self, height: float) -> float:
-        """Mean wind speed along x_F at ``height`` [m] (the plant's law, sim.wind)."""
+        """Mean wind speed along x_F at ``height`` [m] (the plant's law,
+        awe_core.wind_profile)."""
         return mean_wind_speed(
             height, self.wind_speed, self.shear, self.reference_height, self.min_height
         )

@@ -27,7 +27,7 @@ import numpy as np
 
 from awe_core.params import Params
 from groundstation.supervisor import Phase
-from tools.run_log import read_run_log, read_run_params_toml
+from tools.run_log import RUN_LOG, read_run_log, read_run_params_toml
 from tools.strategy_comparison import (
     PAPER_CYCLE_W,
     PAPER_EFFICIENCY,
@@ -178,20 +178,28 @@ def check_run(log: Log, summary: Mapping[str, Any], params: Params) -> list[Chec
     return checks
 
 
+def tally(checks: Sequence[Check]) -> tuple[int, int, list[str]]:
+    """How many of the targets that apply the run met, how many apply, and the missed ones'
+    names."""
+    applicable = [c for c in checks if c.met is not None]
+    missed = [c.name for c in applicable if not c.met]
+    return len(applicable) - len(missed), len(applicable), missed
+
+
 def calibration_result(runs: Sequence[tuple[str, Log, Mapping[str, Any], Params]]) -> dict:
     """Checks of each run ``(label, log, summary, params)`` and, per wind speed with all three
     strategies, the paper's efficiency ranking (JSON-ready)."""
     rows = []
     for label, log, summary, params in runs:
         checks = check_run(log, summary, params)
-        applicable = [c.met for c in checks if c.met is not None]
+        met, applicable, _ = tally(checks)
         rows.append(
             {
                 "run": label,
                 "strategy": params.supervisor.strategy,
                 "wind_speed_mps": params.wind.speed,
-                "met": sum(applicable),
-                "applicable": len(applicable),
+                "met": met,
+                "applicable": applicable,
                 "checks": [asdict(c) for c in checks],
                 "comparison": comparison_row(params.supervisor.strategy, summary),
             }
@@ -347,8 +355,8 @@ def unusable(run: Path) -> str | None:
     job = json.loads((run / "summary.json").read_text()).get("job")
     if job != "pumping":
         return f"a {job!r} run, not a pumping mission's"
-    if not (run / "log.parquet").exists():
-        return "no run log (log.parquet); did the run finish?"
+    if not (run / RUN_LOG).exists():
+        return f"no run log ({RUN_LOG}); did the run finish?"
     if not read_run_params_toml(run):
         # its strategy, wind and force limit would be guessed from the defaults
         return "its run log holds no parameter tree"

@@ -9,7 +9,7 @@ from pathlib import Path
 from typing import Any
 
 from awe_core.params import Params
-from tools.calibration import check_run
+from tools.calibration import check_run, tally
 from tools.run_folder import write_json
 from tools.run_log import RUN_LOG, read_run_log
 from tools.scoring import Score, score_run, scores_summary
@@ -25,11 +25,9 @@ def score_folder(folder: Path, summary: dict[str, Any], params: Params) -> list[
     write_json(folder / "scores.json", {"scores": [s.as_dict() for s in scores]})
     summary.update(scores_summary(scores))
     if summary.get("job") == "pumping":  # the paper's targets, as `awe-sitl calibration` has them
-        checks = check_run(log, summary, params)
-        applicable = [c for c in checks if c.met is not None]
-        met = sum(1 for c in applicable if c.met)
-        summary["calibration_targets_met"] = f"{met} of {len(applicable)}"
-        summary["calibration_targets_missed"] = [c.name for c in applicable if not c.met]
+        met, applicable, missed = tally(check_run(log, summary, params))
+        summary["calibration_targets_met"] = f"{met} of {applicable}"
+        summary["calibration_targets_missed"] = missed
     return scores
 
 
