@@ -8,6 +8,7 @@ import json
 import math
 import os
 import signal
+import struct
 import subprocess
 import sys
 import time
@@ -158,6 +159,9 @@ def test_compare_flies_each_strategy_in_the_same_conditions(tmp_path):
         assert (out / s / "pumping.png").stat().st_size > 0
     for name in ("comparison.png", "comparison.md", "comparison.json", "params.toml"):
         assert (out / name).stat().st_size > 0
+    # the sky views, one 460 px panel per flown strategy (a PNG's width: bytes 16-20)
+    png = (out / "reentry_paths.png").read_bytes()
+    assert png[:8] == b"\x89PNG\r\n\x1a\n" and struct.unpack(">I", png[16:20])[0] == 2 * 460
     calibration = json.loads((out / "calibration.json").read_text())
     assert [r["strategy"] for r in calibration["runs"]] == ["rotation", "free-flight"]
     assert result["calibration"] == {

@@ -11,7 +11,9 @@ into ``OUT/<strategy>/`` (a whole run folder: logs, summary, scores, figures). A
 paper's numbers beside ours, the ranking check) and ``comparison.json`` (the rows, the ranking
 and each strategy's summary); ``--json`` prints the latter on stdout. ``calibration.json`` and
 ``calibration.png`` check the flown runs against the paper's calibration targets
-(tools.calibration); comparison.json says how many each met.
+(tools.calibration); comparison.json says how many each met. ``reentry_paths.png`` shows each
+flown strategy's path on the sky as the ground station sees it (tools.sky_plot), as the paper's
+polar figures of the climb-descend and rotation reentries do.
 """
 
 from __future__ import annotations
@@ -27,7 +29,10 @@ from typing import Any
 from awe_core.params import ConfigError, Params
 from tools.calibration import PNG as CALIBRATION_PNG
 from tools.calibration import calibrate_flown
+from tools.plots import load_log
 from tools.run_folder import create_run_folder, write_json
+from tools.run_log import RUN_LOG
+from tools.sky_plot import plot_reentry_paths
 from tools.stack.launcher import Component, Launcher, tail_of_log
 from tools.strategy_comparison import (
     comparison_markdown,
@@ -41,6 +46,8 @@ from tools.sweep import parse_strategies
 #: Seconds between progress lines (each running strategy's latest progress line).
 PROGRESS_PERIOD = 5.0
 POLL = 0.1  # s between looks at the children
+#: The paper's polar figures of the reentry strategies: each flown strategy's path on the sky.
+REENTRY_PNG = "reentry_paths.png"
 
 
 def run_argv(strategy: str, out: Path, max_time: float) -> list[str]:
@@ -145,6 +152,13 @@ def compare_command(args: argparse.Namespace, params: Params) -> int:
         "folder": str(out),
     }
     calibration = calibrate_flown([out / s for s in strategies], out)
+    flown = [
+        (f"{r['strategy']}: cycle efficiency {r['cycle_efficiency']:.2f}", out / r["strategy"])
+        for r in rows
+        if (out / r["strategy"] / RUN_LOG).exists()
+    ]
+    if flown:
+        plot_reentry_paths([(t, load_log(f / RUN_LOG)) for t, f in flown], out / REENTRY_PNG)
     if calibration is not None:
         result["calibration"] = {
             r["strategy"]: {"met": r["met"], "applicable": r["applicable"]}

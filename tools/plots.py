@@ -10,6 +10,7 @@ from matplotlib.figure import Figure
 
 from firmware_py.modes import FlightMode
 from tools.run_folder import read_log
+from tools.sky_plot import draw_sky, stretches
 
 
 def load_log(log_path: Path) -> dict[str, np.ndarray]:
@@ -42,8 +43,7 @@ def _shade_modes(ax, t: np.ndarray, mode: np.ndarray) -> None:
 
 def _bands(ax, t: np.ndarray, on: np.ndarray, colour: str) -> None:
     """Shade the time spans where ``on`` holds."""
-    edges = np.flatnonzero(np.diff(np.r_[0, on.astype(int), 0]))
-    for a, b in zip(edges[::2], edges[1::2], strict=True):
+    for a, b in stretches(on):
         ax.axvspan(t[a], t[b - 1], color=colour, lw=0)
 
 
@@ -163,8 +163,8 @@ def _shade_phases(ax, t: np.ndarray, phase: np.ndarray) -> None:
 
 def plot_pumping(log_path: Path, out_dir: Path) -> list[Path]:
     """pumping.png (tether force, reel speed, winch and rotor power, tether length, elevation and
-    azimuth over time; bands: traction green, reentry red) and pumping_path.png (the flight path
-    and the elevation-azimuth track)."""
+    azimuth over time; bands: traction green, reentry red) and pumping_path.png (the flight path,
+    the elevation-azimuth track and the sky view of tools.sky_plot)."""
     log = load_log(log_path)
     t, phase = log["t"], log["phase"]
     fig, axes = _figure(5)
@@ -191,10 +191,10 @@ def plot_pumping(log_path: Path, out_dir: Path) -> list[Path]:
         _save(fig, out_dir / "pumping.png", "Pumping cycles (green: traction, red: reentry)")
     ]
 
-    fig = Figure(figsize=(11, 5))
+    fig = Figure(figsize=(16, 5))
     FigureCanvasAgg(fig)
-    _path_3d(fig.add_subplot(1, 2, 1, projection="3d"), log)
-    ax2 = fig.add_subplot(1, 2, 2)
+    _path_3d(fig.add_subplot(1, 3, 1, projection="3d"), log)
+    ax2 = fig.add_subplot(1, 3, 2)
     from groundstation.supervisor import Phase
 
     for p, colour in ((Phase.TRACTION, "tab:green"), (Phase.REENTRY, "tab:red")):
@@ -207,6 +207,7 @@ def plot_pumping(log_path: Path, out_dir: Path) -> list[Path]:
     ax2.set_ylabel("elevation [deg]")
     ax2.grid(True, alpha=0.3)
     ax2.legend(fontsize=8, markerscale=8)
+    draw_sky(fig.add_subplot(1, 3, 3, projection="polar"), log, "seen from the ground station")
     title = "Flight path and the figure of eight"
     written.append(_save_wide(fig, out_dir / "pumping_path.png", title))
     return written
