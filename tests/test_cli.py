@@ -117,7 +117,7 @@ def test_pumping_run_writes_summary_and_plots(tmp_path):
     assert summary["job"] == "pumping" and summary["strategy"] == "rotation"
     assert len(summary["cycles"]) == 1
     assert "pumping: t =" in proc.stderr and " W" in proc.stderr  # progress with power
-    for name in ("pumping.png", "pumping_path.png", "log.csv", "params.toml"):
+    for name in ("pumping.png", "pumping_path.png", "velocity_angle.png", "log.csv", "params.toml"):
         assert (out / name).stat().st_size > 0
     assert 'strategy = "rotation"' in (out / "params.toml").read_text()
     # the paper's calibration targets: rotation has the 7 common ones; one cycle misses two

@@ -11,7 +11,8 @@ from tests.test_stack import OVERRIDES
 
 EXPECTED = {
     "position.png", "attitude.png", "rates.png", "rotors.png", "tether.png", "path.png",
-    "pumping.png", "pumping_path.png", "aero_flown.png", "tether_law_flown.png",
+    "pumping.png", "pumping_path.png", "velocity_angle.png", "aero_flown.png",
+    "tether_law_flown.png",
 }  # fmt: skip
 
 

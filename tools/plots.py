@@ -11,6 +11,7 @@ from matplotlib.figure import Figure
 from firmware_py.modes import FlightMode
 from tools.run_folder import read_log
 from tools.sky_plot import draw_sky, stretches
+from tools.velocity_angle_plot import velocity_angle_figure
 
 
 def load_log(log_path: Path) -> dict[str, np.ndarray]:
@@ -210,4 +211,7 @@ def plot_pumping(log_path: Path, out_dir: Path) -> list[Path]:
     draw_sky(fig.add_subplot(1, 3, 3, projection="polar"), log, "seen from the ground station")
     title = "Flight path and the figure of eight"
     written.append(_save_wide(fig, out_dir / "pumping_path.png", title))
+    fig = velocity_angle_figure(log)
+    fig.savefig(out_dir / "velocity_angle.png", dpi=100)
+    written.append(out_dir / "velocity_angle.png")
     return written

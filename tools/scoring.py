@@ -163,9 +163,10 @@ SETTLED_NU_ERROR = math.radians(5.0)
 TARGET_STEP = math.radians(10.0)
 
 
-def _nu_tracking(log: Log, on: np.ndarray) -> tuple[np.ndarray, np.ndarray] | None:
-    """The velocity-angle errors [rad] of the taut-tether rows in ``on`` and a mask of those
-    settled: after each new target, from the first row within SETTLED_NU_ERROR on. A new target
+def nu_tracking(log: Log, on: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
+    """The taut-tether rows in ``on`` (indices into the log), their velocity-angle errors
+    nu_ref - nu [rad, wrapped] and a mask of those settled: after each new target, from the first
+    row within SETTLED_NU_ERROR on. A new target
     is a side switch (the ``half_figures`` count changes), a step of nu_ref by more than
     TARGET_STEP (a new pattern, e.g. a traction after a rotation) or a gap in the rows. None
     without taut-tether rows.
@@ -186,20 +187,20 @@ def _nu_tracking(log: Log, on: np.ndarray) -> tuple[np.ndarray, np.ndarray] | No
     for _, first, end in _runs_from_first_within(np.abs(err), SETTLED_NU_ERROR, new_target):
         if first is not None:
             settled[first:end] = True
-    return err, settled
+    return rows, err, settled
 
 
 def velocity_angle_error(log: Log, on: np.ndarray, summary: Mapping, params: Params) -> float:
-    tracking = _nu_tracking(log, on)
-    if tracking is None or not tracking[1].any():
+    tracking = nu_tracking(log, on)
+    if tracking is None or not tracking[2].any():
         return math.nan
-    err, settled = tracking
+    _, err, settled = tracking
     return float(np.degrees(np.sqrt(np.mean(err[settled] ** 2))))
 
 
 def turn_share(log: Log, on: np.ndarray, summary: Mapping, params: Params) -> float:
-    tracking = _nu_tracking(log, on)
-    return math.nan if tracking is None else float(1.0 - np.mean(tracking[1]))
+    tracking = nu_tracking(log, on)
+    return math.nan if tracking is None else float(1.0 - np.mean(tracking[2]))
 
 
 #: Horizontal distance [m] from the hover set-point within which a climb or descent is on it
