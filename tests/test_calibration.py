@@ -50,7 +50,7 @@ def synthetic_log() -> dict[str, np.ndarray]:
 
 SUMMARY = {
     "completed_cycles": 2,
-    "touchdown_speed_m_s": 0.3,
+    "touchdown_speed_mps": 0.3,
     "touchdown_distance_m": 0.1,
     "max_tether_force_n": 700.0,
     "cycle_efficiency": 0.6,
@@ -110,7 +110,7 @@ def test_a_value_just_outside_its_band_misses_the_target(column, rows, value, ta
      ("mean_traction_power_w", 1100.5, "traction_power", False),
      ("loyd_bound_w", 1500.0, "loyd_share", True),  # 900 / 1500 = 0.6 exactly
      ("loyd_bound_w", 1501.0, "loyd_share", False),
-     ("touchdown_speed_m_s", 0.51, "touchdown_speed", False),
+     ("touchdown_speed_mps", 0.51, "touchdown_speed", False),
      ("completed_cycles", 1, "completed_cycles", False),
      ("mean_cycle_power_w", None, "cycle_power", False)],  # no cycle: not met
 )  # fmt: skip

@@ -51,7 +51,7 @@ def _summary(efficiency: float, cycles=None) -> dict:
         "mean_cycle_rotor_power_w": 250.0,
         "net_mean_cycle_power_w": 100.0 * efficiency - 250.0,
         "max_tether_force_n": 300.0,
-        "touchdown_speed_m_s": 0.3,
+        "touchdown_speed_mps": 0.3,
     }
 
 

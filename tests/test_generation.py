@@ -197,7 +197,7 @@ def test_a_generation_started_from_hover_flies_a_cycle_and_lands_then_the_job_wa
     assert names[-1] == "LANDED" and "TRACTION" in names and "REENTRY" in names
     assert summary["strategy"] == "free-flight"  # the request's, not the parameter's
     assert summary["completed"] and summary["completed_cycles"] == 1
-    assert summary["touchdown_speed_m_s"] < 0.5 and summary["touchdown_distance_m"] < 2.0
+    assert summary["touchdown_speed_mps"] < 0.5 and summary["touchdown_distance_m"] < 2.0
     # idle again: a stop is refused, the winch follows the drone in low force
     outputs = []
     update = job.update

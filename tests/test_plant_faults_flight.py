@@ -90,7 +90,7 @@ def test_a_5_m_s_gust_in_traction_overloads_nothing_and_the_mission_completes():
     s = f.summary
     assert s["completed"] and s["landed"], s["failure"]
     assert s["abort_reason"] is None and s["completed_cycles"] == 1
-    assert s["touchdown_distance_m"] < 2.0 and s["touchdown_speed_m_s"] < 0.5
+    assert s["touchdown_distance_m"] < 2.0 and s["touchdown_speed_mps"] < 0.5
     breaking = f.params.tether.breaking_force
     assert f.force.max() < f.params.winch_control.max_force < breaking  # 536 N measured
     assert not f.loop.fsw.armed
@@ -118,7 +118,7 @@ def test_a_tether_break_in_traction_ends_with_the_drone_landed_on_the_pad():
     assert np.all(f.force[f.t >= BREAK_TIME] == 0.0)
     # landed and disarmed on the pad within a bound
     assert s["completed"] and s["landed"], s["failure"]
-    assert s["touchdown_distance_m"] < 2.0 and s["touchdown_speed_m_s"] < 0.5
+    assert s["touchdown_distance_m"] < 2.0 and s["touchdown_speed_mps"] < 0.5
     assert f.t[-1] - BREAK_TIME < 200.0  # measured 146 s, most of it hovering back 300 m
     assert not f.loop.fsw.armed
     # the winch brakes from the abort on: the drum stops within 1 s and the tether stays put
@@ -141,7 +141,7 @@ def test_a_tether_break_before_the_first_pull_is_found_and_the_drone_lands():
     assert abort - EARLY_BREAK_TIME < 6.0  # measured 4.7 s: d passes L (1 + eps_max) + 3 m
     # landed and disarmed on the pad (measured: 160 s after the break, 0.06 m)
     assert s["completed"] and s["landed"], s["failure"]
-    assert s["touchdown_distance_m"] < 2.0 and s["touchdown_speed_m_s"] < 0.5
+    assert s["touchdown_distance_m"] < 2.0 and s["touchdown_speed_mps"] < 0.5
     assert f.t[-1] - EARLY_BREAK_TIME < 200.0
     assert not f.loop.fsw.armed
     assert np.max(np.abs(f.reel_speed[f.t >= abort + 1.0])) < 0.01

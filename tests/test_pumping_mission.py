@@ -60,7 +60,7 @@ def test_mission_ends_landed_on_the_pad(mission_run):
     _, summary, _, _ = mission_run
     assert summary["completed"], summary["failure"]
     assert summary["landed"]
-    assert summary["touchdown_speed_m_s"] < 0.5
+    assert summary["touchdown_speed_mps"] < 0.5
     assert summary["touchdown_distance_m"] < 2.0
     assert _phases(summary)[-5:] == [
         "LANDING_GLIDE",
@@ -204,7 +204,7 @@ def test_the_calibration_command_checks_the_flown_run(mission_run, tmp_path, cap
     assert run["strategy"] == strategy and run["wind_speed_mps"] == 7.0
     assert checks["traction_power"]["value"] == summary["mean_traction_power_w"]
     assert checks["completed_cycles"]["value"] == 2 and checks["completed_cycles"]["met"]
-    assert checks["touchdown_speed"]["met"] == (summary["touchdown_speed_m_s"] <= 0.5)
+    assert checks["touchdown_speed"]["met"] == (summary["touchdown_speed_mps"] <= 0.5)
     settled = (log["phase"] == int(Phase.TRACTION)) & (log["half_figures"] >= SETTLED_HALF_FIGURES)
     assert checks["force_mean"]["value"] == pytest.approx(log["tether_force"][settled].mean())
     assert checks["elevation_min"]["value"] == pytest.approx(

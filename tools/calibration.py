@@ -138,7 +138,7 @@ def run_values(log: Log, summary: Mapping[str, Any]) -> dict[str, float]:
     traction, loyd = (as_number(summary.get(k)) for k in ("mean_traction_power_w", "loyd_bound_w"))
     return {
         "completed_cycles": as_number(summary.get("completed_cycles")),
-        "touchdown_speed": as_number(summary.get("touchdown_speed_m_s")),
+        "touchdown_speed": as_number(summary.get("touchdown_speed_mps")),
         "touchdown_distance": as_number(summary.get("touchdown_distance_m")),
         "max_tether_force": as_number(summary.get("max_tether_force_n")),
         "non_finite_rows": float(np.count_nonzero(~np.isfinite(flown).all(axis=1))),

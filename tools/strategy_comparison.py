@@ -51,7 +51,7 @@ def comparison_row(strategy: str, summary: Mapping[str, Any] | None) -> Row:
         "mean_cycle_rotor_power_w": as_number(summary.get("mean_cycle_rotor_power_w")),
         "net_mean_cycle_power_w": as_number(summary.get("net_mean_cycle_power_w")),
         "max_tether_force_n": as_number(summary.get("max_tether_force_n")),
-        "touchdown_speed_m_s": as_number(summary.get("touchdown_speed_m_s")),
+        "touchdown_speed_mps": as_number(summary.get("touchdown_speed_mps")),
         "failure": summary.get("failure") or summary.get("abort_reason"),
     }
 

@@ -72,7 +72,7 @@ SUMMARY_KEYS = (
     "net_mean_cycle_power_w",
     "loyd_bound_w",
     "max_tether_force_n",
-    "touchdown_speed_m_s",
+    "touchdown_speed_mps",
     "duration_s",
 )
 

@@ -323,7 +323,7 @@ class PumpingMission:
             # the speed it hit the ground with: the instant before contact (contact brakes it
             # within a few ms, so the first instant in contact reads the braked speed)
             self.touchdown = {
-                "touchdown_speed_m_s": self._speed_before
+                "touchdown_speed_mps": self._speed_before
                 if self._speed_before is not None
                 else speed,
                 "touchdown_distance_m": float(math.hypot(float(p[0]), float(p[1]))),
@@ -437,7 +437,7 @@ class PumpingMission:
             "traction_mean_cd": means[2],
             "traction_mean_wind_m_s": means[3],
             "loyd_bound_w": loyd,
-            "touchdown_speed_m_s": touchdown.get("touchdown_speed_m_s", math.nan),
+            "touchdown_speed_mps": touchdown.get("touchdown_speed_mps", math.nan),
             "touchdown_distance_m": touchdown.get("touchdown_distance_m", math.nan),
             "last_gates": None if out is None else gate_names(out.gates),
             "missing_gates": None if out is None else gate_names(out.missing),
