@@ -10,7 +10,8 @@ from matplotlib.figure import Figure
 
 from firmware_py.modes import FlightMode
 from tools.run_folder import read_log
-from tools.sky_plot import draw_sky, stretches
+from tools.sky_plot import PHASE_STYLES, draw_sky
+from tools.time_bands import shade, shade_phases
 from tools.velocity_angle_plot import velocity_angle_figure
 
 
@@ -39,13 +40,7 @@ def _shade_modes(ax, t: np.ndarray, mode: np.ndarray) -> None:
         FlightMode.LAND: "#e6ffe6",
     }
     for m, colour in colours.items():
-        _bands(ax, t, mode == m, colour)
-
-
-def _bands(ax, t: np.ndarray, on: np.ndarray, colour: str) -> None:
-    """Shade the time spans where ``on`` holds."""
-    for a, b in stretches(on):
-        ax.axvspan(t[a], t[b - 1], color=colour, lw=0)
+        shade(ax, t, mode == m, colour)
 
 
 def _save(fig: Figure, path: Path, title: str) -> Path:
@@ -154,14 +149,6 @@ def _save_wide(fig: Figure, path: Path, title: str) -> Path:
     return path
 
 
-def _shade_phases(ax, t: np.ndarray, phase: np.ndarray) -> None:
-    """Background bands for the traction and reentry phases of a pumping mission."""
-    from groundstation.supervisor import Phase
-
-    for p, colour in ((Phase.TRACTION, "#e3f5e1"), (Phase.REENTRY, "#fde4e1")):
-        _bands(ax, t, phase == p, colour)
-
-
 def plot_pumping(log_path: Path, out_dir: Path) -> list[Path]:
     """pumping.png (tether force, reel speed, winch and rotor power, tether length, elevation and
     azimuth over time; bands: traction green, reentry red) and pumping_path.png (the flight path,
@@ -178,7 +165,7 @@ def plot_pumping(log_path: Path, out_dir: Path) -> list[Path]:
     )
     units = ("[N]", "[m/s]", "[W]", "[m]", "[deg]")
     for ax, row, unit in zip(axes, rows, units, strict=True):
-        _shade_phases(ax, t, phase)
+        shade_phases(ax, t, phase)
         for key, label in row:
             values = np.degrees(log[key]) if unit == "[deg]" else log[key]
             ax.plot(t, values, lw=0.8, label=label)
@@ -196,13 +183,11 @@ def plot_pumping(log_path: Path, out_dir: Path) -> list[Path]:
     FigureCanvasAgg(fig)
     _path_3d(fig.add_subplot(1, 3, 1, projection="3d"), log)
     ax2 = fig.add_subplot(1, 3, 2)
-    from groundstation.supervisor import Phase
-
-    for p, colour in ((Phase.TRACTION, "tab:green"), (Phase.REENTRY, "tab:red")):
+    for p, colour, label in PHASE_STYLES:
         on = phase == p
         ax2.plot(
             np.degrees(log["azimuth"][on]), np.degrees(log["elevation"][on]), ".", ms=1,
-            color=colour, label=p.name.lower(),
+            color=colour, label=label,
         )  # fmt: skip
     ax2.set_xlabel("azimuth [deg]")
     ax2.set_ylabel("elevation [deg]")

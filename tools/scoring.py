@@ -166,10 +166,9 @@ TARGET_STEP = math.radians(10.0)
 def nu_tracking(log: Log, on: np.ndarray) -> tuple[np.ndarray, np.ndarray, np.ndarray] | None:
     """The taut-tether rows in ``on`` (indices into the log), their velocity-angle errors
     nu_ref - nu [rad, wrapped] and a mask of those settled: after each new target, from the first
-    row within SETTLED_NU_ERROR on. A new target
-    is a side switch (the ``half_figures`` count changes), a step of nu_ref by more than
-    TARGET_STEP (a new pattern, e.g. a traction after a rotation) or a gap in the rows. None
-    without taut-tether rows.
+    row within SETTLED_NU_ERROR on. A new target is a side switch (the ``half_figures`` count
+    changes), a step of nu_ref by more than TARGET_STEP (a new pattern, e.g. a traction after a
+    rotation) or a gap in the rows. None without taut-tether rows.
 
     Each side switch steps nu_ref by 150-180 deg into a down-loop, which the drone turns at
     what its side force allows (5-7 s at 7 m/s): the turn and the tracking are two measures."""

@@ -22,6 +22,7 @@ from numpy.typing import ArrayLike, NDArray
 
 from groundstation.supervisor import Phase
 from tools.calibration import TARGETS
+from tools.time_bands import stretches
 
 Array = NDArray[np.float64]
 
@@ -42,12 +43,6 @@ def traction_window() -> tuple[float, float, float]:
     by_name = {t.name: t for t in TARGETS}
     elevation, azimuth = by_name["elevation_min"], by_name["azimuth_max"]
     return elevation.low, elevation.high, azimuth.high
-
-
-def stretches(on: ArrayLike) -> list[tuple[int, int]]:
-    """[start, end) index ranges where the boolean array ``on`` holds."""
-    edges = np.flatnonzero(np.diff(np.r_[0, np.asarray(on).astype(int), 0]))
-    return list(zip(edges[::2].tolist(), edges[1::2].tolist(), strict=True))
 
 
 def draw_sky(ax, log: Mapping[str, np.ndarray], title: str | None = None) -> None:

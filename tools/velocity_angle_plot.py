@@ -19,10 +19,7 @@ from matplotlib.figure import Figure
 
 from groundstation.supervisor import Phase
 from tools.scoring import nu_tracking
-from tools.sky_plot import stretches
-
-#: Colours of the phases flown on a taut tether (the rotation and climb-descend reentries are).
-PHASE_BANDS = ((Phase.TRACTION, "#e3f5e1"), (Phase.REENTRY, "#fde4e1"))
+from tools.time_bands import shade_phases
 
 
 def broken_at_wraps(t: np.ndarray, angle_deg: np.ndarray, rows: np.ndarray) -> tuple:
@@ -82,10 +79,8 @@ def velocity_angle_figure(log: Mapping[str, np.ndarray]) -> Figure:
         return fig
     rows, err, settled = tracking
     nu, nu_ref = np.degrees(log["nu"]), np.degrees(log["nu_ref"])
-    for ax in (top, middle):
-        for p, colour in PHASE_BANDS:
-            for a, b in stretches(log["phase"] == p):
-                ax.axvspan(t[a], t[b - 1], color=colour, lw=0)
+    for ax in (top, middle):  # the rotation and climb-descend reentries fly on a taut tether
+        shade_phases(ax, t, log["phase"])
     top.plot(*broken_at_wraps(t, nu, rows), lw=0.8, label="ν")
     top.plot(*broken_at_wraps(t, nu_ref, rows), "--", lw=0.8, label="ν reference")
     top.set_ylabel("velocity angle [deg]")
