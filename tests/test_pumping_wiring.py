@@ -5,6 +5,7 @@ flight itself is not yet good enough to assert on (docs/control.md, taut tether)
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 from groundstation.supervisor import Phase, WinchMode
 from tests.conftest import make_params
@@ -38,3 +39,28 @@ def test_supervisor_drives_the_closed_loop_into_traction(tmp_path):
     # the generation law brakes reel-out under load: force and reel-out go together in traction
     assert log["tether_force"][traction].max() > 100.0
     assert np.nanmax(log["reel_speed"][traction]) > 0.5
+
+
+def test_loyds_bound_takes_the_wind_at_the_drone_not_at_the_mast(tmp_path):
+    """With wind shear the drone in traction (60-100 m up) flies in more wind than the mast's
+    anemometer at 10 m measures; the summary's traction wind, which Loyd's bound cubes, is the
+    wind at the drone. Oracle: the power law 7 (z / 10)^0.14 at the logged heights."""
+    alpha = 0.14
+    params = make_params(
+        "supervisor.strategy=rotation",
+        "supervisor.start_distance=150",
+        "supervisor.start_elevation=0.52",
+        "tethered.loops=up",
+        f"wind.shear_exponent={alpha}",
+    )
+    summary = run_in_process(params, PumpingMission(params, False, max_time=60.0), tmp_path)
+    log = {k: np.asarray(v) for k, v in read_log(tmp_path / "log.csv").items()}
+    traction = log["phase"] == Phase.TRACTION
+    assert traction.sum() > 100
+    w = params.wind
+    at_drone = (
+        w.speed * (np.maximum(log["z"][traction], w.min_height) / w.reference_height) ** alpha
+    )
+    assert at_drone.mean() > 1.25 * w.speed  # the oracle: far more than the mast's 7 m/s
+    # the summary samples at 25 Hz, the log at 50 Hz
+    assert summary["traction_mean_wind_m_s"] == pytest.approx(at_drone.mean(), rel=0.01)

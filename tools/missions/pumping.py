@@ -106,7 +106,8 @@ class PumpingMission:
         self._phase_push_energy = 0.0
         self._armed = airborne
         self._pattern: tuple[float, ...] = self._traction_pattern()  # what the drone aims at
-        # traction means for Loyd's bound (truth, metrics only): samples, elevation, cL, cD, wind
+        # traction means for Loyd's bound (truth, metrics only): samples, elevation, cL, cD, and
+        # the horizontal wind speed at the drone
         self._traction_sums = [0.0, 0.0, 0.0, 0.0, 0.0]
         self.touchdown: dict[str, float] | None = None
         self._speed_before: float | None = None  # the drone's speed at the last instant [m/s]
@@ -303,7 +304,8 @@ class PumpingMission:
             sums[1] += math.atan2(float(p[2]), math.hypot(float(p[0]), float(p[1])))
             sums[2] += truth.d["cL"]
             sums[3] += truth.d["cD"]
-            sums[4] += inputs.wind_speed
+            # the wind the drone flies in, not the mast's: with shear it grows with the height
+            sums[4] += math.hypot(truth.d["wind_x"], truth.d["wind_y"])
         if out.phase == Phase.REENTRY:
             azimuth = math.atan2(float(p[1]), float(p[0]))
             elevation = math.atan2(float(p[2]), math.hypot(float(p[0]), float(p[1])))
