@@ -88,7 +88,7 @@ def reentry_figure(runs: Sequence[tuple[str, Mapping[str, np.ndarray]]]) -> Figu
     """One sky view per run, side by side (the paper's polar figures of the reentry strategies):
     ``runs`` is (panel title, run log columns) pairs."""
     n = max(len(runs), 1)
-    fig = Figure(figsize=(4.6 * n, 5.0))
+    fig = Figure(figsize=(4.6 * n, 5.4))
     FigureCanvasAgg(fig)
     axes = [fig.add_subplot(1, n, k + 1, projection="polar") for k in range(len(runs))]
     for ax, (title, log) in zip(axes, runs, strict=True):
@@ -97,5 +97,5 @@ def reentry_figure(runs: Sequence[tuple[str, Mapping[str, np.ndarray]]]) -> Figu
         handles, labels = axes[0].get_legend_handles_labels()
         fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8)
     fig.suptitle("The path on the sky, seen from the ground station (centre: zenith, rim: horizon)")
-    fig.tight_layout(rect=(0.0, 0.06, 1.0, 0.94))
+    fig.tight_layout(rect=(0.0, 0.08, 1.0, 0.94))  # the legend below the panels' labels
     return fig
