@@ -111,6 +111,23 @@ def test_two_cycles_with_positive_cycle_energy(mission_run):
     assert summary["mean_cycle_power_w"] == pytest.approx(e / t)
 
 
+def test_loyds_bound_is_the_cube_law_on_the_flown_traction(mission_run):
+    """loyd_bound_w from the run log's traction rows, with Loyd's formula written out here:
+    (4/27) (rho S / 2) C_L E^2 (1 + 1/E^2)^(3/2) (v_w cos theta)^3, E = C_L / C_D, over the
+    mean elevation, coefficients and wind at the drone (the log has 50 Hz rows, the summary
+    samples at 25 Hz: they agree within 0.02 % here, the test asks 0.5 %)."""
+    _, summary, log, _ = mission_run
+    traction = log["phase"] == Phase.TRACTION
+    c_l, c_d = log["cL"][traction].mean(), log["cD"][traction].mean()
+    e = c_l / c_d
+    wind = np.hypot(log["wind_x"][traction], log["wind_y"][traction]).mean()
+    theta = log["elevation"][traction].mean()
+    c_f = 0.5 * 1.225 * 0.21 * c_l * e**2 * (1 + 1 / e**2) ** 1.5  # DESIGN.md: rho, S
+    expected = 4 / 27 * c_f * (wind * np.cos(theta)) ** 3
+    assert summary["loyd_bound_w"] == pytest.approx(expected, rel=0.005)
+    assert summary["traction_mean_wind_m_s"] == pytest.approx(7.0)  # uniform: the mast's wind
+
+
 def test_reentry_is_flown_as_its_strategy_says(mission_run):
     strategy, summary, log, _ = mission_run
     reentry = log["phase"] == Phase.REENTRY
