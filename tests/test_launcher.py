@@ -395,11 +395,20 @@ def test_process_guard_kills_and_reports_leaks(tmp_path, workers):
     )
     started = [tuple(map(int, entry.split(":"))) for entry in pid_file.read_text().split()]
     pids = [pid for pid, _ in started]
-    # the same processes gone (a pid handed on to a new process meanwhile is not one of them)
-    wait_for(lambda: not any(alive(pid, start) for pid, start in started), timeout=2.0)
+    # what the guard says first: if it missed one, this names it rather than the wait below
     assert run.returncode == pytest.ExitCode.TESTS_FAILED, run.stdout + run.stderr
-    assert "2 process(es) left running by the tests, now killed" in run.stdout
-    assert all(f"pid {pid} " in run.stdout for pid in pids)
+    assert "2 process(es) left running by the tests, now killed" in run.stdout, run.stdout
+    assert all(f"pid {pid} " in run.stdout for pid in pids), run.stdout
+    # the same processes gone (a pid handed on to a new process meanwhile is not one of them);
+    # SIGKILL takes effect when the process next runs, which a loaded machine can delay (a
+    # 2 s wait once ran out in a clean-clone CI run), so the wait allows 10 s
+    deadline = time.monotonic() + 10.0
+    while any(alive(pid, start) for pid, start in started):
+        survivors = [pid for pid, start in started if alive(pid, start)]
+        assert time.monotonic() < deadline, (
+            f"still running 10 s after the guard's kill: {survivors}"
+        )
+        time.sleep(0.02)
 
 
 # A launcher that hangs on Ctrl-C with a component in its own session (as the real one starts them).
