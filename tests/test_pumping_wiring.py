@@ -9,18 +9,14 @@ import pytest
 
 from groundstation.supervisor import Phase, WinchMode
 from tests.conftest import make_params
+from tests.test_stack import OVERRIDES
 from tools.closed_loop import run_in_process
 from tools.missions.pumping import PumpingMission
 from tools.run_folder import read_log
 
 
 def test_supervisor_drives_the_closed_loop_into_traction(tmp_path):
-    params = make_params(
-        "supervisor.strategy=rotation",
-        "supervisor.start_distance=150",
-        "supervisor.start_elevation=0.52",
-        "tethered.loops=up",
-    )
+    params = make_params(*OVERRIDES)
     summary = run_in_process(params, PumpingMission(params, False, max_time=60.0), tmp_path)
     names = [p["name"] for p in summary["phases"]]
     assert names[:5] == [
@@ -46,13 +42,7 @@ def test_loyds_bound_takes_the_wind_at_the_drone_not_at_the_mast(tmp_path):
     anemometer at 10 m measures; the summary's traction wind, which Loyd's bound cubes, is the
     wind at the drone. Oracle: the power law 7 (z / 10)^0.14 at the logged heights."""
     alpha = 0.14
-    params = make_params(
-        "supervisor.strategy=rotation",
-        "supervisor.start_distance=150",
-        "supervisor.start_elevation=0.52",
-        "tethered.loops=up",
-        f"wind.shear_exponent={alpha}",
-    )
+    params = make_params(*OVERRIDES, f"wind.shear_exponent={alpha}")
     summary = run_in_process(params, PumpingMission(params, False, max_time=60.0), tmp_path)
     log = {k: np.asarray(v) for k, v in read_log(tmp_path / "log.csv").items()}
     traction = log["phase"] == Phase.TRACTION

@@ -18,6 +18,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
 from groundstation.supervisor import Phase
+from tools.calibration import SETTLED_HALF_FIGURES
 from tools.scoring import nu_tracking
 from tools.time_bands import shade_phases
 
@@ -32,14 +33,16 @@ def broken_at_wraps(t: np.ndarray, angle_deg: np.ndarray, rows: np.ndarray) -> t
 
 
 def one_figure_rows(log: Mapping[str, np.ndarray], rows: np.ndarray) -> np.ndarray:
-    """The taut-tether ``rows`` of one figure of eight of the first traction: half figures 2
-    and 3 (the planner counts from 0 in every traction; the first figure starts from the
-    transition), or the whole first traction if it flew fewer."""
+    """The taut-tether ``rows`` of one figure of eight of the first traction: the first two
+    half figures that count as settled (tools.calibration.SETTLED_HALF_FIGURES: the planner
+    counts from 0 in every traction, and the first figure starts from the transition), or the
+    whole first traction if it flew fewer."""
     traction = rows[log["phase"][rows] == Phase.TRACTION]
     if traction.size == 0:
         return traction
     first = traction[: np.argmax(np.diff(np.r_[traction, -1]) != 1) + 1]  # up to the first gap
-    figure = first[np.isin(log["half_figures"][first], (2, 3))]
+    settled = (SETTLED_HALF_FIGURES, SETTLED_HALF_FIGURES + 1)
+    figure = first[np.isin(log["half_figures"][first], settled)]
     return figure if figure.size else first
 
 
