@@ -23,6 +23,8 @@ from typing import Any
 
 import numpy as np
 
+from awe_core.propeller_inflow import best_propulsive_efficiency
+
 
 class ConfigError(ValueError):
     """Bad configuration input; the message is a single line naming the key."""
@@ -86,8 +88,27 @@ class Drone:
 @dataclass(frozen=True)
 class Propellers:
     max_speed: float = spec(12000.0, "rpm", "maximum rotor speed", gt=0)
-    thrust_coeff: float = spec(1.1e-6, "N/rpm^2", "thrust coefficient b (thrust = b w^2)", gt=0)
-    drag_coeff: float = spec(2.04e-8, "N m/rpm^2", "drag-torque coefficient c (c w^2)", gt=0)
+    thrust_coeff: float = spec(
+        1.1e-6, "N/rpm^2", "thrust coefficient b (thrust = b w^2 without axial inflow)", gt=0
+    )
+    drag_coeff: float = spec(
+        2.04e-8, "N m/rpm^2", "drag-torque coefficient c (c w^2 without axial inflow)", gt=0
+    )
+    zero_thrust_pitch: float = spec(
+        0.0,
+        "m",
+        "axial advance per revolution at which a rotor's thrust vanishes: thrust b w (w - 2 pi V / "
+        "p) at axial inflow V (not in the paper: awe_core/propeller_inflow.py). 0: thrust b w^2 "
+        "at any inflow, the paper's model",
+        ge=0,
+    )
+    zero_torque_pitch: float = spec(
+        0.0,
+        "m",
+        "axial advance per revolution at which a rotor's drag torque vanishes: c w (w - 2 pi V / "
+        "p) (not in the paper). 0: c w^2 at any inflow",
+        ge=0,
+    )
     # Rotor j centre in B (x towards the upper wing, y, z). Lower rotors 1, 3; upper rotors 2, 4.
     positions: tuple[Vec3, Vec3, Vec3, Vec3] = spec(
         (
@@ -120,6 +141,21 @@ class Propellers:
     def check(self) -> None:
         if any(abs(s) != 1.0 for s in self.spin):
             raise ConfigError("propellers.spin: each entry must be +1 or -1")
+        if self.zero_torque_pitch > 0.0 and self.zero_thrust_pitch == 0.0:
+            raise ConfigError(
+                "propellers.zero_torque_pitch: needs propellers.zero_thrust_pitch > 0 (a torque "
+                "falling with the inflow under a thrust that does not would push for nothing)"
+            )
+        eta = best_propulsive_efficiency(
+            self.thrust_coeff, self.drag_coeff, self.zero_thrust_pitch, self.zero_torque_pitch
+        )
+        if eta > 1.0:
+            raise ConfigError(
+                f"propellers.zero_thrust_pitch, zero_torque_pitch: the rotors would push with a "
+                f"propulsive efficiency T V / (Q w) of up to {eta:.3g} (must be <= 1): lower the "
+                f"pitches or raise zero_torque_pitch "
+                f"(got {self.zero_thrust_pitch:g} m and {self.zero_torque_pitch:g} m)"
+            )
 
 
 @dataclass(frozen=True)

@@ -386,6 +386,7 @@ class FlightSoftware:
                 qbar,
                 move_thrust=not keep_thrust,
                 rotor_yaw_filter=lambda m: self.yaw_shaper.shape(m, mean_speed),
+                inflow=float(state.air_velocity[2]),
             )
             rotor_speeds, surfaces = alloc.rotor_speeds, alloc.surfaces
             delivered, scale = alloc.thrust, alloc.moment_scale

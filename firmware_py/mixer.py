@@ -16,6 +16,7 @@ import numpy as np
 from numpy.typing import NDArray
 
 from awe_core.params import Params
+from awe_core.propeller_inflow import inflow_gain, rotor_speed_for_thrust
 from awe_core.rotor_geometry import allocation_matrix, si_coefficients
 from awe_core.scalar import clip
 
@@ -38,8 +39,13 @@ class ControlAllocator:
         self.per_moment = A_inv[:, 1:]  # w^2 per N m
         if np.any(self.per_thrust <= 0):
             raise ValueError("rotor geometry: every rotor must add thrust")
-        _, _, w_max = si_coefficients(params.propellers)
+        b, _, w_max = si_coefficients(params.propellers)
+        self.b = b
+        self.w_max = w_max
         self.w2_max = w_max * w_max
+        # the rotors' thrust falls with the axial inflow (awe_core/propeller_inflow.py): the
+        # allocation works in b w^2 units of static thrust and turns each rotor's into a speed
+        self.thrust_inflow_gain = inflow_gain(params.propellers.zero_thrust_pitch)
         self._per_thrust = self.per_thrust.tolist()
         self._per_moment = self.per_moment.tolist()
         d, a = params.drone, params.aero
@@ -53,11 +59,11 @@ class ControlAllocator:
         )
         self._surface_gain = self.surface_gain.tolist()
 
-    def _thrust_interval(self, m: list[float]) -> tuple[float, float]:
-        """Thrusts [N] for which every rotor's w^2 = t a_j + m_j stays in [0, w_max^2]."""
+    def _thrust_interval(self, m: list[float], cap: float) -> tuple[float, float]:
+        """Thrusts [N] for which every rotor's w^2 = t a_j + m_j stays in [0, cap]."""
         a0, a1, a2, a3 = self._per_thrust
         m0, m1, m2, m3 = m
-        w = self.w2_max
+        w = cap
         # the largest lower and smallest upper bound, compared by hand (max and min of four
         # arguments cost ~0.15 us each; this runs every step)
         lo, hi = -m0 / a0, (w - m0) / a0
@@ -70,19 +76,19 @@ class ControlAllocator:
         return lo, hi
 
     def _largest_feasible_scale(
-        self, fixed: list[float], scaled: list[float], thrust: float | None
+        self, fixed: list[float], scaled: list[float], thrust: float | None, cap: float
     ) -> float:
         """Largest s in [0, 1] for which fixed + s * scaled admits a thrust (``thrust`` itself if
-        given) inside [0, w_max^2] on every rotor (closed form: each rotor bounds s linearly)."""
+        given) inside [0, cap] on every rotor (closed form: each rotor bounds s linearly)."""
 
         if thrust is not None:  # every rotor bounds s on its own
             best = 1.0
             for a, f, g in zip(self._per_thrust, fixed, scaled, strict=True):
                 base = thrust * a + f
-                if base < 0.0 or base > self.w2_max:
+                if base < 0.0 or base > cap:
                     return 0.0
                 if g > 0.0:
-                    best = min(best, (self.w2_max - base) / g)
+                    best = min(best, (cap - base) / g)
                 elif g < 0.0:
                     best = min(best, base / -g)
             return max(best, 0.0)
@@ -90,7 +96,7 @@ class ControlAllocator:
         # a thrust exists iff every rotor's lower bound is below every rotor's upper bound:
         # -(f_i + s g_i) / a_i <= (W - f_k - s g_k) / a_k for all (i, k), each linear in s
         # (c + s d <= 0); the feasible s form an interval, its top is the answer
-        w = self.w2_max
+        w = cap
         lower = [(-f / a, -g / a) for a, f, g in zip(self._per_thrust, fixed, scaled, strict=True)]
         upper = [
             ((w - f) / a, -g / a) for a, f, g in zip(self._per_thrust, fixed, scaled, strict=True)
@@ -117,6 +123,7 @@ class ControlAllocator:
         dynamic_pressure: float,
         move_thrust: bool = True,
         rotor_yaw_filter: Callable[[float], float] | None = None,
+        inflow: float = 0.0,
     ) -> Allocation:
         """Rotor speeds and surface deflections for thrust [N] and body moments [N m].
 
@@ -126,8 +133,16 @@ class ControlAllocator:
         along the nose would accelerate the drone) the thrust is kept and the tilt moments give
         way instead.
         ``rotor_yaw_filter`` shapes the z_B moment left to the rotors (after the surfaces' share).
+        ``inflow`` [m/s] is the axial air speed through the discs (air velocity along z_B): with
+        propellers.zero_thrust_pitch set it lowers what a rotor can give at full speed and raises
+        the speed each thrust needs.
         Written on plain floats: it runs every flight-software step.
         """
+        gain = self.thrust_inflow_gain
+        w2_max = self.w2_max
+        if gain != 0.0:
+            # the most static-thrust units a rotor gives at w_max: b w_max (w_max - g V) / b
+            w2_max = max(self.w_max * (self.w_max - gain * inflow), 0.0)
         mx, my, mz = np.asarray(moment, dtype=float).tolist()
         surfaces = [0.0, 0.0, 0.0]
         if dynamic_pressure > 0.0:
@@ -152,25 +167,24 @@ class ControlAllocator:
         m_yaw = [r02 * mz, r12 * mz, r22 * mz, r32 * mz]
         m = [m_tilt[0] + m_yaw[0], m_tilt[1] + m_yaw[1], m_tilt[2] + m_yaw[2], m_tilt[3] + m_yaw[3]]
         scale = 1.0
-        lo, hi = self._thrust_interval(m)
+        lo, hi = self._thrust_interval(m, w2_max)
         if not lo <= thrust <= hi:
             # 1. keep thrust and tilt moments, shrink the z moment as far as needed
-            yaw_scale = self._largest_feasible_scale(m_tilt, m_yaw, thrust)
+            yaw_scale = self._largest_feasible_scale(m_tilt, m_yaw, thrust, w2_max)
             if yaw_scale == 0.0 and move_thrust:
                 # 2. not even without z moment: keep the tilt moments, move the thrust
-                yaw_scale = self._largest_feasible_scale(m_tilt, m_yaw, None)
+                yaw_scale = self._largest_feasible_scale(m_tilt, m_yaw, None, w2_max)
             m = [a + yaw_scale * b for a, b in zip(m_tilt, m_yaw, strict=True)]
             scale = yaw_scale if mz != 0.0 else 1.0
-            lo, hi = self._thrust_interval(m)
+            lo, hi = self._thrust_interval(m, w2_max)
             if lo > hi or (not move_thrust and not lo <= thrust <= hi):
                 # 3. no (allowed) thrust satisfies the tilt moments: shrink them
                 scale = self._largest_feasible_scale(
-                    [0.0] * 4, m_tilt, None if move_thrust else thrust
+                    [0.0] * 4, m_tilt, None if move_thrust else thrust, w2_max
                 )
                 m = [scale * a for a in m_tilt]
-                lo, hi = self._thrust_interval(m)
+                lo, hi = self._thrust_interval(m, w2_max)
         u1 = min(max(thrust, lo), hi)
-        w2_max = self.w2_max
         a0, a1, a2, a3 = self._per_thrust
         m0, m1, m2, m3 = m
         w2s = [
@@ -179,7 +193,14 @@ class ControlAllocator:
             clip(u1 * a2 + m2, 0.0, w2_max),
             clip(u1 * a3 + m3, 0.0, w2_max),
         ]
-        return Allocation(np.sqrt(np.array(w2s)), np.array(surfaces), u1, scale)
+        if gain == 0.0:
+            speeds = np.sqrt(np.array(w2s))
+        else:
+            b, w_max = self.b, self.w_max
+            speeds = np.array(
+                [min(rotor_speed_for_thrust(b * w2, inflow, b, gain), w_max) for w2 in w2s]
+            )
+        return Allocation(speeds, np.array(surfaces), u1, scale)
 
     def wrench(self, rotor_speeds: Array) -> Array:
         """[U1, M_x, M_y, M_z] of the rotors at these speeds (the design model's forward map)."""

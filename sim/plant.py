@@ -14,6 +14,7 @@ from numba import njit
 from numpy.typing import NDArray
 
 from awe_core.params import Params
+from awe_core.propeller_inflow import inflow_gain
 from sim.aero_tables import AeroTables, load_aero_tables
 from sim.aerodynamics import aero_force_moment
 from sim.ground import contact_force_moment
@@ -106,6 +107,9 @@ class PlantConstants(NamedTuple):
     gust_duration: float
     tether_break_time: float
     max_length: float  # tether on the drum [m]: the drum stops paying out there
+    # 2 pi / propellers.zero_thrust_pitch, zero_torque_pitch [rad/m] (0: b w^2, c w^2 at any inflow)
+    thrust_inflow_gain: float
+    torque_inflow_gain: float
 
 
 def plant_constants(params: Params, tables: AeroTables) -> PlantConstants:
@@ -185,6 +189,8 @@ def plant_constants(params: Params, tables: AeroTables) -> PlantConstants:
         gust_duration=params.faults.gust_duration,
         tether_break_time=params.faults.tether_break_time,
         max_length=t.max_length,
+        thrust_inflow_gain=inflow_gain(params.propellers.zero_thrust_pitch),
+        torque_inflow_gain=inflow_gain(params.propellers.zero_torque_pitch),
     )
 
 
@@ -273,6 +279,8 @@ def unpack_constants(s: Array, cL: Array, cD: Array, cS: Array, modes: Array) ->
         s[114],  # gust amplitude, start, duration
         s[115],  # tether break time
         s[116],  # max tether length
+        s[117],
+        s[118],  # propeller inflow gains of thrust and torque
     )
 
 
@@ -394,27 +402,7 @@ def derivative(x: Array, u: Array, t: float, C: PlantConstants, dx: Array, diag:
     force = to_body(H, (0.0, 0.0, -C.mass * C.gravity))
     moment = (0.0, 0.0, 0.0)
 
-    # propellers: thrust b w^2 along z_B at r_j, reaction torque -s_j (c w^2 + J_p w'), momentum h
-    thrust_total = 0.0
-    h_rotor = 0.0
-    rotor_power = 0.0
-    yaw_reaction = 0.0
-    for j in range(4):
-        w = x[13 + j]
-        cmd = min(max(u[j], 0.0), C.omega_max)
-        wdot = (cmd - w) / C.tau_motor
-        dx[13 + j] = wdot
-        thrust = C.b * w * w
-        thrust_total += thrust
-        moment = add(moment, (C.rotor_pos[j, 1] * thrust, -C.rotor_pos[j, 0] * thrust, 0.0))
-        shaft_torque = C.c * w * w + C.rotor_inertia * wdot
-        yaw_reaction -= C.spin[j] * shaft_torque
-        rotor_power += shaft_torque * w
-        h_rotor += C.spin[j] * C.rotor_inertia * w
-    force = add(force, (0.0, 0.0, thrust_total))
-    moment = add(moment, (0.0, 0.0, yaw_reaction))
-
-    # wind and aerodynamics
+    # wind, and the velocity of the drone through the air in B
     wind = wind_velocity(
         pos[0],
         pos[1],
@@ -432,6 +420,31 @@ def derivative(x: Array, u: Array, t: float, C: PlantConstants, dx: Array, diag:
         wind[1],
         wind[2],
     )
+    v_air = to_body(H, (vf[0] - wind[0], vf[1] - wind[1], vf[2] - wind[2]))
+
+    # propellers (awe_core/propeller_inflow.py): thrust b w (w - g_T V_j) along z_B at r_j, V_j the
+    # axial inflow at the rotor's centre; reaction torque -s_j (c w (w - g_Q V_j) + J_p w'),
+    # momentum h (b w^2 and c w^2 with the gains 0, the paper's law)
+    thrust_total = 0.0
+    h_rotor = 0.0
+    rotor_power = 0.0
+    yaw_reaction = 0.0
+    for j in range(4):
+        w = x[13 + j]
+        cmd = min(max(u[j], 0.0), C.omega_max)
+        wdot = (cmd - w) / C.tau_motor
+        dx[13 + j] = wdot
+        inflow = v_air[2] + wb[0] * C.rotor_pos[j, 1] - wb[1] * C.rotor_pos[j, 0]
+        thrust = C.b * w * (w - C.thrust_inflow_gain * inflow)
+        thrust_total += thrust
+        moment = add(moment, (C.rotor_pos[j, 1] * thrust, -C.rotor_pos[j, 0] * thrust, 0.0))
+        shaft_torque = C.c * w * (w - C.torque_inflow_gain * inflow) + C.rotor_inertia * wdot
+        yaw_reaction -= C.spin[j] * shaft_torque
+        rotor_power += shaft_torque * w
+        h_rotor += C.spin[j] * C.rotor_inertia * w
+    force = add(force, (0.0, 0.0, thrust_total))
+    moment = add(moment, (0.0, 0.0, yaw_reaction))
+
     length = C.initial_length + C.drum_radius * x[DRUM_ANGLE]
     # a broken tether (weak link at the attachment point) leaves the drone and the drum free: no
     # force on either and no tether drag on the drone
@@ -445,7 +458,6 @@ def derivative(x: Array, u: Array, t: float, C: PlantConstants, dx: Array, diag:
     fa = (0.0, 0.0, 0.0)
     ma = (0.0, 0.0, 0.0)
     if C.aero_on > 0.0:
-        v_air = to_body(H, (vf[0] - wind[0], vf[1] - wind[1], vf[2] - wind[2]))
         fa, ma, aero = aero_force_moment(
             v_air[0],
             v_air[1],

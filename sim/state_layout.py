@@ -55,7 +55,7 @@ DIAGNOSTICS = (
     "thrust",  # N, total along z_B
     "ground_normal",  # N
     "tether_cd",  # equivalent tether drag coefficient
-    "rotor_power",  # W, shaft power the motors give the rotors: sum of (c w^2 + J_p w') w
+    "rotor_power",  # W, shaft power the motors give the rotors: sum of (Q_j + J_p w_j') w_j
     "tether_intact",  # 1 while the tether holds, 0 after faults.tether_break_time (or disabled)
 )
 N_DIAG = len(DIAGNOSTICS)

@@ -96,7 +96,9 @@ def test_surfaces_carry_the_moments_first_in_flight():
 
 
 def _admits_a_thrust(fixed: list[float], scaled: list[float], s: float) -> bool:
-    lo, hi = ALLOCATOR._thrust_interval([f + s * g for f, g in zip(fixed, scaled, strict=True)])
+    lo, hi = ALLOCATOR._thrust_interval(
+        [f + s * g for f, g in zip(fixed, scaled, strict=True)], ALLOCATOR.w2_max
+    )
     return lo <= hi
 
 
@@ -107,7 +109,7 @@ w2 = st.floats(-0.6, 1.2).map(lambda r: r * ALLOCATOR.w2_max)
 def test_largest_feasible_scale_is_the_top_of_the_feasible_interval(fixed, scaled):
     """Oracle: a dense scan of s in [0, 1] with the thrust interval itself. The answer admits a
     thrust and, below 1, no s more than 1e-6 above it does; 0 when no s admits one."""
-    s = ALLOCATOR._largest_feasible_scale(fixed, scaled, None)
+    s = ALLOCATOR._largest_feasible_scale(fixed, scaled, None, ALLOCATOR.w2_max)
     grid = np.linspace(0.0, 1.0, 2001).tolist()
     feasible = [x for x in grid if _admits_a_thrust(fixed, scaled, x)]
     if not feasible:
