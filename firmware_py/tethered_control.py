@@ -338,8 +338,10 @@ class TetheredController:
         the airspeed is below tethered.min_airspeed (first-order loop with the hover-speed
         pole, m k (V_min - V)), at most tethered.max_thrust.
 
-        Caution: the plant's propellers give b w^2 at any airspeed, so the push costs the rotor
-        shaft power of static thrust, far below T V (docs/model.md, docs/control.md).
+        Caution: with the paper's propeller law (the default) the plant's rotors give b w^2 at any
+        airspeed, so the push costs the shaft power of static thrust, far below T V; with
+        propellers.zero_thrust_pitch set it costs more than T V (docs/model.md, "Rotors in axial
+        inflow").
         """
         t = self.params.tethered
         push = self.params.drone.mass * self.speed_gain * (t.min_airspeed - airspeed)
