@@ -25,6 +25,7 @@ from tools.strategy_comparison import (
     plot_comparison,
     ranking,
     ranking_verdict,
+    rotor_law_note,
 )
 
 
@@ -109,6 +110,12 @@ def test_the_table_and_the_figure(tmp_path):
     assert any(line.startswith("| rotation | 0 | no | - |") for line in lines)
     assert "rotation: not completed (no summary)" in table
     assert "By net cycle power, the rotors counted: free-flight -170 W." in table
+    # where the rotors' column comes from
+    assert "paper's b w^2" not in table
+    assert "paper's b w^2" in comparison_markdown(rows, 7.0, rotor_law_note(0.0, 0.0))
+    inflow = comparison_markdown(rows, 7.0, rotor_law_note(0.3, 0.6))
+    assert "thrust zero at 0.3 m per revolution, torque zero at 0.6 m" in inflow
+    assert "torque zero at never (constant)" in rotor_law_note(0.34, 0.0)
     path = plot_comparison(rows, tmp_path / "c.png", 7.0)
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 

@@ -40,6 +40,7 @@ from tools.strategy_comparison import (
     plot_comparison,
     ranking,
     ranking_verdict,
+    rotor_law_note,
 )
 from tools.sweep import parse_strategies
 
@@ -138,7 +139,10 @@ def compare_command(args: argparse.Namespace, params: Params) -> int:
     rows = [comparison_row(s, summaries[s]) for s in strategies]
     wind = params.wind.speed
     plot_comparison(rows, out / "comparison.png", wind)
-    table = comparison_markdown(rows, wind)
+    props = params.propellers
+    table = comparison_markdown(
+        rows, wind, rotor_law_note(props.zero_thrust_pitch, props.zero_torque_pitch)
+    )
     (out / "comparison.md").write_text(table)
     matches, verdict = ranking_verdict(rows)
     result = {

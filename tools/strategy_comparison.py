@@ -91,8 +91,24 @@ def net_ranking(rows: Sequence[Row]) -> str:
     return " > ".join(f"{s} {net[s]:.0f} W" for s in ranking(rows, "net_mean_cycle_power_w"))
 
 
-def comparison_markdown(rows: Sequence[Row], wind_speed: float) -> str:
-    """The comparison table (Markdown), the paper's numbers beside ours, and the verdict."""
+def rotor_law_note(zero_thrust_pitch: float, zero_torque_pitch: float) -> str:
+    """Which propeller law the rotors' shaft power comes from (propellers.zero_thrust_pitch,
+    zero_torque_pitch [m]), as a sentence for the comparison."""
+    if zero_thrust_pitch <= 0.0:
+        return (
+            "The rotors follow the paper's b w^2 and c w^2 at any airspeed, which understates what "
+            'their push costs (docs/model.md, "Rotors in axial inflow").'
+        )
+    torque = f"{zero_torque_pitch:g} m" if zero_torque_pitch > 0.0 else "never (constant)"
+    return (
+        f"The rotors' thrust and torque fall with the axial inflow: thrust zero at "
+        f"{zero_thrust_pitch:g} m per revolution, torque zero at {torque} (docs/model.md)."
+    )
+
+
+def comparison_markdown(rows: Sequence[Row], wind_speed: float, rotor_law: str = "") -> str:
+    """The comparison table (Markdown), the paper's numbers beside ours, and the verdict;
+    ``rotor_law`` (:func:`rotor_law_note`) says where the rotors' column comes from."""
 
     def w(v: float) -> str:
         return "-" if not math.isfinite(v) else f"{v:.0f}"
@@ -105,7 +121,7 @@ def comparison_markdown(rows: Sequence[Row], wind_speed: float) -> str:
         "",
         "Mean powers at the winch [W], > 0 generated; the reentry includes the transition back to "
         "taut-tether flight. Rotors: their mean shaft power over the cycles; net: cycle less "
-        "rotors. Paper: its numbers where it gives them.",
+        "rotors. Paper: its numbers where it gives them." + (f" {rotor_law}" if rotor_law else ""),
         "",
         "| strategy | cycles | landed | traction | reentry | cycle | efficiency | rotors | net "
         "| paper traction | paper cycle | paper efficiency |",
