@@ -805,6 +805,13 @@ class PlantErrors:
         "centre of gravity shift in B: the rotors and the tether attachment sit this much less "
         "far along B (aerodynamic moments stay about the CG)",
     )
+    rotor_pitch_scale: float = spec(
+        1.0,
+        "-",
+        "plant zero-thrust and zero-torque pitches = propellers.zero_thrust_pitch, "
+        "zero_torque_pitch x this (no effect while they are 0)",
+        gt=0,
+    )
 
 
 NEVER = -1.0  # a fault time < 0: the fault never happens
@@ -1062,6 +1069,18 @@ def _check_tree(params: Params) -> Params:
     if end > drum:  # the drum holds no more (sim/winch.py stops it there)
         raise ConfigError(
             f"supervisor.traction_end_length: must be <= tether.max_length ({drum} m), got {end}"
+        )
+    props, scale = params.propellers, params.plant_errors.rotor_pitch_scale
+    eta = best_propulsive_efficiency(
+        props.thrust_coeff,
+        props.drag_coeff,
+        scale * props.zero_thrust_pitch,
+        scale * props.zero_torque_pitch,
+    )
+    if eta > 1.0:  # the plant's rotors, with the model error, must not make energy either
+        raise ConfigError(
+            f"plant_errors.rotor_pitch_scale: the plant's rotors would push with a propulsive "
+            f"efficiency of up to {eta:.3g} (must be <= 1), got {scale:g}"
         )
     return params
 

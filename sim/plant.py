@@ -189,8 +189,8 @@ def plant_constants(params: Params, tables: AeroTables) -> PlantConstants:
         gust_duration=params.faults.gust_duration,
         tether_break_time=params.faults.tether_break_time,
         max_length=t.max_length,
-        thrust_inflow_gain=inflow_gain(params.propellers.zero_thrust_pitch),
-        torque_inflow_gain=inflow_gain(params.propellers.zero_torque_pitch),
+        thrust_inflow_gain=inflow_gain(err.rotor_pitch_scale * params.propellers.zero_thrust_pitch),
+        torque_inflow_gain=inflow_gain(err.rotor_pitch_scale * params.propellers.zero_torque_pitch),
     )
 
 

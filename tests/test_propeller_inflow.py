@@ -20,11 +20,12 @@ PITCH, TORQUE_PITCH = 0.3, 0.6  # m per revolution
 RPM = 2.0 * math.pi / 60.0
 B = 1.1e-6 / RPM**2  # the paper's b and c in SI, written out (not taken from the code)
 C = 2.04e-8 / RPM**2
-INFLOW = make_params(
+INFLOW_SETS = (
     *BARE,
     f"propellers.zero_thrust_pitch={PITCH}",
     f"propellers.zero_torque_pitch={TORQUE_PITCH}",
 )
+INFLOW = make_params(*INFLOW_SETS)
 PLANT = Plant(INFLOW)
 
 
@@ -160,3 +161,18 @@ def test_the_traction_is_flown_with_rotors_that_pay_for_their_push(tmp_path):
     shaft = np.mean(log["rotor_power"][traction])
     assert push > 200.0  # the rotors do push in this traction
     assert shaft > push
+
+
+def test_the_plants_pitch_error_scales_both_pitches_and_is_checked():
+    """plant_errors.rotor_pitch_scale: the plant's rotors have coarser pitches than the mixer
+    designs on; the tree refuses a scale at which the plant's rotors would make energy."""
+    scale = 1.1
+    plant = Plant(make_params(*INFLOW_SETS, f"plant_errors.rotor_pitch_scale={scale}"))
+    w, inflow = 900.0, 20.0
+    thrust, power = rotors_at(plant, np.full(4, w), inflow)
+    n = w / (2.0 * math.pi)
+    assert thrust == pytest.approx(4 * B * w * w * (1.0 - inflow / (scale * PITCH * n)), rel=1e-12)
+    assert power == pytest.approx(4 * C * w**3 * (1.0 - inflow / (scale * TORQUE_PITCH * n)))
+    # 0.3 / 0.6 m has a best efficiency of 0.88: a 15 % coarser plant would be above 1
+    with pytest.raises(ConfigError, match=r"plant_errors\.rotor_pitch_scale"):
+        make_params(*INFLOW_SETS, "plant_errors.rotor_pitch_scale=1.15")

@@ -186,3 +186,18 @@ def test_a_worker_killed_mid_sweep_loses_and_duplicates_no_row(tmp_path):
     # and the run that died with its worker is the same flight as without Dask
     again = [fly_one(r, params, str(tmp_path / "again"), "pumping", 12.0) for r in runs]
     assert json.dumps(again) == json.dumps(rows)  # NaN-aware: NaN != NaN, "NaN" == "NaN"
+
+
+def test_monte_carlo_draws_the_rotor_pitches_only_with_the_inflow_law():
+    from tests.conftest import make_params
+    from tools.sweep import ROTOR_PITCH_ERROR
+
+    inflow = make_params("propellers.zero_thrust_pitch=0.3", "propellers.zero_torque_pitch=0.6")
+    paper = plan_runs([7.0], ["free-flight"], samples=30, seed=9, base=Params())
+    drawn = plan_runs([7.0], ["free-flight"], samples=30, seed=9, base=inflow)
+    assert all("plant_errors.rotor_pitch_scale" not in r.overrides for r in paper)
+    scales = [r.overrides.pop("plant_errors.rotor_pitch_scale") for r in drawn]
+    # drawn last: every other error is the paper law's draw for the same seed
+    assert [r.overrides for r in drawn] == [r.overrides for r in paper]
+    assert max(abs(s - 1.0) for s in scales) <= TRUNCATION * ROTOR_PITCH_ERROR.sigma
+    assert len(set(scales)) == 30

@@ -46,6 +46,9 @@ MONTE_CARLO: dict[str, Normal] = {
     "plant_errors.cg_offset[2]": Normal(0.0, 0.025),
     "wind.speed": Normal(0.0, 0.5),  # around the grid point's speed
 }
+#: Monte Carlo with the inflow law on (propellers.zero_thrust_pitch > 0): the plant's rotor
+#: pitches against the ones the mixer designs on.
+ROTOR_PITCH_ERROR = Normal(1.0, 0.05)
 #: Columns of the run table that say what a run flew (every row has them).
 FACTORS = (
     "mass_scale",
@@ -57,6 +60,7 @@ FACTORS = (
     "cg_offset_x",
     "cg_offset_y",
     "cg_offset_z",
+    "rotor_pitch_scale",
     "wind_speed",
     "turbulence_intensity",
     "turbulence_seed",
@@ -145,6 +149,9 @@ def draw(seed: int, index: int, wind: float, turbulence: float, base: Params) ->
     values.update({k: tuple(v) for k, v in vectors.items()})
     values["wind.turbulence_intensity"] = turbulence
     values["wind.turbulence_seed"] = int(rng.integers(0, 2**31 - 1))
+    if base.propellers.zero_thrust_pitch > 0.0:
+        # drawn last, so that the draws above stay the same for a seed with the paper's rotors
+        values["plant_errors.rotor_pitch_scale"] = truncated_normal(rng, ROTOR_PITCH_ERROR)
     return values
 
 
@@ -192,6 +199,7 @@ def factors(params: Params) -> dict[str, Any]:
                 e.lift_scale,
                 e.drag_offset,
                 *e.cg_offset,
+                e.rotor_pitch_scale,
                 w.speed,
                 w.turbulence_intensity,
                 w.turbulence_seed,
