@@ -150,10 +150,15 @@ class Propellers:
             self.thrust_coeff, self.drag_coeff, self.zero_thrust_pitch, self.zero_torque_pitch
         )
         if eta > 1.0:
+            # constant torque (zero_torque_pitch 0) gives the lowest efficiency for a thrust pitch
+            advice = (
+                "lower zero_thrust_pitch"
+                if self.zero_torque_pitch == 0.0
+                else "lower zero_thrust_pitch, or raise zero_torque_pitch (0: constant torque)"
+            )
             raise ConfigError(
                 f"propellers.zero_thrust_pitch, zero_torque_pitch: the rotors would push with a "
-                f"propulsive efficiency T V / (Q w) of up to {eta:.3g} (must be <= 1): lower the "
-                f"pitches or raise zero_torque_pitch "
+                f"propulsive efficiency T V / (Q w) of up to {eta:.3g} (must be <= 1): {advice} "
                 f"(got {self.zero_thrust_pitch:g} m and {self.zero_torque_pitch:g} m)"
             )
 

@@ -98,10 +98,13 @@ def test_pitches_that_would_make_energy_are_refused():
     # constant torque: efficiency b p / (8 pi c), 1 at p = 8 pi c / b = 0.466 m
     limit = 8.0 * math.pi * 2.04e-8 / 1.1e-6
     make_params(f"propellers.zero_thrust_pitch={0.99 * limit}")
-    with pytest.raises(ConfigError, match=r"propulsive efficiency .* of up to 1\.0[0-9]"):
+    with pytest.raises(ConfigError, match=r"of up to 1\.0[0-9] \(must be <= 1\): lower zero_thr"):
         make_params(f"propellers.zero_thrust_pitch={1.02 * limit}")
-    with pytest.raises(ConfigError, match="zero_torque_pitch"):
+    # a torque pitch only raises it: the advice is to raise that pitch or drop it
+    with pytest.raises(ConfigError, match=r"raise zero_torque_pitch \(0: constant torque\)"):
         make_params("propellers.zero_thrust_pitch=0.3", "propellers.zero_torque_pitch=0.4")
+    make_params("propellers.zero_thrust_pitch=0.3", "propellers.zero_torque_pitch=0.0")
+    make_params("propellers.zero_thrust_pitch=0.3", "propellers.zero_torque_pitch=0.6")
     with pytest.raises(ConfigError, match=r"needs propellers\.zero_thrust_pitch"):
         make_params("propellers.zero_torque_pitch=0.6")
 
