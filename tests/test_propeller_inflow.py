@@ -30,8 +30,8 @@ PLANT = Plant(INFLOW)
 
 
 def rotors_at(plant: Plant, speeds: np.ndarray, inflow: float, rates=(0.0, 0.0, 0.0)):
-    """(total thrust [N], rotor shaft power [W], moment about x_B and y_B [N m]) of the rotors
-    at steady ``speeds`` [rad/s], the body flying through still air at ``inflow`` along z_B."""
+    """(total thrust [N], rotor shaft power [W]) of the rotors at steady ``speeds`` [rad/s],
+    the level body flying through still air at ``inflow`` [m/s] along z_B."""
     x = initial_state(plant.params, position=(0.0, 0.0, 100.0), rotor_speeds=speeds)
     x[VEL] = (0.0, 0.0, inflow)
     x[RATES] = rates
