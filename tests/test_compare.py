@@ -114,8 +114,8 @@ def test_the_table_and_the_figure(tmp_path):
     assert "paper's b w^2" not in table
     assert "paper's b w^2" in comparison_markdown(rows, 7.0, rotor_law_note(0.0, 0.0))
     inflow = comparison_markdown(rows, 7.0, rotor_law_note(0.3, 0.6))
-    assert "thrust zero at 0.3 m per revolution, torque zero at 0.6 m" in inflow
-    assert "torque zero at never (constant)" in rotor_law_note(0.34, 0.0)
+    assert "to zero at 0.3 m per revolution, the torque at 0.6 m" in inflow
+    assert "to zero at 0.34 m per revolution, the torque constant" in rotor_law_note(0.34, 0.0)
     path = plot_comparison(rows, tmp_path / "c.png", 7.0)
     assert path.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
 

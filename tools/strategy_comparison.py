@@ -99,10 +99,14 @@ def rotor_law_note(zero_thrust_pitch: float, zero_torque_pitch: float) -> str:
             "The rotors follow the paper's b w^2 and c w^2 at any airspeed, which understates what "
             'their push costs (docs/model.md, "Rotors in axial inflow").'
         )
-    torque = f"{zero_torque_pitch:g} m" if zero_torque_pitch > 0.0 else "never (constant)"
+    torque = (
+        f"the torque at {zero_torque_pitch:g} m"
+        if zero_torque_pitch > 0.0
+        else "the torque constant"
+    )
     return (
-        f"The rotors' thrust and torque fall with the axial inflow: thrust zero at "
-        f"{zero_thrust_pitch:g} m per revolution, torque zero at {torque} (docs/model.md)."
+        f"The rotors' thrust falls with the axial inflow to zero at {zero_thrust_pitch:g} m per "
+        f"revolution, {torque} (docs/model.md)."
     )
 
 
