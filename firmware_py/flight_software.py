@@ -380,13 +380,17 @@ class FlightSoftware:
             # moments it would push the drone along the nose (out of 30 m/s taut flight the
             # pitch-up ran the rotors at 2.9 g and zoomed the drone up 120-170 m)
             keep_thrust = self.mode in _THRUST_KEPT_MODES
+            inflow = float(state.air_velocity[2])
+            # the shaper's drag-torque slope 2 c w is c (2 w - g_Q V) in axial inflow
+            drag_speed = mean_speed - 0.5 * self.allocator.torque_inflow_gain * inflow
             alloc = self.allocator.allocate(
                 thrust,
                 moment,
                 qbar,
                 move_thrust=not keep_thrust,
-                rotor_yaw_filter=lambda m: self.yaw_shaper.shape(m, mean_speed),
-                inflow=float(state.air_velocity[2]),
+                rotor_yaw_filter=lambda m: self.yaw_shaper.shape(m, drag_speed),
+                inflow=inflow,
+                mean_rotor_speed=mean_speed,
             )
             rotor_speeds, surfaces = alloc.rotor_speeds, alloc.surfaces
             delivered, scale = alloc.thrust, alloc.moment_scale

@@ -46,6 +46,7 @@ class ControlAllocator:
         # the rotors' thrust falls with the axial inflow (awe_core/propeller_inflow.py): the
         # allocation works in b w^2 units of static thrust and turns each rotor's into a speed
         self.thrust_inflow_gain = inflow_gain(params.propellers.zero_thrust_pitch)
+        self.torque_inflow_gain = inflow_gain(params.propellers.zero_torque_pitch)
         self._per_thrust = self.per_thrust.tolist()
         self._per_moment = self.per_moment.tolist()
         d, a = params.drone, params.aero
@@ -124,6 +125,7 @@ class ControlAllocator:
         move_thrust: bool = True,
         rotor_yaw_filter: Callable[[float], float] | None = None,
         inflow: float = 0.0,
+        mean_rotor_speed: float = 0.0,
     ) -> Allocation:
         """Rotor speeds and surface deflections for thrust [N] and body moments [N m].
 
@@ -135,7 +137,8 @@ class ControlAllocator:
         ``rotor_yaw_filter`` shapes the z_B moment left to the rotors (after the surfaces' share).
         ``inflow`` [m/s] is the axial air speed through the discs (air velocity along z_B): with
         propellers.zero_thrust_pitch set it lowers what a rotor can give at full speed and raises
-        the speed each thrust needs.
+        the speed each thrust needs, and ``mean_rotor_speed`` [rad/s] (the last command's) sets
+        how much z_B moment a difference in thrust makes (:meth:`rotor_yaw_gain`).
         Written on plain floats: it runs every flight-software step.
         """
         gain = self.thrust_inflow_gain
@@ -156,6 +159,8 @@ class ControlAllocator:
             mx, my, mz = mx - sx * ax, my - sy * ay, mz - sz * az
         if rotor_yaw_filter is not None:
             mz = rotor_yaw_filter(mz)
+        if gain != 0.0:
+            mz /= self.rotor_yaw_gain(mean_rotor_speed, inflow)
         # w^2 of each rotor per moment, unrolled for the four rotors (this runs every step)
         (r00, r01, r02), (r10, r11, r12), (r20, r21, r22), (r30, r31, r32) = self._per_moment
         m_tilt = [
@@ -201,6 +206,21 @@ class ControlAllocator:
                 [min(rotor_speed_for_thrust(b * w2, inflow, b, gain), w_max) for w2 in w2s]
             )
         return Allocation(speeds, np.array(surfaces), u1, scale)
+
+    def rotor_yaw_gain(self, mean_rotor_speed: float, inflow: float) -> float:
+        """The rotors' z_B moment per unit of the allocation's (c b^-1 per static-thrust unit),
+        linearised at a common ``mean_rotor_speed`` [rad/s] and axial ``inflow`` [m/s].
+
+        In thrust units u = w (w - g_T V) the reaction torque is c w (w - g_Q V), so a change du
+        changes it by c (2w - g_Q V) / (2w - g_T V) du: 1 in the paper's law, up to 2 near zero
+        thrust with a constant torque (g_Q = 0). 1 with the rotors at rest (below 1 rad/s, as
+        the yaw shaper), and held to [0.5, 2]: the pushing branch at inflows >= 0 spans
+        [1, 2 - p_T / p_Q], and at a low speed in reverse inflow the ratio would fall towards 0."""
+        w = mean_rotor_speed
+        per_speed = 2.0 * w - self.thrust_inflow_gain * inflow  # du / dw
+        if w <= 1.0 or per_speed <= 0.0:
+            return 1.0
+        return clip((2.0 * w - self.torque_inflow_gain * inflow) / per_speed, 0.5, 2.0)
 
     def wrench(self, rotor_speeds: Array) -> Array:
         """[U1, M_x, M_y, M_z] of the rotors at these speeds (the design model's forward map)."""

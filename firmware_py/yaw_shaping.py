@@ -28,7 +28,9 @@ class YawMomentShaper:
         self._x = self._y = moment
 
     def shape(self, moment: float, mean_rotor_speed: float) -> float:
-        """Moment [N m] to allocate for the desired ``moment`` at the current mean rotor speed."""
+        """Moment [N m] to allocate for the desired ``moment`` at the current mean rotor speed
+        [rad/s] (in axial inflow V the speed at which 2 c w is the drag torque's slope
+        c (2 w - g_Q V): w - g_Q V / 2)."""
         if self.rotor_inertia <= 0.0 or mean_rotor_speed <= 1.0:
             self.reset(moment)
             return moment

@@ -138,6 +138,86 @@ def test_the_mixer_gets_its_thrust_from_the_plant_in_inflow(inflow):
     assert thrust == pytest.approx(at_rest * (1.0 - 2.0 * math.pi / PITCH * inflow / w_max))
 
 
+def plant_yaw_moment(speeds: np.ndarray, rotor_speeds: np.ndarray, inflow: float) -> tuple:
+    """(z_B moment [N m] of the plant's rotors, d/dt of their speeds) with the rotors at
+    ``rotor_speeds`` commanded to ``speeds``, the level body at rest in B flying at ``inflow``."""
+    x = initial_state(INFLOW, position=(0.0, 0.0, 100.0), rotor_speeds=rotor_speeds)
+    x[VEL] = (0.0, 0.0, inflow)
+    u = np.zeros(N_INPUT)
+    u[ROTOR_CMD] = speeds
+    dx, _ = PLANT.derivative(x, u, 0.0)
+    return (np.array(INFLOW.drone.inertia) @ dx[RATES])[2], dx[ROTORS]
+
+
+@pytest.mark.parametrize("inflow", [15.0, 30.0])
+def test_the_mixers_z_moment_is_the_plants_in_inflow(inflow):
+    """In inflow a thrust difference turns into more reaction torque than c / b of it (c w (w -
+    g_Q V) against b w (w - g_T V)): the allocator's rotor speeds make the commanded z_B moment
+    in the plant, within 1 % (the paper's c / b map gives 19-41 % more here)."""
+    allocator = ControlAllocator(INFLOW)
+    for thrust in (20.0, 60.0):
+        mean_speed = float(
+            np.mean(allocator.allocate(thrust, np.zeros(3), 0.0, inflow=inflow).rotor_speeds)
+        )
+        for mz in (0.05, 0.2):
+            a = allocator.allocate(
+                thrust, np.array([0.0, 0.0, mz]), 0.0, inflow=inflow, mean_rotor_speed=mean_speed
+            )
+            assert a.moment_scale == 1.0 and a.thrust == pytest.approx(thrust)
+            moment, _ = plant_yaw_moment(a.rotor_speeds, a.rotor_speeds, inflow)
+            assert moment == pytest.approx(mz, rel=0.01)
+
+
+def test_the_z_moment_map_stays_finite_with_the_rotors_at_rest():
+    """Spooling up from rest (mean rotor speed 0) in a slight reverse inflow, with a constant
+    torque (p_Q = 0, whose ratio would be 0 there): the map falls back to 1 and the allocation
+    stays finite; at zero thrust it is 2 - p_T / p_Q."""
+    for torque_pitch in (0.0, TORQUE_PITCH):
+        params = make_params(*BARE, f"propellers.zero_thrust_pitch={PITCH}",
+                             f"propellers.zero_torque_pitch={torque_pitch}")  # fmt: skip
+        allocator = ControlAllocator(params)
+        assert allocator.rotor_yaw_gain(0.0, -1.0) == 1.0
+        a = allocator.allocate(60.0, np.array([0.0, 0.0, 0.1]), 0.0, inflow=-1.0)
+        assert np.all(np.isfinite(a.rotor_speeds)) and a.thrust == pytest.approx(60.0)
+        at_zero_thrust = 2.0 * math.pi / PITCH * 20.0  # rad/s, at 20 m/s
+        r = PITCH / torque_pitch if torque_pitch > 0.0 else 0.0
+        assert allocator.rotor_yaw_gain(at_zero_thrust, 20.0) == pytest.approx(2.0 - r)
+
+
+def test_a_z_moment_step_in_inflow_is_delivered_as_asked():
+    """The flight software's allocation, rotor-inertia shaping included, steps the rotors' share
+    of a z_B moment at 25 m/s: the plant's rotors (motor lag, J_p w') deliver it from the first
+    period on. The shaper's drag-torque slope is c (2 w - g_Q V) there; with the static 2 c w
+    the first 0.4 s average 9 % too much, without the inflow map 28 %."""
+    from firmware_py.flight_software import FlightSoftware
+    from firmware_py.vehicle_state import VehicleState
+
+    inflow, thrust, substeps = 25.0, 60.0, 16
+    fsw = FlightSoftware(INFLOW)
+    zero = np.zeros(3)
+    state = VehicleState(0.0, np.array([0.0, 0.0, 100.0]), zero, zero, np.eye(3), zero,
+                         np.array([0.0, 0.0, inflow]))  # fmt: skip
+    # the surfaces take what they can at this dynamic pressure (the plant here has none): ask
+    # for 0.2 N m beyond that, which the rotors must make
+    qbar = 0.5 * INFLOW.environment.air_density * inflow**2
+    rudder = fsw.allocator.surface_gain[2] * qbar
+    speeds = fsw.allocator.allocate(thrust, zero, qbar, inflow=inflow).rotor_speeds
+    delivered, asked = [], []
+    for k in range(150):
+        step = k >= 50
+        out = fsw._output(state, thrust, zero, np.array([0.0, 0.0, rudder + 0.2 if step else 0.0]))
+        share = (rudder + 0.2 if step else 0.0) - out.surfaces[2] * rudder
+        for _ in range(substeps):
+            moment, rates = plant_yaw_moment(out.rotor_speeds, speeds, inflow)
+            speeds = speeds + rates * fsw.dt / substeps
+            if step:
+                delivered.append(moment)
+                asked.append(share)
+    assert np.allclose(asked, 0.2)
+    assert np.mean(delivered[:substeps]) == pytest.approx(0.2, rel=0.02)  # the first period
+    assert np.mean(delivered) == pytest.approx(0.2, rel=0.02)
+
+
 def test_the_traction_is_flown_with_rotors_that_pay_for_their_push(tmp_path):
     """Into the first traction with the inflow law in the plant and the mixer: the figure of
     eight pulls the tether, and over the traction the rotors' shaft energy covers their push
