@@ -7,6 +7,8 @@ import math
 import subprocess
 import sys
 
+import pytest
+
 from awe_core.params import load_params
 
 
@@ -150,3 +152,53 @@ def test_a_max_time_that_is_not_positive_is_refused_before_a_run_folder(tmp_path
         assert main(["run", "--in-process", "--max-time", value, "--out", str(out)]) == 2
         assert f"--max-time: must be > 0 s, got {value}" in capsys.readouterr().err
         assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        (["--speed", "2"], "--speed: paces real time; add --realtime"),
+        (["--in-process", "--realtime"], "--realtime: paces the stack's processes"),
+        (["--in-process", "--speed", "2"], "--speed: paces the stack's processes"),
+        (["--realtime", "--speed", "0"], "--speed: must be > 0"),
+    ],
+)
+def test_a_pace_without_a_clock_to_pace_is_refused_before_a_run_folder(
+    tmp_path, capsys, options, message
+):
+    """--speed paces real time: without --realtime (lockstep runs as fast as it can) or with
+    --in-process (one process, no clock) it would be ignored, so it is refused."""
+    from tools.cli import main
+
+    out = tmp_path / "run"
+    assert main(["run", *options, "--out", str(out)]) == 2
+    assert message in capsys.readouterr().err
+    assert not out.exists()
+
+
+@pytest.mark.parametrize(
+    ("options", "message"),
+    [
+        (["--samples", "-2"], "sweep: --samples: must be >= 0, got -2"),
+        (["--samples", "2", "--turbulence", "-0.1"], "--turbulence: must be in [0, 1], got -0.1"),
+        (["--turbulence", "0.1"], "for a grid in turbulence use --set wind.turbulence_intensity"),
+        (["--scheduler", "nonsense:xx"], "sweep: --scheduler 'nonsense:xx': "),
+    ],
+)
+def test_a_sweep_refuses_bad_options_in_one_line(tmp_path, capsys, options, message):
+    from tools.cli import main
+
+    assert main(["sweep", *options, "--out", str(tmp_path / "sweep"), "--quiet"]) == 2
+    err = capsys.readouterr().err
+    assert message in err and "Traceback" not in err
+
+
+def test_a_sweep_names_the_winds_outside_the_window():
+    """Those runs would wait on the pad until --max-time: the sweep says so before they fly."""
+    from tools.sweep_command import window_warning
+
+    params = load_params()
+    assert window_warning([4.0, 7.0, 13.0], params) is None  # the window's ends are inside
+    warning = window_warning([3.0, 7.0, 13.5], params)
+    assert warning is not None and warning.startswith("3, 13.5 m/s: outside the operating window")
+    assert "4-13 m/s" in warning

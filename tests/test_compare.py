@@ -216,7 +216,7 @@ def _children_flying(out) -> list[int]:
     [
         (("compare", "--strategy", "glide"), "compare: 'glide': not a strategy"),
         (("compare", "--workers", "0"), "compare: --workers must be >= 1"),
-        (("sweep", "--workers", "0"), "sweep: --samples must be >= 0 and --workers >= 1"),
+        (("sweep", "--workers", "0"), "sweep: --workers: must be >= 1, got 0"),
     ],
 )
 def test_bad_options_end_with_one_line_and_status_2(tmp_path, args, message):
@@ -231,3 +231,18 @@ def test_bad_options_end_with_one_line_and_status_2(tmp_path, args, message):
     (line,) = proc.stderr.strip().splitlines()  # no traceback
     assert line.startswith(f"awe-sitl: error: {message}")
     assert not (tmp_path / "x").exists()  # nothing written for a command that did not start
+
+
+def test_a_wind_outside_the_window_is_named_at_once(tmp_path):
+    """As `run` does: the strategies would wait on the pad until --max-time, so compare says so
+    before they fly (here they give up after 1 simulated second)."""
+    out = tmp_path / "cmp"
+    with _compare(
+        "--strategy", "free-flight", "--wind", "14", "--max-time", "1", "--workers", "1",
+        "--out", str(out), cwd=tmp_path,
+    ) as proc:  # fmt: skip
+        _, stderr = proc.communicate(timeout=120)
+    lines = stderr.splitlines()
+    warning = next(i for i, line in enumerate(lines) if "warning: the wind, 14 m/s" in line)
+    assert "above the operating window 4-13 m/s" in lines[warning]
+    assert warning < next(i for i, line in enumerate(lines) if "free-flight: " in line)

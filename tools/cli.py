@@ -61,8 +61,7 @@ def _stack_options(p: argparse.ArgumentParser, realtime_flag: bool = True) -> No
     p.add_argument(
         "--speed",
         type=float,
-        default=1.0,
-        help="in real time: simulated seconds per wall-clock second",
+        help="in real time: simulated seconds per wall-clock second (default 1)",
     )
 
 
@@ -237,8 +236,8 @@ def _sweep_parser(sub) -> None:
     sweep.add_argument(
         "--turbulence",
         type=float,
-        default=0.05,
-        help="Monte Carlo: turbulence intensity of the draws (each draws its own seed)",
+        help="Monte Carlo: turbulence intensity of the draws, 0-1 (default 0.05; each draws its "
+        "own seed)",
     )
     sweep.add_argument(
         "--cycles", type=int, help="pumping: cycles before landing (= supervisor.cycles)"
@@ -281,6 +280,18 @@ def _check_stack_args(args: argparse.Namespace, params: Params) -> None:
         ports_for(args.instance)
     except ValueError as exc:
         raise ConfigError(f"--instance: {exc}") from None
+    realtime = getattr(args, "realtime", True)  # `up` always runs in real time
+    if getattr(args, "in_process", False) and (realtime or args.speed is not None):
+        # the one-process flight has no clock to pace: it flies as fast as it can
+        flag = "--realtime" if realtime else "--speed"
+        raise ConfigError(f"{flag}: paces the stack's processes; --in-process has none to pace")
+    if args.speed is not None and not realtime:
+        raise ConfigError(
+            "--speed: paces real time; add --realtime (without it the stack runs in lockstep, "
+            "as fast as the machine allows)"
+        )
+    if args.speed is None:
+        args.speed = 1.0
     if args.speed <= 0:
         raise ConfigError("--speed: must be > 0")
     _check_stack_files(params)

@@ -135,6 +135,10 @@ def compare_command(args: argparse.Namespace, params: Params) -> int:
             f"{params.supervisor.cycles} cycles each, {args.workers} at a time; folder {out}",
             file=sys.stderr,
         )
+    from tools.cli import wind_window_warning  # (the cli imports this module when it runs)
+
+    if warning := wind_window_warning(params):  # as `run`: a warning, also with --quiet
+        print(f"awe-sitl compare: warning: {warning}", file=sys.stderr)
     summaries = fly_strategies(strategies, out, args.max_time, args.workers, progress)
     rows = [comparison_row(s, summaries[s]) for s in strategies]
     wind = params.wind.speed

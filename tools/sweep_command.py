@@ -63,7 +63,11 @@ def dask_client(scheduler: str | None, workers: int) -> Iterator[Any]:
     from distributed import Client, LocalCluster
 
     if scheduler is not None:
-        with Client(scheduler, timeout="30s") as client:
+        try:
+            client = Client(scheduler, timeout="30s")
+        except (OSError, ValueError, TypeError) as exc:  # a malformed or unreachable address
+            raise ConfigError(f"sweep: --scheduler {scheduler!r}: {exc}") from None
+        with client:
             yield client
         return
     with (
@@ -192,6 +196,20 @@ def plot_power_curve(rows: Sequence[Row], path: Path) -> Path:
     return path
 
 
+def window_warning(winds: Sequence[float], params: Params) -> str | None:
+    """Which of the grid's winds [m/s] the supervisor will not take off in, or None: their
+    pumping runs wait on the pad until --max-time."""
+    low, high = params.supervisor.cut_in_wind, params.supervisor.cut_out_wind
+    outside = [w for w in winds if not low <= w <= high]
+    if not outside:
+        return None
+    return (
+        f"{', '.join(f'{w:g}' for w in outside)} m/s: outside the operating window {low:g}-"
+        f"{high:g} m/s, those runs wait on the pad until --max-time (supervisor.cut_in_wind, "
+        f"cut_out_wind widen it)"
+    )
+
+
 def sweep_command(args: argparse.Namespace, params: Params) -> int:
     from tools.run_folder import write_json
 
@@ -200,11 +218,23 @@ def sweep_command(args: argparse.Namespace, params: Params) -> int:
         strategies = parse_strategies(args.strategies)
     except ValueError as exc:
         raise ConfigError(f"sweep: {exc}") from None
-    if args.samples < 0 or args.workers < 1:
-        raise ConfigError("sweep: --samples must be >= 0 and --workers >= 1")
+    if args.samples < 0:
+        raise ConfigError(f"sweep: --samples: must be >= 0, got {args.samples}")
+    if args.workers < 1:
+        raise ConfigError(f"sweep: --workers: must be >= 1, got {args.workers}")
+    turbulence = 0.05 if args.turbulence is None else args.turbulence
+    if args.turbulence is not None and args.samples == 0:
+        raise ConfigError(
+            "sweep: --turbulence: sets the Monte Carlo draws' turbulence (with --samples N); "
+            "for a grid in turbulence use --set wind.turbulence_intensity=..."
+        )
+    if not 0.0 <= turbulence <= 1.0:
+        raise ConfigError(f"sweep: --turbulence: must be in [0, 1], got {turbulence:g}")
+    if args.mission == "pumping" and (warning := window_warning(winds, params)):
+        print(f"awe-sitl sweep: warning: {warning}", file=sys.stderr)
     if args.mission == "hover-demo":
         strategies = strategies[:1]  # no reentry: one strategy is enough
-    runs = plan_runs(winds, strategies, args.samples, args.seed, args.turbulence, params)
+    runs = plan_runs(winds, strategies, args.samples, args.seed, turbulence, params)
     out = args.out
     if out is None:
         out = Path("runs") / f"{_dt.datetime.now():%Y%m%d-%H%M%S}-sweep"
