@@ -160,6 +160,7 @@ def test_a_max_time_that_is_not_positive_is_refused_before_a_run_folder(tmp_path
         (["--speed", "2"], "--speed: paces real time; add --realtime"),
         (["--in-process", "--realtime"], "--realtime: paces the stack's processes"),
         (["--in-process", "--speed", "2"], "--speed: paces the stack's processes"),
+        (["--mission", "plant-demo", "--realtime"], "the plant demo has none to pace"),
         (["--realtime", "--speed", "0"], "--speed: must be > 0"),
     ],
 )
@@ -202,3 +203,15 @@ def test_a_sweep_names_the_winds_outside_the_window():
     warning = window_warning([3.0, 7.0, 13.5], params)
     assert warning is not None and warning.startswith("3, 13.5 m/s: outside the operating window")
     assert "4-13 m/s" in warning
+
+
+def test_params_prints_one_view_at_a_time(capsys):
+    from tools.cli import main
+
+    try:
+        main(["params", "--markdown", "--mavlink"])
+    except SystemExit as exc:  # argparse's usage error
+        assert exc.code == 2
+    else:
+        raise AssertionError("two views accepted")
+    assert "not allowed with argument" in capsys.readouterr().err

@@ -215,6 +215,7 @@ def _children_flying(out) -> list[int]:
     ("args", "message"),
     [
         (("compare", "--strategy", "glide"), "compare: 'glide': not a strategy"),
+        (("compare", "--strategy", "all,rotation"), "compare: 'all,rotation': 'all' stands alone"),
         (("compare", "--workers", "0"), "compare: --workers must be >= 1"),
         (("sweep", "--workers", "0"), "sweep: --workers: must be >= 1, got 0"),
     ],

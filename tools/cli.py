@@ -157,10 +157,11 @@ def build_parser() -> argparse.ArgumentParser:
     )
     calibration.add_argument("--json", action="store_true", help="print the result as JSON")
     params = sub.add_parser("params", help="print the effective parameter tree as TOML")
-    params.add_argument(
+    view = params.add_mutually_exclusive_group()
+    view.add_argument(
         "--markdown", action="store_true", help="print the parameter reference table instead"
     )
-    params.add_argument(
+    view.add_argument(
         "--mavlink", action="store_true", help="print the MAVLink names of the tunables instead"
     )
     _common(params, with_out=False)
@@ -281,10 +282,12 @@ def _check_stack_args(args: argparse.Namespace, params: Params) -> None:
     except ValueError as exc:
         raise ConfigError(f"--instance: {exc}") from None
     realtime = getattr(args, "realtime", True)  # `up` always runs in real time
-    if getattr(args, "in_process", False) and (realtime or args.speed is not None):
+    one_process = getattr(args, "in_process", False) or getattr(args, "mission", "") == "plant-demo"
+    if one_process and (realtime or args.speed is not None):
         # the one-process flight has no clock to pace: it flies as fast as it can
         flag = "--realtime" if realtime else "--speed"
-        raise ConfigError(f"{flag}: paces the stack's processes; --in-process has none to pace")
+        what = "--in-process" if getattr(args, "in_process", False) else "the plant demo"
+        raise ConfigError(f"{flag}: paces the stack's processes; {what} has none to pace")
     if args.speed is not None and not realtime:
         raise ConfigError(
             "--speed: paces real time; add --realtime (without it the stack runs in lockstep, "

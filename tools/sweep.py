@@ -101,6 +101,8 @@ def parse_strategies(text: str) -> list[str]:
         return list(STRATEGIES)
     names = [s.strip() for s in text.split(",")]
     for s in names:
+        if s == "all":
+            raise ValueError(f"{text!r}: 'all' stands alone (or list: {', '.join(STRATEGIES)})")
         if s not in STRATEGIES:
             raise ValueError(f"{s!r}: not a strategy (all, {', '.join(STRATEGIES)})")
     return names
