@@ -5,15 +5,21 @@ pumping, 7 m/s wind, 2 cycles): plant at 1 kHz RK4, flight software at 250 Hz, w
     python bench/closed_loop.py [--mission pumping|hover-demo] [--repeat N]
 
 With ``--repeat N`` it flies the mission N times and prints each figure, then their median and
-range: on a shared machine one run can be off by a third.
+range: on a shared machine one run can be off by a third. ``--breakdown`` times the loop's parts
+as well (each call of the parts below through a timing wrapper, which adds ~1 us a call and so
+lowers the factor a little) and prints, per part, its calls, microseconds a call and share of the
+wall time: where a faster loop has to come from.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import importlib
 import statistics
 import tempfile
 import time
+from collections.abc import Iterator
 from pathlib import Path
 
 from awe_core.params import Params, load_params
@@ -31,10 +37,68 @@ def fly(mission_name: str, params: Params) -> tuple[dict, float]:
         return summary, time.perf_counter() - start
 
 
+#: The loop's timed parts: (label, module, class or None, attribute). The flight node's step
+#: includes the flight software's; the simulator's advance includes the plant kernel's.
+PARTS = (
+    ("flight software step", "firmware_py.flight_software", "FlightSoftware", "step"),
+    ("flight node step (incl. the above)", "firmware_py.flight_node", "FlightNode", "step"),
+    ("flight node receive (HIL in)", "firmware_py.flight_node", "FlightNode", "receive"),
+    ("simulator HIL sample", "sim.simulator", "Simulator", "hil_sample"),
+    ("simulator advance (plant RK4)", "sim.simulator", "Simulator", "advance"),
+    ("simulator apply actuators", "sim.simulator", "Simulator", "apply_actuators"),
+    ("winch controller", "groundstation.winch_node", "WinchNode", "update"),
+    ("mission instant", "tools.closed_loop", "ClosedLoop", "_mission_instant"),
+    ("log rows", "tools.run_folder", "TimeSeriesLog", "write"),
+    ("after the flight: run log", "tools.closed_loop", None, "finish_run_logs"),
+)
+
+
+@contextlib.contextmanager
+def timed_parts() -> Iterator[dict[str, list[float]]]:
+    """Wraps each of :data:`PARTS` for the duration: {label: [calls, seconds]}."""
+    totals: dict[str, list[float]] = {}
+    restore = []
+    for label, module_name, class_name, attribute in PARTS:
+        owner = importlib.import_module(module_name)
+        if class_name is not None:
+            owner = getattr(owner, class_name)
+        original = getattr(owner, attribute)
+        entry = totals.setdefault(label, [0, 0.0])
+
+        def wrapper(*args, _original=original, _entry=entry, **kwargs):
+            start = time.perf_counter()
+            try:
+                return _original(*args, **kwargs)
+            finally:
+                _entry[0] += 1
+                _entry[1] += time.perf_counter() - start
+
+        setattr(owner, attribute, wrapper)
+        restore.append((owner, attribute, original))
+    try:
+        yield totals
+    finally:
+        for owner, attribute, original in restore:
+            setattr(owner, attribute, original)
+
+
+def print_breakdown(totals: dict[str, list[float]], wall: float) -> None:
+    print(f"{'part':<38} {'calls':>8} {'us/call':>9} {'share':>7}")
+    for label, (calls, seconds) in totals.items():
+        per_call = 1e6 * seconds / calls if calls else 0.0
+        print(f"{label:<38} {calls:>8d} {per_call:>9.1f} {seconds / wall:>6.1%}")
+    # the flight node's step holds the flight software's: count each second once
+    counted = sum(s for label, (_, s) in totals.items() if label != "flight software step")
+    print(f"{'the rest (tick, checks, commands)':<38} {'':>8} {'':>9} {1 - counted / wall:>6.1%}")
+
+
 def main() -> None:
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--mission", choices=("pumping", "hover-demo"), default="pumping")
     parser.add_argument("--repeat", type=int, default=1, help="flights to time (default 1)")
+    parser.add_argument(
+        "--breakdown", action="store_true", help="also time the loop's parts (last flight)"
+    )
     args = parser.parse_args()
     if args.repeat < 1:
         parser.error(f"--repeat must be at least 1, got {args.repeat}")
@@ -43,8 +107,13 @@ def main() -> None:
     # cost of ~0.3 s; after a change to sim/, the compilation itself)
     Simulator(params).load_kernels()
     factors = []
-    for _ in range(args.repeat):
-        summary, wall = fly(args.mission, params)
+    totals: dict[str, list[float]] = {}
+    for i in range(args.repeat):
+        if args.breakdown and i == args.repeat - 1:
+            with timed_parts() as totals:
+                summary, wall = fly(args.mission, params)
+        else:
+            summary, wall = fly(args.mission, params)
         factors.append(summary["duration_s"] / wall)
         print(
             f"{args.mission}: {summary['duration_s']:.1f} s simulated in {wall:.2f} s wall, "
@@ -52,6 +121,8 @@ def main() -> None:
             f"(completed: {summary['completed']})",
             flush=True,
         )
+    if totals:
+        print_breakdown(totals, wall)
     if args.repeat > 1:
         print(
             f"{args.mission}: in-process real-time factor median {statistics.median(factors):.1f}x "
