@@ -6,6 +6,7 @@ import json
 import math
 import subprocess
 import sys
+from pathlib import Path
 
 import pytest
 
@@ -215,3 +216,40 @@ def test_params_prints_one_view_at_a_time(capsys):
     else:
         raise AssertionError("two views accepted")
     assert "not allowed with argument" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "command",
+    [
+        ["run", "--in-process"],
+        ["compare"],
+        ["sweep"],
+        ["steering"],
+        ["traction-limit"],
+        ["aero-tables"],
+        ["plot", "RUN"],
+        ["log", "RUN", "--csv"],
+    ],
+)
+def test_an_out_folder_behind_a_file_is_refused_in_one_line(tmp_path, capsys, command):
+    """A typo that puts --out inside a file ended in a traceback from mkdir; now one line, exit
+    2, before any work."""
+    from tools.cli import main
+
+    blocker = tmp_path / "summary.json"
+    blocker.write_text("{}")
+    argv = [str(tmp_path) if a == "RUN" else a for a in command]
+    assert main([*argv, "--out", str(blocker / "x")]) == 2
+    err = capsys.readouterr().err
+    assert f"--out {blocker / 'x'}: {blocker} is a file, not a folder" in err
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["summary.json"]
+
+
+@pytest.mark.skipif(not Path("/proc/self").is_dir(), reason="needs Linux's /proc")
+def test_an_out_folder_that_cannot_be_made_is_refused_in_one_line(tmp_path, capsys):
+    """Where the check cannot see it coming (/proc takes no new folders), making the folder
+    fails in one line too."""
+    from tools.cli import main
+
+    assert main(["steering", "--out", "/proc/awe-sitl-out"]) == 2
+    assert "--out /proc/awe-sitl-out: cannot make the folder (" in capsys.readouterr().err

@@ -641,6 +641,10 @@ def main(argv: Sequence[str] | None = None) -> int:
             _check_stack_args(args, params)
         if getattr(args, "max_time", None) is not None and not args.max_time > 0.0:
             raise ConfigError(f"--max-time: must be > 0 s, got {args.max_time:g}")
+        if getattr(args, "out", None) is not None:
+            from tools.run_folder import check_output_folder
+
+            check_output_folder(args.out)
     except ConfigError as exc:
         print(f"awe-sitl: error: {exc}", file=sys.stderr)
         return 2

@@ -22,6 +22,7 @@ from groundstation.supervisor import Phase
 from sim.aero_tables import interpolate, load_aero_tables
 from sim.tether import tether_tension
 from tools.plots import plot_flight, plot_pumping
+from tools.run_folder import new_output_folder
 from tools.run_log import find_run_log, read_run_log, read_run_params_toml
 
 #: Phases after which a run counts as a pumping run (it has the pumping figures).
@@ -106,8 +107,7 @@ def plot_run(run: Path, out: Path | None = None) -> list[Path]:
     """Draw every figure of ``run`` (a run folder or its log.parquet) into ``out`` (default: the
     run folder); returns the files written."""
     path = find_run_log(run)
-    out = path.parent if out is None else out
-    out.mkdir(parents=True, exist_ok=True)
+    out = path.parent if out is None else new_output_folder(out, "plot")
     log = read_run_log(path)
     params = run_params(path)
     written = plot_flight(path, out)

@@ -6,11 +6,12 @@ import csv
 import datetime as _dt
 import json
 import math
+import os
 from collections.abc import Sequence
 from pathlib import Path
 from typing import Any, TextIO
 
-from awe_core.params import Params, params_to_toml
+from awe_core.params import ConfigError, Params, params_to_toml
 
 
 def create_run_folder(out: Path | None, job: str, params: Params) -> Path:
@@ -29,8 +30,23 @@ def new_output_folder(out: Path | None, job: str) -> Path:
         while out.exists():
             n += 1
             out = Path("runs") / f"{stamp}-{job}-{n}"
-    out.mkdir(parents=True, exist_ok=True)
+    try:
+        out.mkdir(parents=True, exist_ok=True)
+    except OSError as exc:
+        raise ConfigError(f"--out {out}: cannot make the folder ({exc.strerror})") from None
     return out
+
+
+def check_output_folder(out: Path) -> None:
+    """Refuses, before any work, an ``--out`` that cannot become a folder: a file in its way, or
+    a folder on the way that this process may not write into (nothing is created here)."""
+    existing = out.absolute()
+    while not existing.exists() and existing != existing.parent:
+        existing = existing.parent
+    if existing.exists() and not existing.is_dir():
+        raise ConfigError(f"--out {out}: {existing} is a file, not a folder")
+    if not os.access(existing, os.W_OK | os.X_OK):
+        raise ConfigError(f"--out {out}: {existing} is not writable")
 
 
 def _json_safe(value: Any) -> Any:

@@ -29,7 +29,7 @@ from firmware_py.flight_node import FLIGHT_COLUMNS
 from groundstation.supervisor import Phase
 from sim.simulator import PLANT_COLUMNS
 from tools.missions.mission import MISSION_COLUMNS
-from tools.run_folder import merge_run_logs
+from tools.run_folder import merge_run_logs, new_output_folder
 
 #: Bumped whenever a column is renamed, removed or changes meaning (appending is compatible).
 SCHEMA_VERSION = 1
@@ -335,7 +335,7 @@ def log_command(run: Path, as_csv: bool, out: Path | None) -> int:
         if out is None:
             write_csv(path, sys.stdout)
         else:
-            out.mkdir(parents=True, exist_ok=True)
+            out = new_output_folder(out, "log")
             with (out / "log_export.csv").open("w", newline="") as f:
                 n = write_csv(path, f)
             print(f"awe-sitl: {n} rows written to {out / 'log_export.csv'}", file=sys.stderr)
