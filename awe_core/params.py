@@ -1154,7 +1154,7 @@ def _parse_override(text: str) -> tuple[str, str, Any]:
     key = key.strip()
     parts = key.split(".")
     if len(parts) != 2 or not all(parts):
-        raise ConfigError(f"--set {key}: expected group.name=value")
+        raise ConfigError(f"--set {text!r}: expected group.name=value")
     raw = raw.strip()
     try:
         value = tomllib.loads(f"v = {raw}")["v"]

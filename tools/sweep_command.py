@@ -18,7 +18,6 @@ from __future__ import annotations
 import argparse
 import contextlib
 import csv
-import datetime as _dt
 import math
 import secrets
 import sys
@@ -27,7 +26,7 @@ from collections.abc import Callable, Iterator, Sequence
 from pathlib import Path
 from typing import Any
 
-from awe_core.params import ConfigError, Params, params_to_toml
+from awe_core.params import ConfigError, Params
 from tools.calibration import calibrate_flown
 from tools.scoring import SCORES
 from tools.sweep import (
@@ -211,7 +210,7 @@ def window_warning(winds: Sequence[float], params: Params) -> str | None:
 
 
 def sweep_command(args: argparse.Namespace, params: Params) -> int:
-    from tools.run_folder import write_json
+    from tools.run_folder import create_run_folder, write_json
 
     try:
         winds = parse_values(args.wind_grid)
@@ -235,11 +234,7 @@ def sweep_command(args: argparse.Namespace, params: Params) -> int:
     if args.mission == "hover-demo":
         strategies = strategies[:1]  # no reentry: one strategy is enough
     runs = plan_runs(winds, strategies, args.samples, args.seed, turbulence, params)
-    out = args.out
-    if out is None:
-        out = Path("runs") / f"{_dt.datetime.now():%Y%m%d-%H%M%S}-sweep"
-    out.mkdir(parents=True, exist_ok=True)
-    (out / "params.toml").write_text(params_to_toml(params))
+    out = create_run_folder(args.out, "sweep", params)
     bar = ProgressBar(len(runs), not args.quiet)
     if not args.quiet:
         where = args.scheduler or f"a local cluster of {args.workers} workers"
