@@ -656,12 +656,26 @@ class Supervisor:
         "window this long (one gust sample does not end it)",
         ge=0,
     )
+    cut_out_gust: float = spec(
+        15.0,
+        "m/s",
+        "take-off only while the ground station's gust estimate (mean + 2 standard deviations of "
+        "its wind over gust_window) is at or below this, and land once it has stayed above it "
+        "for wind_abort_time: about the wind the hover holds (docs/workbench.md); 0: off",
+        ge=0,
+    )
+    gust_window: float = spec(60.0, "s", "sliding window of the gust estimate (cut_out_gust)", gt=0)
 
     def check(self) -> None:
         if self.slack_max_force >= self.taut_min_force:
             raise ConfigError("supervisor.slack_max_force: must be < supervisor.taut_min_force")
         if self.cut_in_wind >= self.cut_out_wind:
             raise ConfigError("supervisor.cut_in_wind: must be < supervisor.cut_out_wind")
+        if 0.0 < self.cut_out_gust < self.cut_out_wind:
+            raise ConfigError(
+                "supervisor.cut_out_gust: must be >= supervisor.cut_out_wind (a gust estimate is "
+                "never below the wind it sits on), or 0 to turn it off"
+            )
         if self.reentry_end_length >= self.traction_end_length:
             raise ConfigError(
                 "supervisor.reentry_end_length: must be < supervisor.traction_end_length"

@@ -35,6 +35,7 @@ from typing import NamedTuple
 
 from awe_core.params import Params
 from groundstation.tether_break import TetherBreakDetector
+from groundstation.wind_gusts import GustEstimator
 
 Vec3 = tuple[float, float, float]
 
@@ -452,14 +453,20 @@ def _norm(v: Vec3) -> float:
     return math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
 
 
-def wind_in_window(wind_speed: float, params: Params) -> bool:
-    """cut_in_wind <= wind_speed <= cut_out_wind [m/s]."""
+def wind_in_window(wind_speed: float, params: Params, gust: float | None = None) -> bool:
+    """cut_in_wind <= wind_speed <= cut_out_wind [m/s], and ``gust`` (the gust estimate,
+    groundstation/wind_gusts.py; None: not known) at most cut_out_gust (0: not checked)."""
     s = params.supervisor
-    return s.cut_in_wind <= wind_speed <= s.cut_out_wind
+    if not s.cut_in_wind <= wind_speed <= s.cut_out_wind:
+        return False
+    return gust is None or s.cut_out_gust <= 0.0 or gust <= s.cut_out_gust
 
 
-def evaluate_gates(inputs: SupervisorInputs, params: Params, land_requested: bool) -> Gate:
-    """Mask of every gate satisfied by ``inputs`` (``land_requested``: the latched request)."""
+def evaluate_gates(
+    inputs: SupervisorInputs, params: Params, land_requested: bool, gust: float | None = None
+) -> Gate:
+    """Mask of every gate satisfied by ``inputs`` (``land_requested``: the latched request;
+    ``gust``: the ground station's gust estimate [m/s], None if not known)."""
     s = params.supervisor
     p, v = inputs.position, inputs.velocity
     distance = _norm(p)
@@ -469,7 +476,7 @@ def evaluate_gates(inputs: SupervisorInputs, params: Params, land_requested: boo
     excess = inputs.tether_length - distance
     conditions = {
         Gate.ARMED_ON_PAD: inputs.armed and inputs.landed,
-        Gate.WIND_IN_WINDOW: wind_in_window(inputs.wind_speed, params),
+        Gate.WIND_IN_WINDOW: wind_in_window(inputs.wind_speed, params, gust),
         Gate.LAND_NOT_REQUESTED: not land_requested,
         Gate.ALTITUDE_REACHED: p[2] >= s.takeoff_altitude - s.altitude_tolerance,
         Gate.HOVER_ENGAGED: inputs.hovering,
@@ -516,6 +523,8 @@ class Supervisor:
         self._land_latched = False
         self._land_event_pending = False
         self._wind_out_since: float | None = None
+        self._gusts = GustEstimator(params.supervisor.gust_window)
+        self.gust = math.nan  # the last gust estimate [m/s]
         self._t: float | None = None
         self._phase_start = 0.0
         self._log: list[PhaseRecord] = []
@@ -614,12 +623,14 @@ class Supervisor:
             events.append("land requested")
             self._land_event_pending = False
 
-        if wind_in_window(inputs.wind_speed, self.params):
+        self._gusts.window = self.params.supervisor.gust_window  # a tool may have set it
+        self.gust = self._gusts.update(t, inputs.wind_speed)
+        if wind_in_window(inputs.wind_speed, self.params, self.gust):
             self._wind_out_since = None
         elif self._wind_out_since is None:
             self._wind_out_since = t
 
-        gates = evaluate_gates(inputs, self.params, self._land_latched)
+        gates = evaluate_gates(inputs, self.params, self._land_latched, self.gust)
         entered = first_update
         self._watch_tether(inputs, events)
 
@@ -667,9 +678,15 @@ class Supervisor:
             and t - self._wind_out_since >= self.params.supervisor.wind_abort_time
         ):
             s = self.params.supervisor
+            held = t - self._wind_out_since
+            if wind_in_window(inputs.wind_speed, self.params):  # the mean is in: the gusts are not
+                return (
+                    f"gusts {self.gust:.1f} m/s (mean + 2 sd over {s.gust_window:g} s) above "
+                    f"{s.cut_out_gust:g} m/s for {held:.1f} s"
+                )
             return (
                 f"wind {inputs.wind_speed:.1f} m/s outside [{s.cut_in_wind:g}, "
-                f"{s.cut_out_wind:g}] m/s for {t - self._wind_out_since:.1f} s"
+                f"{s.cut_out_wind:g}] m/s for {held:.1f} s"
             )
         return None
 

@@ -653,7 +653,11 @@ def _hold(phase: Phase, fields: dict[str, Any], params: Params) -> dict[str, Any
 
 
 def test_a_gust_shorter_than_the_persistence_time_does_not_abort():
-    params = make_params()
+    """The persistence timer alone: these alternating 16 and 9 m/s are gusts of 19 m/s by the
+    gust estimate, which is turned off here (its own tests follow)."""
+    params = dataclasses.replace(
+        make_params(), supervisor=dataclasses.replace(make_params().supervisor, cut_out_gust=0.0)
+    )
     sup, _, t = drive_to(P.TRACTION, 1, params)
     hold = _hold(P.TRACTION, exit_fields(P.TRACTION, params), params)
     abort_time = params.supervisor.wind_abort_time
@@ -679,6 +683,59 @@ def test_take_off_only_inside_the_wind_window(wind, takes_off):
         assert all(o.phase is P.IDLE for o in outs)
         assert outs[-1].missing == G.WIND_IN_WINDOW
         assert sup.abort_reason is None  # waiting on the pad is no abort
+
+
+def gusty_wind(k: int, mean: float, spread: float) -> float:
+    """Samples alternating mean + spread and mean - spread: mean ``mean``, standard deviation
+    ``spread``, gust estimate mean + 2 spread."""
+    return mean + spread if k % 2 == 0 else mean - spread
+
+
+def test_no_take_off_in_gusts_above_the_cut_out_gust():
+    """10.5 and 14.5 m/s in turn: every sample is inside the 4-13 m/s window at the 10.5 m/s
+    instants, but the gusts are 12.5 + 2 * 2 = 16.5 m/s, above cut_out_gust (15): the drone
+    stays on the pad; with the gust check off it takes off."""
+    params = make_params()
+    assert params.supervisor.cut_out_gust == 15.0
+    for cut_out_gust, takes_off in ((15.0, False), (0.0, True)):
+        tree = dataclasses.replace(
+            params, supervisor=dataclasses.replace(params.supervisor, cut_out_gust=cut_out_gust)
+        )
+        sup = Supervisor(tree)
+        outs = [
+            sup.update(make_inputs(0.04 * k, armed=True, wind_speed=gusty_wind(k, 12.5, 2.0)))
+            for k in range(1500)
+        ]
+        assert any(o.phase is P.TAKEOFF for o in outs) is takes_off
+        if not takes_off:
+            assert outs[-1].missing == G.WIND_IN_WINDOW
+            assert sup.gust == pytest.approx(16.5)
+
+
+def test_gusts_above_the_cut_out_gust_abort_after_the_persistence_time():
+    """In traction the mean wind turns gusty (12.5 +- 2 m/s): once the estimate is above 15 m/s
+    for wind_abort_time the mission lands, and says it was the gusts."""
+    params = make_params()
+    sup, _, t = drive_to(P.TRACTION, 1, params)
+    hold = _hold(P.TRACTION, exit_fields(P.TRACTION, params), params)
+    abort_time = params.supervisor.wind_abort_time
+    k, out_since = 0, None
+    while sup.phase is P.TRACTION:
+        t += 0.04
+        sup.update(make_inputs(t, **hold | {"wind_speed": gusty_wind(k, 12.5, 2.0)}))
+        k += 1
+        if out_since is None and sup.gust > 15.0:
+            out_since = t
+        assert k < 5000, "no abort"
+    assert t - out_since == pytest.approx(abort_time, abs=0.05)
+    assert sup.abort_reason is not None and sup.abort_reason.startswith("gusts ")
+    assert "above 15 m/s" in sup.abort_reason
+
+
+def test_a_cut_out_gust_below_the_cut_out_wind_is_refused():
+    with pytest.raises(ConfigError, match=r"supervisor\.cut_out_gust"):
+        load_params(overrides=("supervisor.cut_out_gust=12",))
+    assert load_params(overrides=("supervisor.cut_out_gust=0",)).supervisor.cut_out_gust == 0.0
 
 
 def test_no_take_off_while_disarmed():
