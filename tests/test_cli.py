@@ -193,6 +193,7 @@ def test_a_sweep_refuses_bad_options_in_one_line(tmp_path, capsys, options, mess
     assert main(["sweep", *options, "--out", str(tmp_path / "sweep"), "--quiet"]) == 2
     err = capsys.readouterr().err
     assert message in err and "Traceback" not in err
+    assert not (tmp_path / "sweep").exists()  # nothing written for a sweep that did not start
 
 
 def test_a_sweep_names_the_winds_outside_the_window():

@@ -234,13 +234,14 @@ def sweep_command(args: argparse.Namespace, params: Params) -> int:
     if args.mission == "hover-demo":
         strategies = strategies[:1]  # no reentry: one strategy is enough
     runs = plan_runs(winds, strategies, args.samples, args.seed, turbulence, params)
-    out = create_run_folder(args.out, "sweep", params)
     bar = ProgressBar(len(runs), not args.quiet)
-    if not args.quiet:
-        where = args.scheduler or f"a local cluster of {args.workers} workers"
-        print(f"awe-sitl sweep: {len(runs)} runs on {where} into {out}", file=sys.stderr)
     start = time.monotonic()
     with dask_client(args.scheduler, args.workers) as client:
+        # the folder once the cluster answers: a scheduler that cannot be reached leaves none
+        out = create_run_folder(args.out, "sweep", params)
+        if not args.quiet:
+            where = args.scheduler or f"a local cluster of {args.workers} workers"
+            print(f"awe-sitl sweep: {len(runs)} runs on {where} into {out}", file=sys.stderr)
         rows = run_sweep(
             client, runs, params, out, args.mission, args.max_time, args.plots,
             on_row=lambda n, row: bar.update(n, f"{row['run_id']} {row['strategy']} "
