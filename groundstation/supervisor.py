@@ -625,12 +625,12 @@ class Supervisor:
 
         self._gusts.window = self.params.supervisor.gust_window  # a tool may have set it
         self.gust = self._gusts.update(t, inputs.wind_speed)
-        if wind_in_window(inputs.wind_speed, self.params, self.gust):
+        gates = evaluate_gates(inputs, self.params, self._land_latched, self.gust)
+        if gates & Gate.WIND_IN_WINDOW:
             self._wind_out_since = None
         elif self._wind_out_since is None:
             self._wind_out_since = t
 
-        gates = evaluate_gates(inputs, self.params, self._land_latched, self.gust)
         entered = first_update
         self._watch_tether(inputs, events)
 
@@ -679,7 +679,7 @@ class Supervisor:
         ):
             s = self.params.supervisor
             held = t - self._wind_out_since
-            if wind_in_window(inputs.wind_speed, self.params):  # the mean is in: the gusts are not
+            if wind_in_window(inputs.wind_speed, self.params):  # the wind is in, its gusts not
                 return (
                     f"gusts {self.gust:.1f} m/s (mean + 2 sd over {s.gust_window:g} s) above "
                     f"{s.cut_out_gust:g} m/s for {held:.1f} s"
