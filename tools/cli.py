@@ -344,8 +344,10 @@ def wind_window_warning(params: Params) -> str | None:
     only while the ground station's wind is inside [cut_in_wind, cut_out_wind], and waits on
     the pad otherwise (right for a real station, whose wind changes; a steady simulated wind
     never comes in)."""
+    from groundstation.supervisor import wind_in_window
+
     w, s = params.wind, params.supervisor
-    if s.cut_in_wind <= w.speed <= s.cut_out_wind:
+    if wind_in_window(w.speed, params):
         return None
     side, name = ("below", "cut_in_wind") if w.speed < s.cut_in_wind else ("above", "cut_out_wind")
     return (

@@ -198,8 +198,10 @@ def plot_power_curve(rows: Sequence[Row], path: Path) -> Path:
 def window_warning(winds: Sequence[float], params: Params) -> str | None:
     """Which of the grid's winds [m/s] the supervisor will not take off in, or None: their
     pumping runs wait on the pad until --max-time."""
+    from groundstation.supervisor import wind_in_window
+
     low, high = params.supervisor.cut_in_wind, params.supervisor.cut_out_wind
-    outside = [w for w in winds if not low <= w <= high]
+    outside = [w for w in winds if not wind_in_window(w, params)]
     if not outside:
         return None
     return (
