@@ -282,11 +282,12 @@ def _check_stack_args(args: argparse.Namespace, params: Params) -> None:
     except ValueError as exc:
         raise ConfigError(f"--instance: {exc}") from None
     realtime = getattr(args, "realtime", True)  # `up` always runs in real time
-    one_process = getattr(args, "in_process", False) or getattr(args, "mission", "") == "plant-demo"
+    in_process = getattr(args, "in_process", False)
+    one_process = in_process or getattr(args, "mission", "") == "plant-demo"
     if one_process and (realtime or args.speed is not None):
         # the one-process flight has no clock to pace: it flies as fast as it can
         flag = "--realtime" if realtime else "--speed"
-        what = "--in-process" if getattr(args, "in_process", False) else "the plant demo"
+        what = "--in-process" if in_process else "the plant demo"
         raise ConfigError(f"{flag}: paces the stack's processes; {what} has none to pace")
     if args.speed is not None and not realtime:
         raise ConfigError(
