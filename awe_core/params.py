@@ -30,6 +30,11 @@ class ConfigError(ValueError):
     """Bad configuration input; the message is a single line naming the key."""
 
 
+#: The longest gust window [s]: the ground station's wind history the stack sends ahead of the
+#: run is at most this long (links/winch.py, Anemometer).
+MAX_GUST_WINDOW = 3600.0
+
+
 def spec(
     default: Any,
     unit: str,
@@ -664,7 +669,9 @@ class Supervisor:
         "for wind_abort_time: about the wind the hover holds (docs/workbench.md); 0: off",
         ge=0,
     )
-    gust_window: float = spec(60.0, "s", "sliding window of the gust estimate (cut_out_gust)", gt=0)
+    gust_window: float = spec(
+        60.0, "s", "sliding window of the gust estimate (cut_out_gust)", gt=0, le=MAX_GUST_WINDOW
+    )
 
     def check(self) -> None:
         if self.slack_max_force >= self.taut_min_force:

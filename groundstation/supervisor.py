@@ -510,9 +510,16 @@ class Supervisor:
     request and the phase log (:attr:`phase_log`) for the mission summary.
     """
 
-    def __init__(self, params: Params, start_phase: Phase = Phase.IDLE) -> None:
+    def __init__(
+        self,
+        params: Params,
+        start_phase: Phase = Phase.IDLE,
+        gusts: GustEstimator | None = None,
+    ) -> None:
         """``start_phase``: IDLE (on the pad) or TAKEOFF (the drone already hovers: it climbs or
-        moves to the take-off point above the pad, then the mission goes on)."""
+        moves to the take-off point above the pad, then the mission goes on). ``gusts``: the
+        ground station's gust estimate with the wind it has seen so far (None: a new one, which
+        has seen nothing); the supervisor adds each update's wind to it."""
         if start_phase not in (Phase.IDLE, Phase.TAKEOFF):
             raise ValueError(f"supervisor: cannot start in {start_phase.name}")
         self.params = params
@@ -523,7 +530,7 @@ class Supervisor:
         self._land_latched = False
         self._land_event_pending = False
         self._wind_out_since: float | None = None
-        self._gusts = GustEstimator(params.supervisor.gust_window)
+        self._gusts = GustEstimator(params.supervisor.gust_window) if gusts is None else gusts
         self.gust = math.nan  # the last gust estimate [m/s]
         self._t: float | None = None
         self._phase_start = 0.0
@@ -531,6 +538,14 @@ class Supervisor:
         self._abort_reason: str | None = None
         self._tether_break = TetherBreakDetector(params, params.supervisor.taut_min_force)
         self._next_params: Params | None = None  # a ground tool's tree, for the next phase
+
+    def observe_wind(self, t: float, wind_speed: float) -> None:
+        """The ground station's wind [m/s] at time ``t`` [s] before the first :meth:`update`
+        (its anemometer's history): the gust estimate at the first take-off then knows the
+        gusts. Without it the estimate starts from the first update's wind alone."""
+        if self._t is not None:
+            raise ValueError("supervisor: wind history after the first update")
+        self._gusts.update(t, wind_speed)
 
     def take_params(self, params: Params) -> bool:
         """A new tree (a ground tool's set): ``low_force`` and ``winch_control`` at once (the

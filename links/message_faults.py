@@ -66,6 +66,6 @@ def lost_time(record: type[Record], data: bytes) -> int | None:
     if len(data) != _MARKER.size:
         return None
     version, kind, time_usec = _MARKER.unpack(data)
-    if version != VERSION or kind != record.TYPE | LOST_FLAG or time_usec < 0:
+    if version != VERSION or kind != record.TYPE | LOST_FLAG or time_usec < record.EARLIEST_USEC:
         return None
     return time_usec

@@ -18,7 +18,7 @@ import struct
 from dataclasses import dataclass, fields
 from typing import ClassVar
 
-from awe_core.params import LowForce, Params, WinchControl, with_group
+from awe_core.params import MAX_GUST_WINDOW, LowForce, Params, WinchControl, with_group
 from groundstation.supervisor import WinchMode
 
 VERSION = 1
@@ -39,6 +39,11 @@ KEYS = {
 Limits = dict[str, tuple[float, float]]
 
 
+#: The longest wind history before the run an anemometer record may carry [us] (the bound of
+#: supervisor.gust_window).
+WIND_HISTORY_USEC = round(MAX_GUST_WINDOW * 1e6)
+
+
 class RecordError(ValueError):
     """A payload that is not a record of the expected kind and version."""
 
@@ -48,6 +53,8 @@ class Record:
     FORMAT: ClassVar[str]
     #: field -> (lowest, highest) value a genuine record can hold (every float must be finite)
     LIMITS: ClassVar[Limits] = {}
+    #: the earliest time stamp a genuine record carries [us] (0: the run's start)
+    EARLIEST_USEC: ClassVar[int] = 0
     _struct: ClassVar[struct.Struct]
 
     def __init_subclass__(cls) -> None:
@@ -80,8 +87,9 @@ class Record:
             raise RecordError(f"{cls.__name__}: record type {kind}, expected {cls.TYPE}")
         if not all(math.isfinite(v) for v in values if isinstance(v, float)):
             raise RecordError(f"{cls.__name__}: a field is not a number (NaN or infinite)")
-        if values[0] < 0:
-            raise RecordError(f"{cls.__name__}: time {values[0]} us is negative")
+        if values[0] < cls.EARLIEST_USEC:
+            earliest = "" if cls.EARLIEST_USEC == 0 else f" beyond {cls.EARLIEST_USEC} us"
+            raise RecordError(f"{cls.__name__}: time {values[0]} us is negative{earliest}")
         rec = cls._build(values)
         for name in cls._names():
             lo, hi = cls.LIMITS.get(name, (-math.inf, math.inf))
@@ -184,6 +192,8 @@ class Anemometer(Record):
     TYPE = 5
     FORMAT = "qd"
     LIMITS: ClassVar[Limits] = {"wind_speed": (0.0, 200.0)}  # m/s, the horizontal speed
+    # the readings before the run (the gust estimate's history) come stamped before 0
+    EARLIEST_USEC: ClassVar[int] = -WIND_HISTORY_USEC
     time_usec: int
     wind_speed: float
 

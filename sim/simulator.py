@@ -165,12 +165,24 @@ class Simulator:
 
     def anemometer(self) -> Anemometer:
         """Wind speed at the ground station's mast (reference height above the pad)."""
+        return self._anemometer_at(self.step_count)
+
+    def anemometer_history(self, duration: float) -> list[Anemometer]:
+        """The mast's readings at the mission's instants of the ``duration`` [s] before t = 0,
+        oldest first: what the ground station saw of the wind before the run began (the wind is
+        a function of time, before 0 as after; the supervisor's gust estimate starts from it)."""
+        period = self.schedule.mission
+        count = math.ceil(duration * self.params.simulation.physics_rate / period - 1e-9)
+        return [self._anemometer_at(-n * period) for n in range(count, 0, -1)]
+
+    def _anemometer_at(self, step: int) -> Anemometer:
+        t = step * self.plant.dt
         w = self.params.wind
         wx, wy, _ = wind_velocity(
             0.0,
             0.0,
             w.reference_height,
-            self.t,
+            t,
             w.speed,
             w.shear_exponent,
             w.reference_height,
@@ -179,8 +191,8 @@ class Simulator:
             self._modes,
         )
         f = self.params.faults  # the gust front reaches the mast at the same instant as the drone
-        wx += gust_speed(self.t, f.gust_amplitude, f.gust_start, f.gust_duration)
-        return Anemometer(self.time_usec, math.hypot(wx, wy))
+        wx += gust_speed(t, f.gust_amplitude, f.gust_start, f.gust_duration)
+        return Anemometer(self.schedule.time_usec(step), math.hypot(wx, wy))
 
     def truth(self) -> Truth:
         self._measure()

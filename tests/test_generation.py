@@ -5,6 +5,7 @@ generation, the request coding, and the operator job flying a generation started
 from __future__ import annotations
 
 import math
+from types import SimpleNamespace
 
 import numpy as np
 import pytest
@@ -15,7 +16,7 @@ from firmware_py.commander import Commander
 from firmware_py.flight_software import FlightSoftware
 from firmware_py.generation import SupervisorGeneration
 from firmware_py.modes import FlightMode
-from groundstation.supervisor import Phase
+from groundstation.supervisor import Gate, Phase
 from links.ground import (
     AWE_START_GENERATION,
     AWE_STOP_GENERATION,
@@ -31,6 +32,7 @@ from links.ground import (
     telemetry_messages,
 )
 from tests.test_commander import flying, on_pad, params7, state
+from tests.test_supervisor import gusty_wind, make_inputs
 from tools.closed_loop import ClosedLoop
 from tools.missions.operator import OperatorMission
 
@@ -208,3 +210,17 @@ def test_a_generation_started_from_hover_flies_a_cycle_and_lands_then_the_job_wa
     assert [o.answers for o in outputs][:2] == [[DENIED], []]  # one answer per request
     assert outputs[0].phase is None and outputs[0].winch.mode == 0  # WinchMode.LOW_FORCE
     assert job.active is None and len(job.generations) == 1
+
+
+def test_a_generation_judges_the_gusts_on_the_wind_the_idle_job_has_watched():
+    """The ``up`` job watches the wind while it waits (here a minute of 12.5 +- 2 m/s before the
+    run): a generation started then stays on the pad in 10.5 m/s, inside the 4-13 m/s window,
+    because its supervisor goes on with the station's estimate (16.5 m/s of gusts)."""
+    job = OperatorMission(PARAMS, progress=False)
+    for k in range(1500):
+        job.observe_wind(-60.0 + 0.04 * k, gusty_wind(k, 12.5, 2.0))
+    job._start(SimpleNamespace(t=0.0, drone=SimpleNamespace(landed=True)), None, None)
+    assert job.active is not None
+    out = job.active.supervisor.update(make_inputs(0.0, armed=True, wind_speed=10.5))
+    assert out.phase is Phase.IDLE and out.missing == Gate.WIND_IN_WINDOW
+    assert job.active.supervisor.gust == pytest.approx(16.5, abs=0.01)

@@ -57,6 +57,26 @@ def test_the_plant_and_the_anemometer_see_the_gust_along_x():
     assert sim.anemometer().wind_speed == pytest.approx(7.0 + A, abs=1e-9)
 
 
+def test_the_wind_before_the_run_is_the_frozen_turbulence_downwind_of_the_mast():
+    """The mast's readings before t = 0 (the gust estimate's history): at the mission's instants
+    of the gust window, oldest first. Oracle, Taylor's frozen turbulence: the mast at -tau sees
+    the air that is U tau downwind of it at t = 0, read from the plant's own wind at the drone
+    there."""
+    params = make_params("wind.turbulence_intensity=0.15")
+    sim = Simulator(params)
+    history = sim.anemometer_history(params.supervisor.gust_window)
+    assert [r.time_usec for r in history] == [-40_000 * n for n in range(1500, 0, -1)]
+    plant, h = Plant(params), params.wind.reference_height
+    for reading in history[::100]:
+        tau = -reading.time_usec * 1e-6
+        at = initial_state(params, position=(params.wind.speed * tau, 0.0, h))
+        d = plant.diagnostics(at, np.zeros(N_INPUT), 0.0)
+        assert reading.wind_speed == pytest.approx(math.hypot(d["wind_x"], d["wind_y"]), abs=1e-9)
+    assert np.std([r.wind_speed for r in history]) > 0.1  # turbulent, not the mean alone
+    steady = Simulator(make_params()).anemometer_history(2.0)
+    assert len(steady) == 50 and all(r.wind_speed == 7.0 for r in steady)
+
+
 def taut_state(params):
     """Hovering attitude 60 m downwind at 20 m, tether 1 m short of the distance, drum reeling
     out at 2 m/s."""

@@ -8,9 +8,10 @@ import numpy as np
 import pytest
 
 from groundstation.supervisor import Phase, WinchMode
+from sim.simulator import Simulator
 from tests.conftest import make_params
 from tests.test_stack import OVERRIDES
-from tools.closed_loop import run_in_process
+from tools.closed_loop import ClosedLoop, run_in_process
 from tools.missions.pumping import PumpingMission
 from tools.run_folder import read_log
 
@@ -54,3 +55,19 @@ def test_loyds_bound_takes_the_wind_at_the_drone_not_at_the_mast(tmp_path):
     assert at_drone.mean() > 1.25 * w.speed  # the oracle: far more than the mast's 7 m/s
     # the summary samples at 25 Hz, the log at 50 Hz
     assert summary["traction_mean_wind_m_s"] == pytest.approx(at_drone.mean(), rel=0.01)
+
+
+def test_the_supervisor_judges_the_gusts_on_the_wind_before_the_run():
+    """The in-process loop gives the mission the mast's minute before t = 0, as the stack's
+    simulator sends it: the first gust estimate is the mean + 2 sd of those readings and the
+    first one (numpy over the simulator's readings), not of the first reading alone."""
+    params = make_params("wind.turbulence_intensity=0.15")
+    mission = PumpingMission(params, False, max_time=10.0)
+    loop = ClosedLoop(params, mission=mission)
+    loop.tick()  # t = 0: a mission instant
+    seen = np.array(
+        [r.wind_speed for r in loop.sim.anemometer_history(params.supervisor.gust_window)]
+        + [Simulator(params).anemometer().wind_speed]
+    )
+    assert seen.std() > 0.1
+    assert mission.supervisor.gust == pytest.approx(seen.mean() + 2.0 * seen.std(), abs=1e-9)

@@ -84,11 +84,14 @@ def alive(pid: int) -> bool:
 
 
 def test_lockstep_flies_the_in_process_flight(tmp_path):
+    """In turbulence, so that the mission log's gust estimate also shows that the supervisor
+    process heard the wind before the run, as the in-process loop gives it."""
     instance = find_free_instance()
-    ref = in_process_reference(tmp_path / "in-process", MAX_TIME, *OVERRIDES)
+    overrides = (*OVERRIDES, "wind.turbulence_intensity=0.1")
+    ref = in_process_reference(tmp_path / "in-process", MAX_TIME, *overrides)
     out = tmp_path / "lockstep"
     proc = subprocess.run(
-        run_args(out, instance, MAX_TIME, *OVERRIDES), capture_output=True, text=True, timeout=300
+        run_args(out, instance, MAX_TIME, *overrides), capture_output=True, text=True, timeout=300
     )
     # the mission ends by its time limit: a summary, and exit 1 (the mission did not complete)
     assert proc.returncode == 1, proc.stderr

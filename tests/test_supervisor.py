@@ -15,6 +15,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
+import numpy as np
 import pytest
 
 from awe_core.params import ConfigError, Params, load_params
@@ -35,6 +36,7 @@ from groundstation.supervisor import (
     gate_names,
     start_point,
 )
+from groundstation.wind_gusts import GustEstimator
 
 P = Phase
 G = Gate
@@ -710,6 +712,42 @@ def test_no_take_off_in_gusts_above_the_cut_out_gust():
         if not takes_off:
             assert outs[-1].missing == G.WIND_IN_WINDOW
             assert sup.gust == pytest.approx(16.5)
+
+
+def test_the_wind_before_the_run_keeps_the_drone_on_the_pad_in_gusts():
+    """A minute of 12.5 +- 2 m/s before the run (the anemometer's history), then 10.5 m/s at
+    the first update: inside the 4-13 m/s window. Without the history the estimate has seen only
+    that one sample and the drone takes off into the gusts at once; with it the estimate is
+    16.5 m/s and the drone waits."""
+    params = make_params()
+    history = [(-60.0 + 0.04 * k, gusty_wind(k, 12.5, 2.0)) for k in range(1500)]
+    for primed, takes_off in ((False, True), (True, False)):
+        sup = Supervisor(params)
+        if primed:
+            for t, wind in history:
+                sup.observe_wind(t, wind)
+        out = sup.update(make_inputs(0.0, armed=True, wind_speed=10.5))
+        assert (out.phase is P.TAKEOFF) is takes_off
+        if not takes_off:
+            assert out.missing == G.WIND_IN_WINDOW
+            assert sup.gust == pytest.approx(16.5, abs=0.01)
+    with pytest.raises(ValueError, match="wind history after the first update"):
+        sup.observe_wind(0.04, 10.0)
+
+
+def test_a_supervisor_goes_on_with_the_ground_stations_gust_estimate():
+    """A generation started later (the operator's job) gets the station's estimator, which has
+    watched the wind while the job was idle, and keeps adding to it."""
+    params = make_params()
+    station = GustEstimator(params.supervisor.gust_window)
+    for k in range(1500):
+        station.update(0.04 * k, gusty_wind(k, 12.5, 2.0))
+    sup = Supervisor(params, gusts=station)
+    out = sup.update(make_inputs(60.0, armed=True, wind_speed=10.5))
+    assert out.phase is P.IDLE and out.missing == G.WIND_IN_WINDOW
+    # the station's minute and the supervisor's first sample, in one estimate
+    seen = np.array([gusty_wind(k, 12.5, 2.0) for k in range(1500)] + [10.5])
+    assert sup.gust == pytest.approx(seen.mean() + 2.0 * seen.std(), abs=1e-9)
 
 
 def test_gusts_above_the_cut_out_gust_abort_after_the_persistence_time():

@@ -35,7 +35,8 @@ def test_a_lockstep_run_goes_through_zenoh_loss(tmp_path):
     assert held["winch/controller/params"] == (0, 0)
     for key, (rejected, lost) in held.items():
         assert rejected == 0 and lost == dropped[key], key
-    # the records of the run: drive state and torque at 125 Hz, the other four at 25 Hz
-    sent = MAX_TIME * (2 * 125 + 4 * 25)
+    # the records of the run: drive state and torque at 125 Hz, the other four at 25 Hz, and
+    # the anemometer's minute before the run
+    sent = MAX_TIME * (2 * 125 + 4 * 25) + params.supervisor.gust_window * 25
     total = sum(dropped.values())
     assert abs(total - LOSS * sent) < 4 * math.sqrt(sent * LOSS * (1 - LOSS)), total

@@ -14,7 +14,16 @@ import zenoh
 
 from groundstation.supervisor import WinchMode
 from links.message_faults import MessageFaults, lost_marker, lost_time
-from links.winch import KEYS, DriveCommand, DriveState, RecordError, WinchReport, WinchSetpoint
+from links.winch import (
+    KEYS,
+    WIND_HISTORY_USEC,
+    Anemometer,
+    DriveCommand,
+    DriveState,
+    RecordError,
+    WinchReport,
+    WinchSetpoint,
+)
 from tools.stack.zenoh_fuzzing import SAMPLES, bad_payloads
 from tools.stack.zenoh_link import Inbox, Outbox
 
@@ -128,3 +137,15 @@ def test_a_delayed_outbox_delivers_every_record_late_and_in_order(session):
     late = time.monotonic() - sent
     out.close()
     assert got == list(range(20)) and 0.1 <= late < 1.0
+
+
+def test_an_anemometer_reading_may_come_from_the_hour_before_the_run():
+    """The ground station's wind history is sent stamped before t = 0 (the gust estimate's
+    window, at most an hour); no other record may be, and no reading from before that hour."""
+    for t in (-60_000_000, -WIND_HISTORY_USEC):
+        reading = Anemometer(t, 7.0)
+        assert Anemometer.unpack(reading.pack()) == reading
+    with pytest.raises(RecordError, match="negative"):
+        Anemometer.unpack(Anemometer(-WIND_HISTORY_USEC - 1, 7.0).pack())
+    with pytest.raises(RecordError, match="negative"):
+        DriveState.unpack(DriveState(-1, 0.0, 0.0, 0.0).pack())

@@ -65,6 +65,9 @@ class ClosedLoop:
         self.flight = FlightNode(params, flight_software)
         self.winch = WinchNode(params)
         self.mission: Mission = HoldMission() if mission is None else mission
+        # the wind the ground station saw before the run (the stack's simulator sends the same)
+        for reading in self.sim.anemometer_history(params.supervisor.gust_window):
+            self.mission.observe_wind(reading.time_usec * 1e-6, reading.wind_speed)
         self.schedule = self.sim.schedule
         self.logs: list[TimeSeriesLog] = []
         if log_dir is not None:

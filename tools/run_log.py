@@ -142,6 +142,14 @@ SCHEMA: tuple[LogColumn, ...] = (
     _c("gates", "-", _M, "gate mask satisfied at this update (groundstation.supervisor.Gate)", _I),
     _c("cycle", "-", _M, "pumping cycle counter (1-based; 0 before the first traction)", _I),
     _c("winch_mode", "-", _M, "winch controller mode (groundstation.supervisor.WinchMode)", _I),
+    _c("station_wind", "m/s", _M, "wind speed at the ground station's anemometer"),
+    _c(
+        "station_gust",
+        "m/s",
+        _M,
+        "supervisor's gust estimate: mean + 2 sd of station_wind over supervisor.gust_window, "
+        "from the wind before the run on (NaN: no supervisor)",
+    ),
     _c("time_in_phase", "s", _D, "time since the current phase began (from the phase column)"),
     _c("apparent_wind_x", "m/s", _D, "apparent wind in F: wind - velocity"),
     _c("apparent_wind_y", "m/s", _D, "apparent wind in F"),

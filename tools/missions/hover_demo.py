@@ -227,8 +227,20 @@ class HoverDemo:
         if name == "landing" and self.touchdown_speed is None and diag["ground_normal"] > 0.0:
             self.touchdown_speed = float(-truth.velocity[2])
 
+    def observe_wind(self, t: float, wind_speed: float) -> None:
+        """No supervisor to judge the wind: nothing to do."""
+
     def log_row(self) -> list[float]:
-        return [self.t, float(self.step_index), 0.0, 0.0, float(WinchMode.LOW_FORCE)]
+        wind = math.nan if self.final is None else self.final.wind_speed
+        return [
+            self.t,
+            float(self.step_index),
+            0.0,
+            0.0,
+            float(WinchMode.LOW_FORCE),
+            wind,
+            math.nan,
+        ]
 
     def summary(self) -> dict[str, Any]:
         final = self.final

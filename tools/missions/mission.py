@@ -8,6 +8,7 @@ runs in-process and across processes.
 
 from __future__ import annotations
 
+import math
 from dataclasses import dataclass, field
 from functools import cached_property
 from typing import Any, Protocol
@@ -22,7 +23,7 @@ from links.winch import Truth, WinchReport, WinchSetpoint
 from sim.state_layout import DIAGNOSTICS, N_STATE, POS, QUAT, ROTORS, VEL
 
 #: Columns of the mission's log rows.
-MISSION_COLUMNS = ("t", "phase", "gates", "cycle", "winch_mode")
+MISSION_COLUMNS = ("t", "phase", "gates", "cycle", "winch_mode", "station_wind", "station_gust")
 
 
 class TruthView:
@@ -82,6 +83,9 @@ class Mission(Protocol):
 
     def update(self, inputs: MissionInputs) -> MissionOutput: ...
 
+    def observe_wind(self, t: float, wind_speed: float) -> None:
+        """The anemometer's wind [m/s] at ``t`` [s] before the first update: its history."""
+
     def log_row(self) -> list[float]: ...
 
     def summary(self) -> dict[str, Any]: ...
@@ -95,15 +99,20 @@ class HoldMission:
 
     def __init__(self) -> None:
         self.t = 0.0
+        self.wind = math.nan  # the anemometer's, at the last update [m/s]
 
     def update(self, inputs: MissionInputs) -> MissionOutput:
         self.t = inputs.t
+        self.wind = inputs.wind_speed
         return MissionOutput(
             winch=forward_drone_state(inputs.drone.time_usec, WinchMode.LOW_FORCE, inputs.drone)
         )
 
+    def observe_wind(self, t: float, wind_speed: float) -> None:
+        """No supervisor to judge the wind: nothing to do."""
+
     def log_row(self) -> list[float]:
-        return [self.t, 0.0, 0.0, 0.0, float(WinchMode.LOW_FORCE)]
+        return [self.t, 0.0, 0.0, 0.0, float(WinchMode.LOW_FORCE), self.wind, math.nan]
 
     def summary(self) -> dict[str, Any]:
         return {"job": self.name, "duration_s": self.t}

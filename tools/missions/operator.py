@@ -8,11 +8,13 @@ tool) lands it. When a generation has landed the job is idle again, ready for th
 from __future__ import annotations
 
 import dataclasses
+import math
 from typing import Any
 
 from pymavlink.dialects.v20 import common as mavlink
 
 from awe_core.params import Params
+from groundstation.wind_gusts import GustEstimator
 from links.ground import AWE_START_GENERATION
 from tools.missions.mission import HoldMission, MissionInputs, MissionOutput
 from tools.missions.pumping import PumpingMission
@@ -30,8 +32,12 @@ class OperatorMission:
         self.progress = progress
         self.idle = HoldMission()
         self.active: PumpingMission | None = None
+        # the ground station's gust estimate: it watches the wind while idle, and each
+        # generation's supervisor goes on with it (take-off judged on the gusts seen before)
+        self.gusts = GustEstimator(params.supervisor.gust_window)
         self.generations: list[dict[str, Any]] = []  # the summary of each finished generation
         self.t = 0.0
+        self.gust = math.nan  # the gust estimate at the last idle update [m/s]
         self._request: tuple[int | None, str | None] = (None, None)  # the running generation's
 
     def _requested(self, params: Params) -> Params:
@@ -65,12 +71,19 @@ class OperatorMission:
             progress=self.progress,
             max_time=inputs.t + GENERATION_TIME_LIMIT,
             airborne=not inputs.drone.landed,
+            gusts=self.gusts,
         )
         return f"Generation: {supervisor.cycles} cycles, {supervisor.strategy}"
+
+    def observe_wind(self, t: float, wind_speed: float) -> None:
+        """The anemometer's wind [m/s] at ``t`` [s] before the first update: its history."""
+        self.gusts.update(t, wind_speed)
 
     def update(self, inputs: MissionInputs) -> MissionOutput:
         self.t = inputs.t
         if self.active is None:
+            self.gusts.window = self.params.supervisor.gust_window  # a tool may have set it
+            self.gust = self.gusts.update(inputs.t, inputs.wind_speed)
             out = self.idle.update(inputs)
             for request in inputs.drone.operator:
                 if request.command == AWE_START_GENERATION and self.active is None:
@@ -96,7 +109,7 @@ class OperatorMission:
     def log_row(self) -> list[float]:
         if self.active is not None and self.active.output is not None:
             return self.active.log_row()
-        return self.idle.log_row()
+        return [*self.idle.log_row()[:-1], self.gust]
 
     def summary(self) -> dict[str, Any]:
         running = [] if self.active is None else [self.active.summary()]

@@ -34,6 +34,7 @@ from groundstation.supervisor import (
     SupervisorOutput,
     gate_names,
 )
+from groundstation.wind_gusts import GustEstimator
 from links.ground import AWE_STOP_GENERATION, Action, DroneCommand
 from sim.state_layout import WINCH_ENERGY
 from tools.missions.mission import MissionInputs, MissionOutput, forward_drone_state
@@ -80,17 +81,25 @@ class PumpingMission:
     name = "pumping"
 
     def __init__(
-        self, params: Params, progress: bool = True, max_time: float = 900.0, airborne: bool = False
+        self,
+        params: Params,
+        progress: bool = True,
+        max_time: float = 900.0,
+        airborne: bool = False,
+        gusts: GustEstimator | None = None,
     ) -> None:
         """``max_time``: simulated time [s] after which the mission gives up; ``airborne``: the
         drone already hovers (an operator's start from Hold): no arming, the supervisor starts at
-        TAKEOFF and the drone moves to the take-off point."""
+        TAKEOFF and the drone moves to the take-off point; ``gusts``: the ground station's gust
+        estimate with the wind it has seen (None: the supervisor's own, fed by
+        :meth:`observe_wind`)."""
         self.params = params
         self.airborne = airborne
-        self.supervisor = Supervisor(params, Phase.TAKEOFF if airborne else Phase.IDLE)
+        self.supervisor = Supervisor(params, Phase.TAKEOFF if airborne else Phase.IDLE, gusts)
         self.progress = progress
         self._next_progress = 0.0
         self.max_time = max_time
+        self._wind = math.nan  # the anemometer's, at the last update [m/s]
         self.dt = 1.0 / params.supervisor.rate_hz
         self.t = 0.0
         self.done = False
@@ -116,6 +125,10 @@ class PumpingMission:
         self._last_azimuth: float | None = None
 
     # --- a ground tool's parameters -------------------------------------------------------------
+
+    def observe_wind(self, t: float, wind_speed: float) -> None:
+        """The anemometer's wind [m/s] at ``t`` [s], before the first update (its history)."""
+        self.supervisor.observe_wind(t, wind_speed)
 
     def take_params(self, params: Params, key: str) -> str | None:
         """A new tree from a ground tool (groundstation/param_owner.py): the supervisor takes it
@@ -241,6 +254,7 @@ class PumpingMission:
 
     def update(self, inputs: MissionInputs) -> MissionOutput:
         self.t = inputs.t
+        self._wind = inputs.wind_speed
         truth = inputs.truth
         answers, operator_events = self._operator(inputs)
         commands: list[DroneCommand] = []
@@ -336,7 +350,16 @@ class PumpingMission:
     def log_row(self) -> list[float]:
         out = self.output
         assert out is not None
-        return [self.t, float(out.phase), float(out.gates), float(out.cycle), float(out.winch_mode)]
+        wind = self._wind
+        return [
+            self.t,
+            float(out.phase),
+            float(out.gates),
+            float(out.cycle),
+            float(out.winch_mode),
+            wind,
+            self.supervisor.gust,
+        ]
 
     # --- the summary ---------------------------------------------------------------------------
 

@@ -112,6 +112,9 @@ def run_sim(ctx: ComponentContext) -> None:
         _wait_for_flight_software(hil, st.startup_timeout)
         for out in (drive_out, truth_out, wind_out):
             out.wait_subscribed(st.startup_timeout)
+        # the wind the ground station saw before the run, ahead of the first instant's reading
+        for reading in sim.anemometer_history(params.supervisor.gust_window):
+            wind_out.put(reading)
         mode = " in real time" if ctx.realtime else " in lockstep"
         if hil.spin > 0.0:  # bench figures differ by ~1.35x with and without (docs/links.md)
             mode += f" (HIL waits poll {hil.spin * 1e3:g} ms before they sleep)"

@@ -239,6 +239,9 @@ def run_supervisor(ctx: ComponentContext, mission: Mission) -> None:
                             ground.mav.command_ack_encode(request.command, result, 0, seq, 0, 0)
                         )
                 tm = dataclasses.replace(tm, operator=tuple(fresh))
+                if "w" not in latest:  # the first instant: first the wind before the run
+                    for reading in wind_in.before(0, timeout):
+                        mission.observe_wind(reading.time_usec * 1e-6, reading.wind_speed)
                 if ctx.realtime:
                     for name, inbox in (("w", wind_in), ("t", truth_in)):
                         latest[name] = inbox.latest() or latest.get(name) or inbox.next(timeout)

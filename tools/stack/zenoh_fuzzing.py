@@ -119,7 +119,7 @@ def bad_payloads(record: type[Record], seed: int, count: int) -> Iterator[bytes]
             index, lo, hi = limited[int(rng.integers(len(limited)))]
             yield _with_field(record, index, hi * 10 + 1 if rng.random() < 0.5 else lo * 10 - 1)
         elif kind == 6:  # negative time
-            yield _with_field(record, 0, -int(rng.integers(1, 2**62)))
+            yield _with_field(record, 0, record.EARLIEST_USEC - int(rng.integers(1, 2**62)))
         elif kind == 7 and has_mode:  # unknown winch mode
             mode_index = 4 if record is WinchReport else 1
             yield _with_field(record, mode_index, int(rng.integers(10, 256)))

@@ -70,6 +70,7 @@ class Inbox:
         self.waited = 0.0  # wall time spent in next() [s]: how long lockstep waited for it
         self.holds_lost = holds_lost
         self._last: Record | None = None
+        self._held: Record | None = None  # read ahead by before(), the next to be read
         # SimpleQueue: put and get in C, no Python-level condition (the callback runs on Zenoh's
         # thread with the GIL); its blocking get is interruptible by a signal the main thread
         # takes, and waits in slices (SIGNAL_CHECK_S) for one another thread takes
@@ -95,7 +96,7 @@ class Inbox:
 
     def latest(self):
         """The newest record queued, or None (older ones are dropped)."""
-        newest = None
+        newest, self._held = self._held, None
         while True:
             try:
                 data = self._queue.get_nowait()
@@ -114,6 +115,9 @@ class Inbox:
             self.waited += time.monotonic() - start
 
     def _next(self, deadline: float, timeout: float):
+        if self._held is not None:
+            rec, self._held = self._held, None
+            return rec
         while True:
             left = deadline - time.monotonic()
             if left <= 0:
@@ -125,6 +129,17 @@ class Inbox:
             rec = self._decode(data)
             if rec is not None:
                 return rec
+
+    def before(self, time_usec: int, timeout: float) -> list:
+        """Every record stamped before ``time_usec``, in order, up to the first one that is not
+        (which the next read returns): the history a peer sends ahead of its first instant."""
+        history = []
+        while True:
+            rec = self.next(timeout)
+            if rec.time_usec >= time_usec:
+                self._held = rec
+                return history
+            history.append(rec)
 
     def at(self, time_usec: int, timeout: float):
         """The record stamped ``time_usec`` (older ones are dropped)."""
