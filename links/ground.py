@@ -357,6 +357,15 @@ def vehicle_heartbeat(
     )
 
 
+def euler_frd(q: tuple[float, float, float, float]) -> tuple[float, float, float]:
+    """Roll, pitch, yaw [rad] (aerospace z-y-x) of an FRD-in-NED quaternion."""
+    w, x, y, z = q
+    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
+    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
+    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
+    return roll, pitch, yaw
+
+
 def extended_sys_state(mav, mode: FlightMode, landed: bool) -> mavlink.MAVLink_message:
     landed_state = mavlink.MAV_LANDED_STATE_ON_GROUND if landed else mavlink.MAV_LANDED_STATE_IN_AIR
     return mav.extended_sys_state_encode(VTOL_STATES[mode], landed_state)

@@ -16,6 +16,7 @@ import numpy as np
 import pyarrow as pa
 import pyarrow.parquet as pq
 import pytest
+from pymavlink import mavutil
 
 from awe_core.params import params_from_dict, params_to_dict
 from tests.conftest import make_params
@@ -31,6 +32,7 @@ from tools.run_log import (
     time_in_phase,
     write_csv,
 )
+from tools.run_tlog import RATES
 from tools.scoring import scores_markdown
 
 DOCS = Path(__file__).resolve().parents[1] / "docs" / "workbench.md"
@@ -175,3 +177,42 @@ def test_a_mission_log_cut_short_still_tells_its_phases(tmp_path):
     assert [p["name"] for p in got["phases"]] == ["IDLE", "TAKEOFF"]
     (tmp_path / "mission.csv").write_text("")
     assert recovered_summary(tmp_path) == {}
+
+
+def test_the_tlog_export_is_the_log_as_ground_tools_read_it(run, tmp_path):
+    """``awe-sitl log RUN --tlog``: pymavlink reads every frame; the streams at the ground
+    link's rates over the log's duration; each frame stamped with the run's start plus its
+    simulated time; the position the log's (the lockstep test compares it with the live link's
+    ground.tlog, tests/test_stack.py)."""
+    proc = subprocess.run(
+        [sys.executable, "-m", "tools.cli", "log", str(run), "--tlog", "--out", str(tmp_path)],
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert proc.returncode == 0, proc.stderr
+    log = read_run_log(run)
+    duration = float(log["t"][-1])
+    tlog = mavutil.mavlink_connection(str(tmp_path / "log.tlog"), dialect="development")
+    seen: dict[str, list] = {}
+    first_stamp = None
+    while (m := tlog.recv_match()) is not None:
+        assert m.get_type() != "BAD_DATA"
+        seen.setdefault(m.get_type(), []).append(m)
+        if m.get_type() == "GLOBAL_POSITION_INT":
+            first_stamp = tlog.timestamp if first_stamp is None else first_stamp
+            at = np.flatnonzero(np.isclose(log["t"], m.time_boot_ms / 1000.0))[0]
+            assert m.relative_alt == round(log["z"][at] * 1000.0)
+            last_stamp, last_ms = tlog.timestamp, m.time_boot_ms
+    for kind, rate in RATES.items():
+        count = len(seen[kind]) / (7 if kind == "NAMED_VALUE_FLOAT" else 1)
+        changes = 10 if kind == "HEARTBEAT" else 0  # and one at each change of mode shown
+        assert abs(count - rate * duration) <= 2 + changes, kind
+    assert (last_stamp - first_stamp) == pytest.approx(last_ms / 1000.0, abs=1e-3)
+    assert [m.text for m in seen["STATUSTEXT"]][:2] == [
+        "Phase IDLE (cycle 0)",
+        "Phase TAKEOFF (cycle 0)",
+    ]
+    both = subprocess.run(
+        [sys.executable, "-m", "tools.cli", "log", str(run), "--tlog", "--csv"],
+        capture_output=True, text=True, timeout=60,
+    )  # fmt: skip
+    assert both.returncode == 2 and "not allowed with" in both.stderr

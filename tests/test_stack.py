@@ -17,11 +17,13 @@ import numpy as np
 import pytest
 from pymavlink import mavutil
 
+from links.ground import PHASE_MODE_TAG, split_custom_mode
 from tests.conftest import make_params
 from tools.closed_loop import run_in_process
 from tools.missions.pumping import PumpingMission
 from tools.run_folder import create_run_folder
 from tools.run_log import read_run_log
+from tools.run_tlog import write_tlog
 from tools.stack.stack_run import COMPONENTS
 from tools.stack.testing import assert_stopped_cleanly
 from tools.stack.testing import free_instance as find_free_instance
@@ -108,6 +110,57 @@ def test_lockstep_flies_the_in_process_flight(tmp_path):
     # stronger than the 1 % the issue asks: every logged value is the same, bit for bit
     for name in ("plant.csv", "flight.csv", "mission.csv", "log.parquet"):
         assert (out / name).read_bytes() == (tmp_path / "in-process" / name).read_bytes(), name
+    assert_the_logs_tlog_is_what_the_link_sent(out)
+
+
+def tlog_messages(path: Path) -> dict[str, list]:
+    """{message type: its messages in order} of a .tlog."""
+    log = mavutil.mavlink_connection(str(path), dialect="development")
+    found: dict[str, list] = {}
+    while (m := log.recv_match()) is not None:
+        found.setdefault(m.get_type(), []).append(m)
+    return found
+
+
+def assert_the_logs_tlog_is_what_the_link_sent(run: Path) -> None:
+    """The .tlog rebuilt from the run log (tools/run_tlog.py) against the live ground link's
+    ground.tlog of the same flight, at the times both sent a message: equal within the link's
+    quantisation, the phases and modes the same. (The heading is not compared: the link takes
+    it from the estimated velocity, which is ill-defined when the drone stands still.)"""
+    params = make_params(*OVERRIDES)
+    write_tlog(read_run_log(run), params, True, run / "log.tlog", 0.0)
+    rebuilt, live = tlog_messages(run / "log.tlog"), tlog_messages(run / "ground.tlog")
+    for kind, fields, tolerance in (
+        # the same integers: the link encodes the same position and velocity
+        ("GLOBAL_POSITION_INT", ("lat", "lon", "alt", "relative_alt", "vx", "vy", "vz"), 0),
+        # the estimate decoded from 1e-7 deg (1.1 cm) and 1 cm/s
+        ("LOCAL_POSITION_NED", ("x", "y", "z", "vx", "vy", "vz"), 0.011),
+        # float32 fields of angles up to pi
+        ("ATTITUDE", ("roll", "pitch", "yaw", "rollspeed", "pitchspeed", "yawspeed"), 1e-6),
+    ):
+        ours = {m.time_boot_ms: m for m in rebuilt[kind]}
+        sent = {m.time_boot_ms: m for m in live[kind]}
+        common = sorted(set(ours) & set(sent))
+        assert len(common) > 50, kind
+        for ms in common:
+            a, b = ours[ms], sent[ms]
+            for f in fields:
+                assert getattr(a, f) == pytest.approx(getattr(b, f), abs=tolerance), (kind, ms, f)
+    phases = [m.text for m in rebuilt["STATUSTEXT"]]
+    assert phases == [m.text for m in live["STATUSTEXT"] if m.text.startswith("Phase ")]
+
+    # the modes shown while the supervisor's phases run (the live link shows Hold before the
+    # first phase reaches the vehicle)
+    def phase_modes(heartbeats: list) -> list[int]:
+        tagged = [
+            m.custom_mode
+            for m in heartbeats
+            if split_custom_mode(m.custom_mode)[2] >= PHASE_MODE_TAG
+        ]
+        return list(dict.fromkeys(tagged))
+
+    assert len(phase_modes(rebuilt["HEARTBEAT"])) >= 5
+    assert phase_modes(rebuilt["HEARTBEAT"]) == phase_modes(live["HEARTBEAT"])
 
 
 def wait_until_simulating(proc: subprocess.Popen, out: Path) -> None:

@@ -167,10 +167,22 @@ def build_parser() -> argparse.ArgumentParser:
     _common(params, with_out=False)
     tables = sub.add_parser("aero-tables", help="plot the aerodynamic coefficient tables")
     _common(tables)
-    log = sub.add_parser("log", help="a run's log (log.parquet): its shape, or --csv to export it")
+    log = sub.add_parser(
+        "log",
+        help="a run's log (log.parquet): its shape, or --csv / --tlog to export it",
+    )
     log.add_argument("run", type=Path, help="run folder (or its log.parquet)")
-    log.add_argument("--csv", action="store_true", help="export the log as CSV (stdout or --out)")
-    log.add_argument("--out", type=Path, help="with --csv: write DIR/log_export.csv")
+    export = log.add_mutually_exclusive_group()
+    export.add_argument(
+        "--csv", action="store_true", help="export the log as CSV (stdout or --out)"
+    )
+    export.add_argument(
+        "--tlog",
+        action="store_true",
+        help="write the log as a MAVLink telemetry log, log.tlog (for QGroundControl's replay, "
+        "MAVExplorer, pymavlink), into the run folder or --out",
+    )
+    log.add_argument("--out", type=Path, help="write DIR/log_export.csv or DIR/log.tlog")
     plot = sub.add_parser("plot", help="re-draw every figure of a run from its log")
     plot.add_argument("run", type=Path, help="run folder (or its log.parquet)")
     plot.add_argument("--out", type=Path, help="output folder (default: the run folder)")
@@ -595,7 +607,7 @@ def _cmd_log(args: argparse.Namespace, params: Params) -> int:
     from tools.run_log import log_command
 
     try:
-        return log_command(args.run, args.csv, args.out)
+        return log_command(args.run, args.csv, args.out, args.tlog)
     except FileNotFoundError as exc:
         print(f"awe-sitl: error: {exc}", file=sys.stderr)
         return 2

@@ -335,10 +335,24 @@ def schema_markdown() -> str:
     return "\n".join(lines) + "\n"
 
 
-def log_command(run: Path, as_csv: bool, out: Path | None) -> int:
-    """``awe-sitl log RUN [--csv] [--out DIR]``: the run log's shape, or its CSV export (to
-    stdout, or DIR/log_export.csv with --out)."""
+def log_command(run: Path, as_csv: bool, out: Path | None, as_tlog: bool = False) -> int:
+    """``awe-sitl log RUN [--csv | --tlog] [--out DIR]``: the run log's shape, or its CSV export
+    (to stdout, or DIR/log_export.csv with --out), or its MAVLink telemetry log (log.tlog in the
+    run folder, or in DIR with --out; tools/run_tlog.py)."""
     path = find_run_log(run)
+    if as_tlog:
+        from tools.run_figures import is_pumping_run, run_params
+        from tools.run_tlog import write_tlog
+
+        folder = path.parent if out is None else new_output_folder(out, "log")
+        log = read_run_log(path)
+        # the frames are stamped from when the run began (its parameter file was written then)
+        began = path.parent / "params.toml"
+        start = began.stat().st_mtime if began.exists() else path.stat().st_mtime - log["t"][-1]
+        target = folder / "log.tlog"
+        n = write_tlog(log, run_params(path), is_pumping_run(log, path), target, start)
+        print(f"awe-sitl: {n} MAVLink messages written to {target}", file=sys.stderr)
+        return 0
     if as_csv:
         if out is None:
             write_csv(path, sys.stdout)

@@ -48,6 +48,7 @@ from links.ground import (
     PX4_MISSION,
     available_modes,
     command_int_params,
+    euler_frd,
     extended_sys_state,
     phase_custom_mode,
     px4_custom_mode,
@@ -136,15 +137,6 @@ class TlogWriter:
 
     def close(self) -> None:
         self._file.close()
-
-
-def _euler_frd(q: tuple[float, float, float, float]) -> tuple[float, float, float]:
-    """Roll, pitch, yaw [rad] (aerospace z-y-x) of an FRD-in-NED quaternion."""
-    w, x, y, z = q
-    roll = math.atan2(2 * (w * x + y * z), 1 - 2 * (x * x + y * y))
-    pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
-    yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
-    return roll, pitch, yaw
 
 
 class GroundToolLink:
@@ -366,7 +358,7 @@ class GroundToolLink:
             return extended_sys_state(mav, tm.mode, landed)
         if name == "ATTITUDE":
             return mav.attitude_encode(
-                ms, *_euler_frd(s.attitude_quaternion), s.rollspeed, s.pitchspeed, s.yawspeed
+                ms, *euler_frd(s.attitude_quaternion), s.rollspeed, s.pitchspeed, s.yawspeed
             )
         if name == "ATTITUDE_QUATERNION":
             return mav.attitude_quaternion_encode(
