@@ -7,7 +7,12 @@ import json
 import subprocess
 import sys
 
+import numpy as np
+from matplotlib.figure import Figure
+
+from tests.conftest import make_params
 from tests.test_stack import OVERRIDES
+from tools.plots import station_wind_panel
 
 EXPECTED = {
     "position.png", "attitude.png", "rates.png", "rotors.png", "tether.png", "path.png",
@@ -58,3 +63,19 @@ def test_a_wind_outside_the_window_is_named_at_once(tmp_path):
         "run", "--in-process", "--wind", "7", "--max-time", "1", "--out", str(tmp_path / "b")
     )
     assert "warning" not in proc.stderr
+
+
+def test_the_wind_panel_draws_the_station_wind_against_the_supervisors_limits():
+    """pumping.png's last panel: the anemometer's wind, the gust estimate, and the cut-in,
+    cut-out and gust limits of the run's tree (why a drone waited, or landed early)."""
+    params = make_params("supervisor.cut_out_gust=16")
+    t = np.linspace(0.0, 10.0, 11)
+    log = {"t": t, "phase": np.zeros(11), "station_wind": 7.0 + t, "station_gust": 8.0 + t}
+    fig = Figure()
+    ax = fig.add_subplot()
+    station_wind_panel(ax, log, params)
+    curves = {line.get_label(): line.get_ydata() for line in ax.get_lines()}
+    np.testing.assert_array_equal(curves["ground-station wind"], 7.0 + t)
+    np.testing.assert_array_equal(curves["gust estimate (mean + 2 sd)"], 8.0 + t)
+    levels = sorted(float(line.get_ydata()[0]) for line in ax.get_lines()[2:])
+    assert levels == [4.0, 13.0, 16.0]

@@ -8,6 +8,7 @@ import numpy as np
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 
+from awe_core.params import Params
 from firmware_py.modes import FlightMode
 from tools.run_folder import read_log
 from tools.sky_plot import PHASE_STYLES, draw_sky
@@ -149,13 +150,35 @@ def _save_wide(fig: Figure, path: Path, title: str) -> Path:
     return path
 
 
-def plot_pumping(log_path: Path, out_dir: Path) -> list[Path]:
+def station_wind_panel(ax, log: dict[str, np.ndarray], params: Params | None) -> None:
+    """The anemometer's wind and the supervisor's gust estimate, and the limits they are held to
+    (why a drone waited on the pad, or why a mission landed early)."""
+    t = log["t"]
+    shade_phases(ax, t, log["phase"])
+    ax.plot(t, log["station_wind"], lw=0.8, label="ground-station wind")
+    ax.plot(t, log["station_gust"], lw=0.8, label="gust estimate (mean + 2 sd)")
+    if params is not None:
+        s = params.supervisor
+        for value, style, label in (
+            (s.cut_in_wind, ":", "cut-in / cut-out"),
+            (s.cut_out_wind, ":", None),
+            (s.cut_out_gust, "--", "gust limit"),
+        ):
+            if value > 0.0:
+                ax.axhline(value, color="0.4", ls=style, lw=0.8, label=label)
+    ax.set_ylabel("[m/s]")
+
+
+def plot_pumping(log_path: Path, out_dir: Path, params: Params | None = None) -> list[Path]:
     """pumping.png (tether force, reel speed, winch and rotor power, tether length, elevation and
-    azimuth over time; bands: traction green, reentry red) and pumping_path.png (the flight path,
-    the elevation-azimuth track and the sky view of tools.sky_plot)."""
+    azimuth over time, and the ground station's wind with its gust estimate against the
+    supervisor's cut-in, cut-out and gust limits of ``params``; bands: traction green, reentry
+    red) and pumping_path.png (the flight path, the elevation-azimuth track and the sky view of
+    tools.sky_plot)."""
     log = load_log(log_path)
     t, phase = log["t"], log["phase"]
-    fig, axes = _figure(5)
+    station = "station_wind" in log  # (run logs from before 2026-12-25 lack it)
+    fig, axes = _figure(6 if station else 5)
     rows = (
         (("tether_force", "tether force"),),
         (("reel_speed", "reel speed (> 0 out)"),),
@@ -164,7 +187,9 @@ def plot_pumping(log_path: Path, out_dir: Path) -> list[Path]:
         (("elevation", "elevation"), ("azimuth", "azimuth")),
     )
     units = ("[N]", "[m/s]", "[W]", "[m]", "[deg]")
-    for ax, row, unit in zip(axes, rows, units, strict=True):
+    if station:
+        station_wind_panel(axes[5], log, params)
+    for ax, row, unit in zip(axes, rows, units, strict=False):
         shade_phases(ax, t, phase)
         for key, label in row:
             values = np.degrees(log[key]) if unit == "[deg]" else log[key]

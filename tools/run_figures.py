@@ -112,7 +112,7 @@ def plot_run(run: Path, out: Path | None = None) -> list[Path]:
     params = run_params(path)
     written = plot_flight(path, out)
     if is_pumping_run(log, path):
-        written += plot_pumping(path, out)
+        written += plot_pumping(path, out, params)
     written.append(plot_aero_flown(log, params, out / "aero_flown.png"))
     written.append(plot_tether_law_flown(log, params, out / "tether_law_flown.png"))
     return written
