@@ -19,14 +19,16 @@ from numpy.typing import NDArray
 def table_lookup(
     table: NDArray[np.float64], x0: float, dx: float, y0: float, dy: float, x: float, y: float
 ) -> float:
-    """Bilinear interpolation on a uniform grid, clamped at the edges."""
+    """Bilinear interpolation on a uniform grid, clamped at the edges. A NaN coordinate gives
+    NaN: it indexes the first cell, because int(NaN) is undefined in compiled code (a read far
+    outside the table, which crashed a diverging run now and then)."""
     nx, ny = table.shape
     fx = (x - x0) / dx
     fy = (y - y0) / dy
     fx = min(max(fx, 0.0), nx - 1.000000001)
     fy = min(max(fy, 0.0), ny - 1.000000001)
-    i = int(fx)
-    j = int(fy)
+    i = int(fx) if fx == fx else 0
+    j = int(fy) if fy == fy else 0
     tx = fx - i
     ty = fy - j
     return (

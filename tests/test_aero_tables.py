@@ -13,6 +13,7 @@ from hypothesis import given
 from hypothesis import strategies as st
 
 from sim.aero_tables import DEFAULT_TABLE_PATH, AeroTables, interpolate, load_aero_tables
+from sim.aerodynamics import table_lookup
 from tools.aero_tables import (
     BoxWingAeroModel,
     build_tables,
@@ -395,3 +396,17 @@ def test_direct_construction_validates() -> None:
         list(good.alpha), list(good.beta), good.cL.tolist(), good.cD.tolist(), good.cS.tolist()
     )
     assert t.cL.dtype == np.float64 and t.cL.flags.c_contiguous
+
+
+def test_a_nan_coordinate_gives_nan_without_indexing_outside_the_table():
+    """A diverging plant reaches the lookup with NaN before the finite check ends the run;
+    int(NaN) is undefined compiled (a wild read that crashed a test worker once) and an error
+    interpreted. The lookup gives NaN; the same source interpreted shows it takes no int(NaN)."""
+    table = np.arange(12.0).reshape(3, 4)
+    for lookup in (table_lookup, table_lookup.py_func):
+        for x, y in ((math.nan, 0.5), (0.5, math.nan), (math.nan, math.nan)):
+            assert math.isnan(lookup(table, 0.0, 1.0, 0.0, 1.0, x, y))
+        # finite coordinates, clamped at the edges, as before
+        assert lookup(table, 0.0, 1.0, 0.0, 1.0, 0.5, 0.5) == pytest.approx(2.5)
+        assert lookup(table, 0.0, 1.0, 0.0, 1.0, -5.0, 0.0) == 0.0
+        assert lookup(table, 0.0, 1.0, 0.0, 1.0, 9.0, 9.0) == pytest.approx(11.0, abs=1e-7)
