@@ -621,6 +621,13 @@ class Supervisor:
     start_radius: float = spec(
         5.0, "m", "gate AT_START_POINT: largest distance from the generation start point", gt=0
     )
+    start_progress_time: float = spec(
+        60.0,
+        "s",
+        "the mission aborts when the hover to the start point has come no start_radius closer for "
+        "this long (a wind aloft stronger than the hover holds); 0: never",
+        ge=0,
+    )
     hold_max_speed: float = spec(
         1.0,
         "m/s",

@@ -34,6 +34,7 @@ from enum import IntEnum, IntFlag, StrEnum
 from typing import NamedTuple
 
 from awe_core.params import Params
+from groundstation.approach_watch import ApproachWatch
 from groundstation.tether_break import TetherBreakDetector
 from groundstation.wind_gusts import GustEstimator
 
@@ -453,6 +454,12 @@ def _norm(v: Vec3) -> float:
     return math.sqrt(v[0] * v[0] + v[1] * v[1] + v[2] * v[2])
 
 
+def distance_to_start(position: Vec3, params: Params) -> float:
+    """Distance [m] from ``position`` (in F) to the generation start point."""
+    start = start_point(params)
+    return _norm((position[0] - start[0], position[1] - start[1], position[2] - start[2]))
+
+
 def wind_in_window(wind_speed: float, params: Params, gust: float | None = None) -> bool:
     """cut_in_wind <= wind_speed <= cut_out_wind [m/s], and ``gust`` (the gust estimate,
     groundstation/wind_gusts.py; None: not known) at most cut_out_gust (0: not checked)."""
@@ -471,8 +478,7 @@ def evaluate_gates(
     p, v = inputs.position, inputs.velocity
     distance = _norm(p)
     speed = _norm(v)
-    start = start_point(params)
-    to_start = _norm((p[0] - start[0], p[1] - start[1], p[2] - start[2]))
+    to_start = distance_to_start(p, params)
     excess = inputs.tether_length - distance
     conditions = {
         Gate.ARMED_ON_PAD: inputs.armed and inputs.landed,
@@ -532,6 +538,8 @@ class Supervisor:
         self._wind_out_since: float | None = None
         self._gusts = GustEstimator(params.supervisor.gust_window) if gusts is None else gusts
         self.gust = math.nan  # the last gust estimate [m/s]
+        self._approach = ApproachWatch(params.supervisor.start_radius)
+        self._stalled_for = 0.0  # s without progress towards the start point (HOVER_TO_START)
         self._t: float | None = None
         self._phase_start = 0.0
         self._log: list[PhaseRecord] = []
@@ -648,6 +656,12 @@ class Supervisor:
 
         entered = first_update
         self._watch_tether(inputs, events)
+        if self._phase is Phase.HOVER_TO_START:
+            to_start = distance_to_start(inputs.position, self.params)
+            self._stalled_for = self._approach.update(t, to_start)
+        else:
+            self._approach.reset()
+            self._stalled_for = 0.0
 
         reason = self._abort_cause(inputs, t)
         target = abort_target(self._phase, inputs, self.params) if reason is not None else None
@@ -703,6 +717,10 @@ class Supervisor:
                 f"wind {inputs.wind_speed:.1f} m/s outside [{s.cut_in_wind:g}, "
                 f"{s.cut_out_wind:g}] m/s for {held:.1f} s"
             )
+        limit = self.params.supervisor.start_progress_time
+        if limit > 0.0 and self._stalled_for >= limit:
+            off = distance_to_start(inputs.position, self.params)
+            return f"no progress to the start point for {self._stalled_for:.0f} s ({off:.0f} m off)"
         return None
 
     def _watch_tether(self, inputs: SupervisorInputs, events: list[str]) -> None:

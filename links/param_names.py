@@ -76,6 +76,7 @@ ABBREVIATIONS = {
     "natural": "NAT",
     "pole": "P",
     "position": "POS",
+    "progress": "PROG",
     "rate": "RT",
     "reentry": "RE",
     "rotation": "ROT",

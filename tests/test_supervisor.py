@@ -819,6 +819,48 @@ def test_a_stuck_transition_explains_itself():
     assert outs[-1].phase_time == pytest.approx(outs[0].phase_time + 4.0)
 
 
+def test_a_hover_to_the_start_point_without_progress_aborts_after_the_time_in_the_tree():
+    """A wind aloft stronger than the hover holds: the drone hovers 60 m short of the start
+    point, wobbling by 2 m. After start_progress_time without coming start_radius closer the
+    mission hovers back to the pad and says why; with the check off it waits on."""
+    base = make_params()
+    limit = base.supervisor.start_progress_time
+    assert (limit, base.supervisor.start_radius) == (60.0, 5.0)
+    start = start_point(base)
+    for progress_time, aborts in ((limit, True), (0.0, False)):
+        params = dataclasses.replace(
+            base, supervisor=dataclasses.replace(base.supervisor, start_progress_time=progress_time)
+        )
+        sup, _, t = drive_to(P.HOVER_TO_START, 0, params)
+        fields = exit_fields(P.HOVER_TO_START, params)
+        phases = []
+        for k in range(100):
+            short = 60.0 + 2.0 * (k % 2)  # m short of the start point, towards the pad
+            fields["position"] = tuple(c * (1.0 - short / norm(start)) for c in start)
+            phases.append(sup.update(make_inputs(t + k, **fields)).phase)
+        if aborts:
+            assert phases[:60] == [P.HOVER_TO_START] * 60  # the first update is progress
+            assert phases[60] is P.HOVER_TO_PAD
+            assert sup.abort_reason == "no progress to the start point for 60 s (60 m off)"
+        else:
+            assert set(phases) == {P.HOVER_TO_START} and sup.abort_reason is None
+
+
+def test_a_slow_approach_to_the_start_point_does_not_abort():
+    """Closing in at 0.1 m/s (6 m a minute, above the 5 m radius) is progress: no abort in
+    10 minutes; the approach then reaches the point and the mission goes on."""
+    params = make_params()
+    sup, _, t = drive_to(P.HOVER_TO_START, 0, params)
+    fields = exit_fields(P.HOVER_TO_START, params)
+    start = start_point(params)
+    for k in range(600):
+        short = 64.0 - 0.1 * k
+        fields["position"] = tuple(c * (1.0 - short / norm(start)) for c in start)
+        assert sup.update(make_inputs(t + k, **fields)).phase is P.HOVER_TO_START
+    fields = exit_fields(P.HOVER_TO_START, params)
+    assert sup.update(make_inputs(t + 600, **fields)).phase is P.TRANSITION_TO_GENERATION
+
+
 def test_gate_and_phase_values_are_append_only():
     assert [(p.name, p.value) for p in Phase] == [
         ("IDLE", 0),
