@@ -625,7 +625,8 @@ class Supervisor:
         60.0,
         "s",
         "the mission aborts when the hover to the start point has come no start_radius closer for "
-        "this long (a wind aloft stronger than the hover holds); 0: never",
+        "this long (a wind aloft stronger than the hover holds; in gusts an approach may wait "
+        "minutes for a lull, docs/supervisor.md); 0: never",
         ge=0,
     )
     hold_max_speed: float = spec(

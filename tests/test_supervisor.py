@@ -821,7 +821,7 @@ def test_a_stuck_transition_explains_itself():
 
 def test_a_hover_to_the_start_point_without_progress_aborts_after_the_time_in_the_tree():
     """A wind aloft stronger than the hover holds: the drone hovers 60 m short of the start
-    point, wobbling by 2 m. After start_progress_time without coming start_radius closer the
+    point, wobbling by 2 m. After start_progress_time (1 min) without coming start_radius closer the
     mission hovers back to the pad and says why; with the check off it waits on."""
     base = make_params()
     limit = base.supervisor.start_progress_time
@@ -847,8 +847,9 @@ def test_a_hover_to_the_start_point_without_progress_aborts_after_the_time_in_th
 
 
 def test_a_slow_approach_to_the_start_point_does_not_abort():
-    """Closing in at 0.1 m/s (6 m a minute, above the 5 m radius) is progress: no abort in
-    10 minutes; the approach then reaches the point and the mission goes on."""
+    """Closing in at 0.1 m/s (6 m a minute, more than the 5 m radius within the 1 min) is
+    progress: no abort in 10 minutes; the approach then reaches the point and the
+    mission goes on."""
     params = make_params()
     sup, _, t = drive_to(P.HOVER_TO_START, 0, params)
     fields = exit_fields(P.HOVER_TO_START, params)
