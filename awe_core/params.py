@@ -372,6 +372,14 @@ class LowForce:
         "drone's inward speed in hover, landing and free-flight reentry",
         gt=0,
     )
+    end_deceleration: float = spec(
+        1.0,
+        "m/s^2",
+        "reel-out bound near the tether's end: the speed command stays below sqrt(2 a (L_max - L)),"
+        " so that the drum stops at tether.max_length braking at most this hard, instead of the "
+        "tether snapping taut there behind a drone blown away; 0: no bound",
+        ge=0,
+    )
     rate_hz: float = spec(
         125.0,
         "Hz",

@@ -15,6 +15,11 @@ continuous function of the state, so the torque has no step when it engages or r
 and the law has no state to wind up. Bounding the speed rather than rate-limiting L_ref keeps the
 law stateless and pure, and bounds what matters: the drum's stored energy 1/2 J (v / r_w)^2 that a
 tether snapping taut must absorb (docs/winch.md, "The low-force law's reel-in bound").
+
+Reel-out is bounded only near the tether's end: v_cmd <= sqrt(2 a (L_max - L)) with a =
+low_force.end_deceleration, so that a drone blown away (a stalled free-flight reentry in wind shear
+drifted downwind at 15 m/s) is caught by a tether that comes taut gradually, not snapped taut at the
+drum's end (docs/winch.md, "The end of the tether").
 """
 
 from __future__ import annotations
@@ -37,9 +42,12 @@ class LowForceController:
     """Torque command [N m] (> 0 brakes reel-out) that tracks L_ref = |p| + Delta L, reeling in
     no faster than ``low_force.max_reel_in_speed``."""
 
-    def __init__(self, low_force: LowForce, winch: Winch) -> None:
+    def __init__(self, low_force: LowForce, winch: Winch, max_length: float = math.inf) -> None:
+        """``max_length``: the tether's full length [m] (tether.max_length), where the reel-out
+        bound (low_force.end_deceleration) stops the drum."""
         self.config = low_force
         self.winch = winch
+        self.max_length = max_length
         wn, zeta = low_force.natural_frequency, low_force.damping_ratio
         self.kp = winch.inertia / winch.radius * wn * wn  # N m per m of length error
         self.kd = winch.inertia / winch.radius * 2.0 * zeta * wn  # N m per m/s
@@ -65,6 +73,10 @@ class LowForceController:
         )
         error = distance + self.config.extra_length - tether_length
         command = radial_speed + self.kp / self.kd * error
+        brake = self.config.end_deceleration
+        if brake > 0.0 and command > 0.0:  # stop paying out at the tether's end
+            room = max(self.max_length - tether_length, 0.0)
+            command = min(command, math.sqrt(2.0 * brake * room))
         return max(command, -self.config.max_reel_in_speed)
 
     def update(

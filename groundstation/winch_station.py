@@ -44,7 +44,9 @@ class WinchStation:
         """Take ``params.low_force`` now: the law holds no state (gains and the extra length
         only), so a new value is safe at any time; a new extra length steps the length
         reference, which the PD takes up at its natural frequency within the torque limits."""
-        self.low_force = LowForceController(params.low_force, params.winch)
+        self.low_force = LowForceController(
+            params.low_force, params.winch, params.tether.max_length
+        )
 
     def retune_laws(self, params: Params) -> None:
         """Take ``params.winch_control``: new generation, reentry and brake laws. Only at a mode

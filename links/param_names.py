@@ -54,6 +54,7 @@ ABBREVIATIONS = {
     "climb": "CLB",
     "coeff": "CF",
     "descent": "DSC",
+    "deceleration": "DECEL",
     "design": "DES",
     "distance": "DST",
     "disturbance": "DIST",

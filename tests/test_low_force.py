@@ -33,12 +33,13 @@ def fly(
     start_length: float,
     radial_speed,
     duration: float,
+    max_length: float = math.inf,
 ) -> dict[str, np.ndarray]:
     """Drone on the x axis at distance d(t) (d' = radial_speed(t) [m/s]), slack tether, drum from rest.
 
     Returns the controller's sample times [s], tether length L [m], distance d [m], reel speed
     L' [m/s] and torque command [N m] at each sample."""
-    controller = LowForceController(params.low_force, params.winch)
+    controller = LowForceController(params.low_force, params.winch, max_length)
     w = params.winch
     period = 1.0 / params.low_force.rate_hz
     steps_per_sample = round(period / DT)
@@ -158,3 +159,22 @@ def test_inside_the_bound_it_is_the_papers_pd_and_reel_out_is_not_bounded(params
         20.0 + kp / kd * (100.0 + extra - 90.0)
     )
     assert math.isclose(low.speed_command(200.0, (100.0, 0.0, 0.0), (0.0, 0.0, 0.0)), -1.0)
+
+
+def test_paying_out_after_a_receding_drone_stops_at_the_tethers_end(params: Params) -> None:
+    """A drone blown away at 15 m/s, 160 m before the tether's end: the drum follows it, then
+    brakes so that the length stops at the end, its reel-out speed within the closed-form bound
+    sqrt(2 a (L_max - L)) plus the speed loop's lag (time constant 0.17 s at deceleration a),
+    where more than 1 m is left (at the end the bound's slope is infinite: 6 cm of overshoot).
+    Without the bound the drum runs past the end at full speed."""
+    a, end = params.low_force.end_deceleration, 460.0
+    assert a == 1.0
+    out = fly(params, 297.0, 300.0, lambda t: 15.0, 25.0, max_length=end)
+    assert out["v"].max() > 14.0  # it followed the drone first
+    assert out["L"].max() <= end + 0.1 and abs(out["v"][-1]) < 0.1
+    room = end - out["L"]
+    far = room > 1.0
+    bound = np.sqrt(2.0 * a * np.maximum(room, 0.0))
+    assert np.all(out["v"][far] <= bound[far] + a * 0.17 + 0.05)
+    free = fly(params, 297.0, 300.0, lambda t: 15.0, 25.0)
+    assert free["L"].max() > end + 100.0
