@@ -172,6 +172,17 @@ def wait_until_simulating(proc: subprocess.Popen, out: Path) -> None:
         time.sleep(0.1)
 
 
+def wait_until_flown(out: Path, seconds: float) -> None:
+    """Until the simulator's log holds ``seconds`` of simulated time (it flushes each second):
+    on a loaded machine a second of wall time may fly less than that."""
+    deadline = time.monotonic() + 120
+    plant = out / "plant.csv"
+    rows = round(seconds * make_params().simulation.log_rate)
+    while not (plant.exists() and plant.read_text().count("\n") - 1 >= rows):  # - the header
+        assert time.monotonic() < deadline, f"the stack did not fly {seconds:g} s"
+        time.sleep(0.05)
+
+
 def assert_nothing_lost(out: Path, failure: str, slack_s: float) -> None:
     """The run folder of an ended run is complete and readable: a summary marked incomplete with
     the phases flown, the run log up to within ``slack_s`` of the last mission instant (a killed
@@ -218,7 +229,7 @@ def test_a_dead_component_stops_the_stack_and_is_named(tmp_path, victim):
     )
     try:
         wait_until_simulating(proc, tmp_path)
-        time.sleep(1.0)  # mid-run
+        wait_until_flown(tmp_path, 2.0)  # mid-run: two of the simulator's flushes on disk
         pids = children(proc.pid)
         assert set(pids) == set(COMPONENTS)
         os.kill(pids[victim], signal.SIGKILL)
