@@ -17,7 +17,7 @@ from enum import IntEnum
 from pymavlink.dialects.v20 import common as mavlink
 
 from firmware_py.modes import FlightMode
-from links.hil import HOME_ALT_M, f32
+from links.hil import HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG, f32
 
 Vec3 = tuple[float, float, float]
 
@@ -364,6 +364,33 @@ def euler_frd(q: tuple[float, float, float, float]) -> tuple[float, float, float
     pitch = math.asin(max(-1.0, min(1.0, 2 * (w * y - z * x))))
     yaw = math.atan2(2 * (w * z + x * y), 1 - 2 * (y * y + z * z))
     return roll, pitch, yaw
+
+
+def home_position(mav, time_usec: int) -> mavlink.MAVLink_message:
+    """HOME_POSITION: the pad, at the home of links/hil.py."""
+    return mav.home_position_encode(
+        round(HOME_LAT_DEG * 1e7), round(HOME_LON_DEG * 1e7), round(HOME_ALT_M * 1000),
+        0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, time_usec,
+    )  # fmt: skip
+
+
+def tether_values(
+    mav, ms: int, phase: float, cycle: int, force: float, length: float, reel_speed: float,
+    winch_mode: int,
+) -> list[mavlink.MAVLink_message]:  # fmt: skip
+    """The generation's phase (< 0: none) and cycle and the tether's force [N], length [m],
+    reel speed [m/s, > 0 out], drum power [W, > 0 generating] and winch mode, as
+    NAMED_VALUE_FLOAT stamped ``ms``: what the supervisor sends and the vehicle relays."""
+    values = (
+        (b"AWE_PHASE", phase),
+        (b"AWE_CYCLE", float(cycle)),
+        (b"TETHER_F", force),
+        (b"TETHER_L", length),
+        (b"REEL_V", reel_speed),
+        (b"REEL_P", force * reel_speed),
+        (b"WINCH_MODE", float(winch_mode)),
+    )
+    return [mav.named_value_float_encode(ms, name, value) for name, value in values]
 
 
 def extended_sys_state(mav, mode: FlightMode, landed: bool) -> mavlink.MAVLink_message:

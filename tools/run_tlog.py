@@ -30,11 +30,13 @@ from groundstation.supervisor import Phase
 from links.ground import (
     euler_frd,
     extended_sys_state,
+    home_position,
     phase_custom_mode,
+    tether_values,
     tool_custom_mode,
     vehicle_heartbeat,
 )
-from links.hil import HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG, lat_lon_of
+from links.hil import HOME_ALT_M, lat_lon_of
 
 #: Streams [Hz of simulated time] rebuilt from the log (the ground link's, without the messages
 #: a log does not hold: SYS_STATUS, GPS_RAW_INT, BATTERY_STATUS, the mode lists, MISSION_CURRENT).
@@ -51,16 +53,6 @@ RATES = {
 }
 SYSTEM_ID, COMPONENT_ID = 1, 1
 _FRAME_TIME = struct.Struct(">Q")  # a .tlog frame: its time in us (big-endian), then the frame
-
-
-class _Encoder:
-    """pymavlink's MAVLink encoder without a link: each message packed into a frame."""
-
-    def __init__(self) -> None:
-        self.mav = mavlink.MAVLink(None, srcSystem=SYSTEM_ID, srcComponent=COMPONENT_ID)
-
-    def frame(self, m: mavlink.MAVLink_message) -> bytes:
-        return m.pack(self.mav)
 
 
 def attitude_quaternion_frd(row: dict[str, float]) -> tuple[float, float, float, float]:
@@ -81,8 +73,7 @@ def tlog_frames(
     """(simulated time [s], MAVLink frame) of every message rebuilt from the run ``log`` (the
     columns of tools/run_log.py), in time order. ``pumping``: the log's ``phase`` column holds
     the supervisor's phases (the mode shown is the phase, as while a generation runs)."""
-    enc = _Encoder()
-    mav = enc.mav
+    mav = mavlink.MAVLink(None, srcSystem=SYSTEM_ID, srcComponent=COMPONENT_ID)  # no link
     max_rpm = params.propellers.max_speed
     names = list(log)
     columns = [log[n].tolist() for n in names]
@@ -108,6 +99,7 @@ def tlog_frames(
         x, y, z = row["x"], row["y"], row["z"]
         vx, vy, vz = row["vx"], row["vy"], row["vz"]
         heading = math.degrees(math.atan2(-vy, vx)) % 360.0
+        q = None  # the attitude, for both attitude streams when one is due
         for name, rate in RATES.items():
             if t < due[name] - 1e-9:
                 continue
@@ -117,7 +109,7 @@ def tlog_frames(
             elif name == "EXTENDED_SYS_STATE":
                 msgs.append(extended_sys_state(mav, mode, bool(row["landed"])))
             elif name in ("ATTITUDE", "ATTITUDE_QUATERNION"):
-                q = attitude_quaternion_frd(row)
+                q = attitude_quaternion_frd(row) if q is None else q
                 rates = (row["p"], -row["q"], -row["r"])  # body B to FRD
                 if name == "ATTITUDE":
                     msgs.append(mav.attitude_encode(ms, *euler_frd(q), *rates))
@@ -144,27 +136,14 @@ def tlog_frames(
                     )
                 )
             elif name == "HOME_POSITION":
-                msgs.append(
-                    mav.home_position_encode(
-                        round(HOME_LAT_DEG * 1e7), round(HOME_LON_DEG * 1e7),
-                        round(HOME_ALT_M * 1000), 0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0],
-                        0.0, 0.0, 0.0, round(t * 1e6),
-                    )
-                )  # fmt: skip
+                msgs.append(home_position(mav, round(t * 1e6)))
             elif name == "NAMED_VALUE_FLOAT" and pumping:
-                force, reel = row["tether_force"], row["reel_speed"]
-                for label, value in (
-                    (b"AWE_PHASE", float(phase)),
-                    (b"AWE_CYCLE", float(cycle)),
-                    (b"TETHER_F", force),
-                    (b"TETHER_L", row["tether_length"]),
-                    (b"REEL_V", reel),
-                    (b"REEL_P", force * reel),
-                    (b"WINCH_MODE", float(row["winch_mode"])),
-                ):
-                    msgs.append(mav.named_value_float_encode(ms, label, value))
+                msgs += tether_values(
+                    mav, ms, float(phase), cycle, row["tether_force"], row["tether_length"],
+                    row["reel_speed"], int(row["winch_mode"]),
+                )  # fmt: skip
         for m in msgs:
-            yield t, enc.frame(m)
+            yield t, m.pack(mav)
 
 
 def write_tlog(

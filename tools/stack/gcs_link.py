@@ -50,13 +50,13 @@ from links.ground import (
     command_int_params,
     euler_frd,
     extended_sys_state,
+    home_position,
     phase_custom_mode,
     px4_custom_mode,
     split_custom_mode,
     tool_custom_mode,
     vehicle_heartbeat,
 )
-from links.hil import HOME_ALT_M, HOME_LAT_DEG, HOME_LON_DEG
 from links.param_server import PARAM_MESSAGES
 from links.signing import enable_signing, keep_timestamp_current, signing_counts
 from links.status_text import StatusTextAssembler, StatusTextChunker
@@ -381,10 +381,7 @@ class GroundToolLink:
                 node.state.airspeed, math.hypot(vx, vy), round(heading), throttle, z, vz
             )
         if name == "HOME_POSITION":
-            return mav.home_position_encode(
-                round(HOME_LAT_DEG * 1e7), round(HOME_LON_DEG * 1e7), round(HOME_ALT_M * 1000),
-                0.0, 0.0, 0.0, [1.0, 0.0, 0.0, 0.0], 0.0, 0.0, 0.0, s.time_usec,
-            )  # fmt: skip
+            return home_position(mav, s.time_usec)
         if name == "BATTERY_STATUS":
             # powered through the tether in the paper's set-up: no battery model, values unknown
             return mav.battery_status_encode(

@@ -37,7 +37,7 @@ from pymavlink.dialects.v20 import common as mavlink
 from groundstation.param_owner import GroundParams, ParamAnswer
 from groundstation.supervisor import WinchMode
 from links.command_sequence import CommandReceiver, CommandSender, numbered_params
-from links.ground import AWE_FLIGHT_COMMAND, DroneTelemetry, TelemetryAssembler
+from links.ground import AWE_FLIGHT_COMMAND, DroneTelemetry, TelemetryAssembler, tether_values
 from links.param_names import PARAM_TABLE, encode_value
 from links.status_text import StatusTextChunker
 from links.winch import Anemometer, Truth, WinchParams, WinchReport, WinchSetpoint
@@ -117,16 +117,11 @@ def _operator_messages(
     mission's events (STATUSTEXT) and its answers to the operator's requests (COMMAND_ACK, with
     the request's sequence number ``numbers`` in result_param2; ``requests`` remembers them)."""
     ms = tm.time_usec // 1000
-    values = (
-        (b"AWE_PHASE", -1.0 if out.phase is None else float(out.phase)),  # < 0: no generation
-        (b"AWE_CYCLE", float(out.cycle)),
-        (b"TETHER_F", winch.tether_force),  # N
-        (b"TETHER_L", winch.tether_length),  # m
-        (b"REEL_V", winch.reel_speed),  # m/s, > 0 reels out
-        (b"REEL_P", winch.tether_force * winch.reel_speed),  # W at the drum, > 0 generating
-        (b"WINCH_MODE", float(winch.mode)),
-    )
-    msgs = [mav.named_value_float_encode(ms, name, value) for name, value in values]
+    phase = -1.0 if out.phase is None else float(out.phase)  # < 0: no generation
+    msgs = tether_values(
+        mav, ms, phase, out.cycle, winch.tether_force, winch.tether_length, winch.reel_speed,
+        winch.mode,
+    )  # fmt: skip
     for event in out.events:
         msgs += texts.messages(event, mavlink.MAV_SEVERITY_NOTICE)
     # a job that does not take operator requests answers UNSUPPORTED
