@@ -14,12 +14,10 @@ import math
 class ApproachWatch:
     """Time without progress [s]: since the distance to the target last fell ``step`` [m] below
     its best so far, or was within ``step`` of it (at the target, waiting is the gates' business,
-    not a stall)."""
+    not a stall). The step comes with each distance, so a changed `supervisor.start_radius`
+    applies at once."""
 
-    def __init__(self, step: float) -> None:
-        if not step > 0.0:
-            raise ValueError(f"approach step must be > 0 m, got {step}")
-        self.step = step
+    def __init__(self) -> None:
         self.reset()
 
     def reset(self) -> None:
@@ -27,9 +25,12 @@ class ApproachWatch:
         self._best = math.inf
         self._since: float | None = None
 
-    def update(self, t: float, distance: float) -> float:
-        """Add the distance [m] at time ``t`` [s]; return the time without progress [s]."""
-        if self._since is None or distance <= self.step or distance <= self._best - self.step:
+    def update(self, t: float, distance: float, step: float) -> float:
+        """Add the distance [m] at time ``t`` [s]; return the time without progress [s] by
+        ``step`` [m]."""
+        if not step > 0.0:
+            raise ValueError(f"approach step must be > 0 m, got {step}")
+        if self._since is None or distance <= step or distance <= self._best - step:
             self._best = min(distance, self._best)
             self._since = t
         return t - self._since

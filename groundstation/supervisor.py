@@ -536,9 +536,9 @@ class Supervisor:
         self._land_latched = False
         self._land_event_pending = False
         self._wind_out_since: float | None = None
-        self._gusts = GustEstimator(params.supervisor.gust_window) if gusts is None else gusts
+        self._gusts = GustEstimator() if gusts is None else gusts
         self.gust = math.nan  # the last gust estimate [m/s]
-        self._approach = ApproachWatch(params.supervisor.start_radius)
+        self._approach = ApproachWatch()
         self._stalled_for = 0.0  # s without progress towards the start point (HOVER_TO_START)
         self._t: float | None = None
         self._phase_start = 0.0
@@ -553,7 +553,7 @@ class Supervisor:
         gusts. Without it the estimate starts from the first update's wind alone."""
         if self._t is not None:
             raise ValueError("supervisor: wind history after the first update")
-        self._gusts.update(t, wind_speed)
+        self._gusts.update(t, wind_speed, self.params.supervisor.gust_window)
 
     def take_params(self, params: Params) -> bool:
         """A new tree (a ground tool's set): ``low_force`` and ``winch_control`` at once (the
@@ -646,8 +646,7 @@ class Supervisor:
             events.append("land requested")
             self._land_event_pending = False
 
-        self._gusts.window = self.params.supervisor.gust_window  # a tool may have set it
-        self.gust = self._gusts.update(t, inputs.wind_speed)
+        self.gust = self._gusts.update(t, inputs.wind_speed, self.params.supervisor.gust_window)
         gates = evaluate_gates(inputs, self.params, self._land_latched, self.gust)
         if gates & Gate.WIND_IN_WINDOW:
             self._wind_out_since = None
@@ -658,7 +657,9 @@ class Supervisor:
         self._watch_tether(inputs, events)
         if self._phase is Phase.HOVER_TO_START:
             to_start = distance_to_start(inputs.position, self.params)
-            self._stalled_for = self._approach.update(t, to_start)
+            self._stalled_for = self._approach.update(
+                t, to_start, self.params.supervisor.start_radius
+            )
         else:
             self._approach.reset()
             self._stalled_for = 0.0

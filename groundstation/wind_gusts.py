@@ -18,12 +18,12 @@ GUST_SIGMAS = 2.0
 
 
 class GustEstimator:
-    """Running mean and standard deviation of a scalar over the last ``window`` seconds."""
+    """Running mean and standard deviation of a scalar over a sliding window of seconds.
 
-    def __init__(self, window: float) -> None:
-        if not window > 0.0:
-            raise ValueError(f"gust window must be > 0 s, got {window}")
-        self.window = window
+    The window comes with each sample, so a ground tool's change of `supervisor.gust_window`
+    applies from the next sample on, whoever holds the estimator."""
+
+    def __init__(self) -> None:
         self._samples: deque[tuple[float, float]] = deque()
         # sums of the deviations from the first sample, which keep the variance exact in steady
         # wind (a sum of squares of the speeds themselves would lose it to rounding)
@@ -31,16 +31,18 @@ class GustEstimator:
         self._sum = 0.0
         self._sum_sq = 0.0
 
-    def update(self, t: float, wind_speed: float) -> float:
-        """Add the sample at time ``t`` [s] and return the gust estimate [m/s] over the window
-        ending there: mean + GUST_SIGMAS standard deviations (population)."""
+    def update(self, t: float, wind_speed: float, window: float) -> float:
+        """Add the sample at time ``t`` [s] and return the gust estimate [m/s] over the ``window``
+        [s] ending there: mean + GUST_SIGMAS standard deviations (population)."""
+        if not window > 0.0:
+            raise ValueError(f"gust window must be > 0 s, got {window}")
         if self._origin is None:
             self._origin = wind_speed
         d = wind_speed - self._origin
         self._samples.append((t, d))
         self._sum += d
         self._sum_sq += d * d
-        while self._samples[0][0] < t - self.window:
+        while self._samples[0][0] < t - window:
             _, old = self._samples.popleft()
             self._sum -= old
             self._sum_sq -= old * old

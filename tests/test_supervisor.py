@@ -739,9 +739,9 @@ def test_a_supervisor_goes_on_with_the_ground_stations_gust_estimate():
     """A generation started later (the operator's job) gets the station's estimator, which has
     watched the wind while the job was idle, and keeps adding to it."""
     params = make_params()
-    station = GustEstimator(params.supervisor.gust_window)
+    station = GustEstimator()
     for k in range(1500):
-        station.update(0.04 * k, gusty_wind(k, 12.5, 2.0))
+        station.update(0.04 * k, gusty_wind(k, 12.5, 2.0), params.supervisor.gust_window)
     sup = Supervisor(params, gusts=station)
     out = sup.update(make_inputs(60.0, armed=True, wind_speed=10.5))
     assert out.phase is P.IDLE and out.missing == G.WIND_IN_WINDOW
@@ -860,6 +860,32 @@ def test_a_slow_approach_to_the_start_point_does_not_abort():
         assert sup.update(make_inputs(t + k, **fields)).phase is P.HOVER_TO_START
     fields = exit_fields(P.HOVER_TO_START, params)
     assert sup.update(make_inputs(t + 600, **fields)).phase is P.TRANSITION_TO_GENERATION
+
+
+def test_a_start_radius_set_by_a_ground_tool_is_also_the_no_progress_step():
+    """Closing in at 10 m a minute is progress by the default 5 m radius (no abort in 3 min),
+    and none by a 20 m radius a ground tool set during the take-off: the mission aborts a
+    minute after the last 20 m gained, like the AT_START_POINT gate it reads the tree of the
+    phase."""
+    base = make_params()
+    start_xyz = start_point(base)
+    for radius, aborts in ((5.0, False), (20.0, True)):
+        sup, _, t = drive_to(P.TAKEOFF, 0, base)
+        wider = dataclasses.replace(base.supervisor, start_radius=radius)
+        sup.take_params(dataclasses.replace(base, supervisor=wider))
+        _, t = fly(sup, t, lambda s: s.phase is P.HOVER_TO_START, base)
+        fields = exit_fields(P.HOVER_TO_START, base)
+        phases = []
+        for k in range(180):
+            short = 64.0 - k / 6.0
+            fields["position"] = tuple(c * (1.0 - short / norm(start_xyz)) for c in start_xyz)
+            phases.append(sup.update(make_inputs(t + k, **fields)).phase)
+        assert sup.params.supervisor.start_radius == radius
+        if aborts:
+            assert P.HOVER_TO_PAD in phases, phases[-1]
+            assert sup.abort_reason.startswith("no progress to the start point for 60 s")
+        else:
+            assert set(phases) == {P.HOVER_TO_START} and sup.abort_reason is None
 
 
 def test_gate_and_phase_values_are_append_only():

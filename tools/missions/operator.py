@@ -34,7 +34,7 @@ class OperatorMission:
         self.active: PumpingMission | None = None
         # the ground station's gust estimate: it watches the wind while idle, and each
         # generation's supervisor goes on with it (take-off judged on the gusts seen before)
-        self.gusts = GustEstimator(params.supervisor.gust_window)
+        self.gusts = GustEstimator()
         self.generations: list[dict[str, Any]] = []  # the summary of each finished generation
         self.t = 0.0
         self.gust = math.nan  # the gust estimate at the last idle update [m/s]
@@ -77,13 +77,13 @@ class OperatorMission:
 
     def observe_wind(self, t: float, wind_speed: float) -> None:
         """The anemometer's wind [m/s] at ``t`` [s] before the first update: its history."""
-        self.gusts.update(t, wind_speed)
+        self.gusts.update(t, wind_speed, self.params.supervisor.gust_window)
 
     def update(self, inputs: MissionInputs) -> MissionOutput:
         self.t = inputs.t
         if self.active is None:
-            self.gusts.window = self.params.supervisor.gust_window  # a tool may have set it
-            self.gust = self.gusts.update(inputs.t, inputs.wind_speed)
+            window = self.params.supervisor.gust_window
+            self.gust = self.gusts.update(inputs.t, inputs.wind_speed, window)
             out = self.idle.update(inputs)
             for request in inputs.drone.operator:
                 if request.command == AWE_START_GENERATION and self.active is None:
