@@ -330,6 +330,14 @@ class Control:
     max_sideslip: float = spec(
         0.25, "rad", "free flight: largest side-slip (heading lead) for yaw-based turns", gt=0
     )
+    flight_max_alpha: float = spec(
+        0.22,
+        "rad",
+        "free flight: angle-of-attack limit, the pitch reference is held where the angle of "
+        "attack would reach it (the tables' c_L maximum is at 12.9 deg; pi/2: off)",
+        gt=0,
+        le=math.pi / 2,
+    )
     course_gain: float = spec(
         1.0, "-", "free flight: heading lead per rad of course error (then limited)", gt=0
     )

@@ -138,6 +138,11 @@ class FreeFlightController:
         k_gamma = max(0.0, self.k_climb / self._path_bandwidth(qbar_s, airspeed) - 1.0)
         theta_ref = alpha_trim + gamma_ref + k_gamma * (gamma_ref - gamma)
         theta_ref = clip(theta_ref, -0.5, 0.6)
+        # beyond c_L's maximum more pitch gives less lift: a climb demand would hold the drone
+        # stalled (a glide at 25 deg, L/D 2); so no higher than where alpha reaches the limit
+        angles = flight_euler_from_dcm(H).tolist()
+        alpha = math.atan2(-bx, bz)  # the plant's definition (sim/aerodynamics.py)
+        theta_ref = min(theta_ref, angles[1] + c.flight_max_alpha - alpha)
 
         # yaw-based steering: the nose leads the air-relative course by a limited side-slip,
         # proportional to the error of the course over ground
@@ -151,7 +156,6 @@ class FreeFlightController:
         lead = clip(lead, -c.max_sideslip, c.max_sideslip)
         heading_ref = air_course + lead
 
-        angles = flight_euler_from_dcm(H).tolist()
         angles_ref = (heading_ref, theta_ref, 0.0)
         err = (
             wrap_angle(heading_ref - angles[0]),

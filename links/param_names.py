@@ -48,6 +48,7 @@ ABBREVIATIONS = {
     "time_constant": "TC",
     "yaw_rate": "YAWR",
     "airspeed": "ASPD",
+    "alpha": "AOA",
     "altitude": "ALT",
     "attitude": "ATT",
     "azimuth": "AZ",

@@ -190,6 +190,21 @@ def test_taut_flight_stays_below_the_stall(mission_run):
     _below_the_stall(mission_run[2], make_params())
 
 
+#: Largest angle of attack [deg] above control.flight_max_alpha in free flight (the reentry's and
+#: the landing's glides). Measured 11.8-13.5 deg against the 12.6 deg limit; without the limit
+#: (pi/2) 38.9-48.9 deg, with the reentry glides flown stalled at 25 deg (c_L 1.0, L/D 2).
+FREE_FLIGHT_STALL_MARGIN_DEG = 1.5
+
+
+def test_free_flight_stays_below_the_stall(mission_run):
+    _, _, log, _ = mission_run
+    free = log["mode"] == int(FlightMode.FREE_FLIGHT)
+    limit = np.degrees(make_params().control.flight_max_alpha)
+    assert (
+        free.any() and np.degrees(log["alpha"][free]).max() < limit + FREE_FLIGHT_STALL_MARGIN_DEG
+    )
+
+
 def test_in_strong_wind_the_figure_of_eight_keeps_its_target_and_its_pull(tmp_path):
     """At 10 m/s, one cycle of free flight: after the first figure of eight the tether pulls at
     least 50 N and the velocity angle stays within 2 deg RMS of its target once each turn is done.
