@@ -122,6 +122,22 @@ def test_winch_killed_in_traction_the_drone_lands_and_the_tether_holds(winch_kil
     assert_no_zoom(log)
 
 
+#: A kill instant whose landing zooms (docs/reliability.md, "The winch kill's landing still zooms
+#: at some instants"): the back transition hands over to the hover while the drive's tension
+#: hold pulls 300 N; the hover to the pad climbs to 204 m and lands 161 s after the kill.
+KILL_WINCH_ZOOMING = 44.0
+
+
+@pytest.mark.xfail(strict=True, reason="known: the hover against the drive's 300 N hold zooms")
+def test_a_winch_killed_at_another_instant_lands_as_promptly(tmp_path):
+    summary = in_process(tmp_path, 300.0, f"faults.kill_winch_time={KILL_WINCH_ZOOMING}")
+    assert phase_at(summary, KILL_WINCH_ZOOMING) == "TRACTION"
+    assert summary["landed"] and summary["touchdown_distance_m"] < 1.0
+    log = {k: np.asarray(v) for k, v in read_log(tmp_path / "log.csv").items()}
+    assert_no_zoom(log)
+    assert summary["duration_s"] - KILL_WINCH_ZOOMING < WINCH_LANDING_BOUND
+
+
 def test_winch_killed_in_lockstep_the_drive_and_the_supervisor_carry_on(
     tmp_path, winch_killed_in_process
 ):
