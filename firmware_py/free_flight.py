@@ -28,7 +28,7 @@ from awe_core.params import Params
 from awe_core.scalar import clip
 from firmware_py.attitude import flight_body_rates, wrap_angle
 from firmware_py.gains import Gains
-from firmware_py.vehicle_state import VehicleState
+from firmware_py.vehicle_state import VehicleState, angle_of_attack
 
 Array = NDArray[np.float64]
 
@@ -141,8 +141,7 @@ class FreeFlightController:
         # beyond c_L's maximum more pitch gives less lift: a climb demand would hold the drone
         # stalled (a glide at 25 deg, L/D 2); so no higher than where alpha reaches the limit
         angles = flight_euler_from_dcm(H).tolist()
-        alpha = math.atan2(-bx, bz)  # the plant's definition (sim/aerodynamics.py)
-        theta_ref = min(theta_ref, angles[1] + c.flight_max_alpha - alpha)
+        theta_ref = min(theta_ref, angles[1] + c.flight_max_alpha - angle_of_attack(bx, bz))
 
         # yaw-based steering: the nose leads the air-relative course by a limited side-slip,
         # proportional to the error of the course over ground

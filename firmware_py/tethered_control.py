@@ -38,7 +38,7 @@ from awe_core.scalar import clip
 from firmware_py.attitude import tether_body_rates, wrap_angle
 from firmware_py.gains import Gains
 from firmware_py.reference_rate import ReferenceRate
-from firmware_py.vehicle_state import VehicleState
+from firmware_py.vehicle_state import VehicleState, angle_of_attack
 
 Array = NDArray[np.float64]
 
@@ -217,7 +217,7 @@ class TetheredController:
 
     def _pitch(self, vx: float, vz: float, nose: list[float], tether: list[float]) -> float:
         """:meth:`pitch_for` on plain floats: air velocity (x_B, z_B) [m/s], z_B and L_T in F."""
-        alpha = math.atan2(-vx, vz)  # the plant's definition (sim/aerodynamics.py)
+        alpha = angle_of_attack(vx, vz)
         nx, ny, nz = nose
         lt0, lt1, lt2 = tether
         nose_up = math.asin(clip(nx * lt0 + ny * lt1 + nz * lt2, -1.0, 1.0))

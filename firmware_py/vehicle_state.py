@@ -11,6 +11,12 @@ from numpy.typing import NDArray
 Array = NDArray[np.float64]
 
 
+def angle_of_attack(vx: float, vz: float) -> float:
+    """Angle of attack [rad] of the air velocity's x_B and z_B components [m/s], the plant's
+    definition (sim/aerodynamics.py): atan2(-v_x, v_z)."""
+    return math.atan2(-vx, vz)
+
+
 class VehicleState(NamedTuple):
     """Full vehicle state, as the paper assumes it known (estimator = pass-through for now).
 
