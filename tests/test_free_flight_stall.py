@@ -4,7 +4,6 @@ angle of attack is theta - gamma (built here by hand, not with the controller's 
 
 from __future__ import annotations
 
-import dataclasses
 import math
 
 import numpy as np
@@ -26,10 +25,7 @@ def gliding(pitch: float, path: float, airspeed: float, height: float) -> Vehicl
 
 
 def pitch_reference(limit: float, state: VehicleState, altitude: float) -> float:
-    params = make_params()
-    params = dataclasses.replace(
-        params, control=dataclasses.replace(params.control, flight_max_alpha=limit)
-    )
+    params = make_params(f"control.flight_max_alpha={limit!r}")
     ff = FreeFlightController(params, Gains.from_poles(params.control))
     sp = FlightSetpoint(altitude=altitude, airspeed=26.0, course=0.0)
     return float(ff.update(state, sp, np.zeros(3)).angles_ref[1])
