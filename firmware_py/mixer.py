@@ -177,8 +177,13 @@ class ControlAllocator:
             # 1. keep thrust and tilt moments, shrink the z moment as far as needed
             yaw_scale = self._largest_feasible_scale(m_tilt, m_yaw, thrust, w2_max)
             if yaw_scale == 0.0 and move_thrust:
-                # 2. not even without z moment: keep the tilt moments, move the thrust
-                yaw_scale = self._largest_feasible_scale(m_tilt, m_yaw, None, w2_max)
+                # 2. not even without z moment: keep the tilt moments, move the thrust only as
+                # far as they need, and give the z moment what is left at that thrust. (Moving
+                # it to make the most z moment ran the hover at 2.9 g for 2 % of a yaw demand.)
+                lo, hi = self._thrust_interval(m_tilt, w2_max)
+                if lo <= hi:
+                    thrust = min(max(thrust, lo), hi)
+                    yaw_scale = self._largest_feasible_scale(m_tilt, m_yaw, thrust, w2_max)
             m = [a + yaw_scale * b for a, b in zip(m_tilt, m_yaw, strict=True)]
             scale = yaw_scale if mz != 0.0 else 1.0
             lo, hi = self._thrust_interval(m, w2_max)

@@ -28,6 +28,14 @@ def plant_wrench(rotor_speeds: np.ndarray) -> np.ndarray:
     return np.r_[diag[D["thrust"]], INERTIA @ dx[RATES]]
 
 
+def paper_allocation_matrix() -> np.ndarray:
+    """[U1, M_x, M_y, M_z] = A w^2 [w in rad/s] from the paper's rotor positions and coefficients."""
+    b, c = 1.1e-6 * (60 / (2 * np.pi)) ** 2, 2.04e-8 * (60 / (2 * np.pi)) ** 2
+    x = np.array([-0.395, 0.585, -0.395, 0.585])
+    y = np.array([0.632, -0.632, -0.632, 0.632])
+    return np.vstack([b * np.ones(4), b * y, -b * x, -c * np.array([1, 1, -1, -1])])
+
+
 @given(
     st.floats(60.0, 250.0),
     st.floats(-8.0, 8.0),
@@ -36,11 +44,7 @@ def plant_wrench(rotor_speeds: np.ndarray) -> np.ndarray:
 )
 def test_allocation_then_plant_gives_back_the_command(thrust, mx, my, mz):
     # unsaturated commands only, judged from the paper's geometry (not from the allocator)
-    b, c = 1.1e-6 * (60 / (2 * np.pi)) ** 2, 2.04e-8 * (60 / (2 * np.pi)) ** 2
-    x = np.array([-0.395, 0.585, -0.395, 0.585])
-    y = np.array([0.632, -0.632, -0.632, 0.632])
-    A = np.vstack([b * np.ones(4), b * y, -b * x, -c * np.array([1, 1, -1, -1])])
-    w2 = np.linalg.solve(A, [thrust, mx, my, mz])
+    w2 = np.linalg.solve(paper_allocation_matrix(), [thrust, mx, my, mz])
     assume(np.all(w2 > 0) and np.all(w2 < (12000 * 2 * np.pi / 60) ** 2))
     a = ALLOCATOR.allocate(thrust, np.array([mx, my, mz]), 0.0)
     assert a.moment_scale == 1.0 and abs(a.thrust - thrust) < 1e-9
@@ -61,6 +65,21 @@ def test_saturation_keeps_tilt_moments_before_thrust():
     b = ALLOCATOR.allocate(5.0, moment, 0.0)
     np.testing.assert_allclose(plant_wrench(b.rotor_speeds)[1:], moment, atol=1e-6)
     assert b.thrust > 5.0
+
+
+def test_thrust_raised_for_tilt_moments_only_as_far_as_they_need():
+    # at low thrust a tilt moment needs more thrust, and a large yaw demand would take all the
+    # thrust there is: the thrust stops where the tilt moments fit (yaw comes last)
+    tilt = np.array([0.0, 40.0])
+    a = ALLOCATOR.allocate(5.0, np.array([*tilt, 30.0]), 0.0)
+    # oracle: the lowest thrust at which every rotor's w^2 for [U1, tilt, 0] is >= 0
+    A_inv = np.linalg.inv(paper_allocation_matrix())
+    per_thrust, per_tilt = A_inv[:, 0], A_inv[:, 1:3] @ tilt[:2]
+    lowest = max(-per_tilt / per_thrust)
+    assert lowest > 5.0
+    wrench = plant_wrench(a.rotor_speeds)
+    np.testing.assert_allclose(wrench[:3], [lowest, *tilt], rtol=1e-6, atol=1e-6)
+    assert abs(wrench[3]) < 30.0 and a.moment_scale < 1.0
 
 
 def test_yaw_moment_gives_way_first():
