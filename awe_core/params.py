@@ -356,6 +356,13 @@ class Control:
     hover_engage_airspeed: float = spec(
         10.0, "m/s", "flight -> hover: the hover cascade engages below this airspeed", gt=0
     )
+    hover_engage_ground_speed: float = spec(
+        5.0,
+        "m/s",
+        "flight -> hover: ... or below this speed over the ground (a drone held in a strong "
+        "wind by a braked tether keeps the wind's airspeed)",
+        gt=0,
+    )
     transition_min_airspeed: float = spec(
         22.0, "m/s", "hover -> flight: free flight engages above this airspeed", gt=0
     )

@@ -353,8 +353,12 @@ class FlightSoftware:
                     self._mode_entry()
                     self.flight.reset()
                     self.mode = FlightMode.FREE_FLIGHT
-        elif state.airspeed < self.params.control.hover_engage_airspeed:
-            # at the hover attitude and slow: the hover cascade brakes what speed is left
+        elif (
+            state.airspeed < self.params.control.hover_engage_airspeed
+            or math.hypot(*state.velocity.tolist()) < self.params.control.hover_engage_ground_speed
+        ):
+            # at the hover attitude and slow through the air (or over the ground, held by a
+            # braked tether in a strong wind): the hover cascade brakes what speed is left
             self._mode_entry()
             self.mode = FlightMode.HOVER
             self.setpoint = HoverSetpoint(position=state.position.copy(), yaw=_yaw(state))

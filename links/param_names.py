@@ -43,6 +43,7 @@ PREFIXES = {
 ABBREVIATIONS = {
     "climb_descend": "CD",
     "glide_slope": "GS",
+    "ground_speed": "GSPD",
     "reel_in": "RIN",
     "side_force": "SF",
     "time_constant": "TC",
