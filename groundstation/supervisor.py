@@ -330,7 +330,9 @@ def abort_target(phase: Phase, inputs: SupervisorInputs, params: Params) -> Phas
       TRANSITION_TO_HOVER.
     * TRACTION, REENTRY, TRANSITION_TO_TRACTION (flight): the paper's landing manoeuvre, i.e.
       LANDING_GLIDE when above the glide altitude (landing_glide_altitude + glide_end_margin),
-      else straight to TRANSITION_TO_HOVER.
+      else straight to TRANSITION_TO_HOVER. With the winch controller lost, always straight to
+      TRANSITION_TO_HOVER: the glide flies over the ground station and on, further than the
+      tether the braked drum holds (at 13 m/s the slack tether snatched taut at 1145 N).
     """
     if phase not in ABORTABLE_PHASES:
         return None
@@ -342,7 +344,8 @@ def abort_target(phase: Phase, inputs: SupervisorInputs, params: Params) -> Phas
         return Phase.HOVER_TO_PAD if inputs.hovering else Phase.TRANSITION_TO_HOVER
     s = params.supervisor
     glide_end = s.landing_glide_altitude + s.glide_end_margin
-    return Phase.LANDING_GLIDE if inputs.position[2] > glide_end else Phase.TRANSITION_TO_HOVER
+    glide = inputs.position[2] > glide_end and not inputs.winch_lost
+    return Phase.LANDING_GLIDE if glide else Phase.TRANSITION_TO_HOVER
 
 
 _REENTRY_REQUEST = {

@@ -98,11 +98,9 @@ def test_winch_killed_in_traction_the_drone_lands_and_the_tether_holds(winch_kil
     assert summary["incomplete"] is True
     names = [p["name"] for p in summary["phases"]]
     log = {k: np.asarray(v) for k, v in read_log(out / "log.csv").items()}
-    # the abort path from traction, no further traction or reentry: the landing glide first when
-    # the drone is above the glide's end at the abort (supervisor.abort_target)
-    glide_end = params.supervisor.landing_glide_altitude + params.supervisor.glide_end_margin
-    high = bool(log["z"][np.searchsorted(log["t"], KILL_WINCH)] > glide_end)
-    assert names[names.index("TRACTION") + 1 :] == ["LANDING_GLIDE"] * high + [
+    # the abort path from traction, no further traction or reentry, and no landing glide
+    # (supervisor.abort_target: it would fly further than the braked drum's tether)
+    assert names[names.index("TRACTION") + 1 :] == [
         "TRANSITION_TO_HOVER",
         "HOVER_TO_PAD",
         "LANDING",
@@ -122,20 +120,28 @@ def test_winch_killed_in_traction_the_drone_lands_and_the_tether_holds(winch_kil
     assert_no_zoom(log)
 
 
-#: A kill instant whose landing zooms (docs/reliability.md, "The winch kill's landing still zooms
-#: at some instants"): the back transition hands over to the hover while the drive's tension
-#: hold pulls 300 N; the hover to the pad climbs to 204 m and lands 161 s after the kill.
-KILL_WINCH_ZOOMING = 44.0
+#: Kill instants and winds beyond the test above (docs/reliability.md, "The winch kill's
+#: landing"), each of which once failed: at 7 m/s, 42.5 s and 44.0 s zoomed to 183 and 205 m (the
+#: allocator ran the hover at 2.9 g for a sliver of yaw moment); at 13 m/s, 42.5 s never ended
+#: its transition to hover (held by the braked tether at the wind's airspeed) and 47.0 s glided
+#: past the ground station until its slack tether snatched taut at 1145 N.
+KILLS_ELSEWHERE = [(7.0, 42.5), (7.0, 44.0), (13.0, 42.5), (13.0, 47.0)]
 
 
-@pytest.mark.xfail(strict=True, reason="known: the hover against the drive's 300 N hold zooms")
-def test_a_winch_killed_at_another_instant_lands_as_promptly(tmp_path):
-    summary = in_process(tmp_path, 300.0, f"faults.kill_winch_time={KILL_WINCH_ZOOMING}")
-    assert phase_at(summary, KILL_WINCH_ZOOMING) == "TRACTION"
+@pytest.mark.parametrize(("wind", "kill"), KILLS_ELSEWHERE)
+def test_a_winch_killed_at_other_instants_and_winds_lands_as_promptly(tmp_path, wind, kill):
+    summary = in_process(tmp_path, 300.0, f"wind.speed={wind}", f"faults.kill_winch_time={kill}")
+    params = make_params(*MISSION)
+    assert phase_at(summary, kill) == "TRACTION"
+    assert summary["abort_reason"] == "winch controller lost"
     assert summary["landed"] and summary["touchdown_distance_m"] < 1.0
+    assert summary["duration_s"] - kill < WINCH_LANDING_BOUND
+    (back,) = [p for p in summary["phases"] if p["name"] == "TRANSITION_TO_HOVER"]
+    assert back["end_s"] - back["start_s"] < TRANSITION_BOUND
     log = {k: np.asarray(v) for k, v in read_log(tmp_path / "log.csv").items()}
     assert_no_zoom(log)
-    assert summary["duration_s"] - KILL_WINCH_ZOOMING < WINCH_LANDING_BOUND
+    # within the winch's own limit, not only the tether's strength
+    assert log["tether_force"][log["t"] >= kill].max() < params.winch_control.max_force
 
 
 def test_winch_killed_in_lockstep_the_drive_and_the_supervisor_carry_on(

@@ -293,3 +293,22 @@ def test_winch_lost_in_traction_aborts_with_its_reason_and_lands():
     assert sup.abort_reason == WINCH_LOST == "winch controller lost"
     assert any("abort: winch controller lost" in e for e in out.events)
     assert math.isfinite(out.phase_time)
+
+
+@pytest.mark.parametrize("phase", [Phase.TRACTION, Phase.REENTRY])
+def test_winch_lost_high_up_skips_the_landing_glide(phase):
+    # the glide flies over the station and on, further than the braked drum's tether reaches;
+    # a land request from the same state glides (the paper's landing manoeuvre)
+    params = supervisor_params()
+    s = params.supervisor
+    high = (90.0, 0.0, s.landing_glide_altitude + s.glide_end_margin + 20.0)
+    targets = {}
+    for cause in ("winch_lost", "land_requested"):
+        sup, _, t = drive_to(phase, 1, params)
+        fields = exit_fields(phase, params) | {"position": high}
+        fields.pop("tether_length")  # the phase not over: only the cause moves the mission
+        targets[cause] = sup.update(make_inputs(t, **fields, **{cause: True})).phase
+    assert targets == {
+        "winch_lost": Phase.TRANSITION_TO_HOVER,
+        "land_requested": Phase.LANDING_GLIDE,
+    }
