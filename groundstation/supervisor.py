@@ -308,7 +308,8 @@ def forward_transition(
 
 
 #: Phases left by an abort (land request or wind outside the window); the others are already on
-#: the way down (or on the pad) and ignore it.
+#: the way down (or on the pad) and ignore it, but for the landing glide when the winch
+#: controller is lost (abort_target).
 ABORTABLE_PHASES: frozenset[Phase] = frozenset(
     {
         Phase.TAKEOFF,
@@ -333,7 +334,11 @@ def abort_target(phase: Phase, inputs: SupervisorInputs, params: Params) -> Phas
       else straight to TRANSITION_TO_HOVER. With the winch controller lost, always straight to
       TRANSITION_TO_HOVER: the glide flies over the ground station and on, further than the
       tether the braked drum holds (at 13 m/s the slack tether snatched taut at 1145 N).
+    * LANDING_GLIDE, already on the way down: TRANSITION_TO_HOVER when the winch controller is
+      lost, for the same reason (killed in the default mission's glide: 986 N); else nothing.
     """
+    if phase is Phase.LANDING_GLIDE:
+        return Phase.TRANSITION_TO_HOVER if inputs.winch_lost else None
     if phase not in ABORTABLE_PHASES:
         return None
     if phase is Phase.TAKEOFF:

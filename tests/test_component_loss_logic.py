@@ -312,3 +312,24 @@ def test_winch_lost_high_up_skips_the_landing_glide(phase):
         "winch_lost": Phase.TRANSITION_TO_HOVER,
         "land_requested": Phase.LANDING_GLIDE,
     }
+
+
+def test_winch_lost_in_the_landing_glide_cuts_it_short():
+    # already on the way down, but the glide needs the winch: killed in the default mission's
+    # glide it went on and snatched the slack tether taut at 986 N (docs/reliability.md)
+    params = supervisor_params()
+    s = params.supervisor
+    high = (120.0, 0.0, s.landing_glide_altitude + s.glide_end_margin + 40.0)
+    phases = {}
+    for cause in ("winch_lost", "land_requested"):
+        sup, _, t = drive_to(Phase.LANDING_GLIDE, 2, params)
+        out = sup.update(
+            make_inputs(
+                t, **exit_fields(Phase.LANDING_GLIDE, params) | {"position": high, cause: True}
+            )
+        )
+        phases[cause] = (out.phase, sup.abort_reason)
+    assert phases == {
+        "winch_lost": (Phase.TRANSITION_TO_HOVER, WINCH_LOST),
+        "land_requested": (Phase.LANDING_GLIDE, None),
+    }
