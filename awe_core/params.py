@@ -309,7 +309,14 @@ class Control:
     lqr_input_weight: float = spec(
         1.0, "s^2/rad^2", "free-flight LQR weight on the rate references", gt=0
     )
-    max_tilt: float = spec(0.6, "rad", "hover: largest tilt of the thrust axis", gt=0, lt=1.5)
+    max_tilt: float = spec(
+        0.75,
+        "rad",
+        "hover: largest tilt of the thrust axis (0.6 let gusts of 15 m/s push the landing sideways "
+        "onto the pad, docs/control.md)",
+        gt=0,
+        lt=1.5,
+    )
     max_hover_speed: float = spec(5.0, "m/s", "hover: largest horizontal speed reference", gt=0)
     max_climb_rate: float = spec(3.0, "m/s", "largest climb rate reference", gt=0)
     max_descent_rate: float = spec(1.5, "m/s", "largest descent rate reference", gt=0)

@@ -32,6 +32,7 @@ from links.param_names import (
 )
 
 GCS = mavlink.MAVLink(None, srcSystem=255, srcComponent=190)
+DEFAULT_TILT = Params().control.max_tilt  # rad, what the server starts with
 
 
 def wire(msg: mavlink.MAVLink_message) -> mavlink.MAVLink_message:
@@ -109,7 +110,7 @@ def test_request_list_answers_every_parameter_with_count_and_index():
     assert {r.param_count for r in replies} == {len(PARAM_TABLE)}
     assert [r.param_id for r in replies] == [e.param_id for e in PARAM_TABLE]
     tilt = next(r for r in replies if r.param_id == "CTL_MAX_TILT")
-    assert tilt.param_type == REAL32 and tilt.param_value == pytest.approx(0.6)
+    assert tilt.param_type == REAL32 and tilt.param_value == pytest.approx(DEFAULT_TILT)
     assert ask(srv, GCS.param_request_list_encode(2, 1)) == []  # another system's
 
 
@@ -146,10 +147,12 @@ def test_an_accepted_set_answers_the_new_value_and_reaches_the_controllers():
 def test_a_set_out_of_range_keeps_the_old_value_and_says_why(value, why):
     srv, fsw = server()
     value_msg, text = ask(srv, param_set("CTL_MAX_TILT", value))
-    assert value_msg.param_id == "CTL_MAX_TILT" and value_msg.param_value == pytest.approx(0.6)
+    assert value_msg.param_id == "CTL_MAX_TILT" and value_msg.param_value == pytest.approx(
+        DEFAULT_TILT
+    )
     assert text.get_type() == "STATUSTEXT" and why in text.text
     assert text.text.startswith("CTL_MAX_TILT")
-    assert srv.params.control.max_tilt == 0.6 and fsw.hover.max_tilt == 0.6
+    assert srv.params.control.max_tilt == DEFAULT_TILT == fsw.hover.max_tilt
 
 
 def test_a_choice_index_out_of_range_and_a_wrong_type_are_refused():
@@ -226,7 +229,7 @@ def test_in_flight_a_set_applies_at_the_next_mode_entry():
     assert value_msg.param_value == pytest.approx(0.4) and AT_NEXT_MODE in note.text
     for _ in range(5):  # still the running controller, untouched
         fsw.step(state)
-    assert fsw.hover is hover and fsw.hover.max_tilt == 0.6
+    assert fsw.hover is hover and fsw.hover.max_tilt == DEFAULT_TILT
     fsw.land(state)  # a mode entry
     assert fsw.hover is not hover and fsw.hover.max_tilt == 0.4
     assert fsw.observer is observer  # the disturbance estimate carries on
