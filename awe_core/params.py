@@ -366,8 +366,8 @@ class Control:
     hover_engage_ground_speed: float = spec(
         5.0,
         "m/s",
-        "flight -> hover: ... or below this speed over the ground (a drone held in a strong "
-        "wind by a braked tether keeps the wind's airspeed)",
+        "flight -> hover: the hover cascade also engages below this speed over the ground (a "
+        "drone held in a strong wind by a braked tether keeps the wind's airspeed)",
         gt=0,
     )
     transition_min_airspeed: float = spec(

@@ -2,8 +2,8 @@
 failsafes that land the drone (docs/reliability.md).
 
 One-cycle pumping missions with a short traction. The flights are deterministic: in the reference
-(the same overrides, no fault) TRACTION starts at 41.64 s, so the winch controller is killed
-3.4 s into it; the tests check from the phase log that the kill hit TRACTION, so a change of the
+(the same overrides, no fault) TRACTION starts at 41.28 s, so the winch controller is killed
+3.7 s into it; the tests check from the phase log that the kill hit TRACTION, so a change of the
 timeline fails here loudly. The lockstep test stops the mission a few seconds after the abort (the
 processes are the point: the kill, no hang, the drive's take-over, the abort); the in-process
 flight of the same fault, which lockstep reproduces bit for bit, flies on to the landing.
@@ -37,8 +37,8 @@ MISSION = (
     "supervisor.traction_end_length=170",
     "supervisor.reentry_end_length=150",
 )
-TRACTION_START = 41.64  # s, in the reference flight of MISSION
-KILL_WINCH = 45.0  # s: 3.4 s into traction
+TRACTION_START = 41.28  # s, in the reference flight of MISSION
+KILL_WINCH = 45.0  # s: 3.7 s into traction
 LOCKSTEP_END = 49.0  # s: the lockstep run's --max-time, 4 s after the abort
 #: Bounds stated for the landings (simulated s after the kill); measured in
 #: docs/reliability.md: winch 56 s, supervisor 24.5 s (killed in the take-off).

@@ -55,9 +55,8 @@ def test_tools_list_set_and_read_back_parameters(awe_stack):
             assert m.param_count == len(PARAM_TABLE)
             seen[m.param_index] = m.param_id
     assert sorted(seen) == list(range(len(PARAM_TABLE)))
-    assert gcs.params["CTL_MAX_TILT"] == pytest.approx(
-        Params().control.max_tilt
-    )  # pymavlink's own parameter cache
+    # pymavlink's own parameter cache
+    assert gcs.params["CTL_MAX_TILT"] == pytest.approx(Params().control.max_tilt)
 
     # set one: the PARAM_VALUE answer carries the new value, and reading it back gives it
     gcs.param_set_send("CTL_MAX_TILT", 0.5, REAL32)
