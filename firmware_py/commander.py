@@ -273,7 +273,7 @@ class Commander:
             self.returning = False  # something else took over
             return None
         x, y, _ = state.position.tolist()
-        if math.hypot(x, y) < RETURN_RADIUS and math.hypot(*state.velocity.tolist()) < RETURN_SPEED:
+        if math.hypot(x, y) < RETURN_RADIUS and state.ground_speed < RETURN_SPEED:
             self.returning = False
             self.fsw.land(state, np.array([0.0, 0.0, 0.0]))
             return "Above the pad: landing"

@@ -355,7 +355,7 @@ class FlightSoftware:
                     self.mode = FlightMode.FREE_FLIGHT
         elif (
             state.airspeed < self.params.control.hover_engage_airspeed
-            or math.hypot(*state.velocity.tolist()) < self.params.control.hover_engage_ground_speed
+            or state.ground_speed < self.params.control.hover_engage_ground_speed
         ):
             # at the hover attitude and slow through the air (or over the ground, held by a
             # braked tether in a strong wind): the hover cascade brakes what speed is left
@@ -422,7 +422,7 @@ class FlightSoftware:
     def _update_landed(self, state: VehicleState, dt: float) -> None:
         near = state.position[2] < self.pad[2] + TOUCHDOWN_HEIGHT
         # (the speed only near the pad: this runs every step)
-        if near and math.hypot(*state.velocity.tolist()) < TOUCHDOWN_SPEED:
+        if near and state.ground_speed < TOUCHDOWN_SPEED:
             self._touchdown_timer += dt
         else:
             self._touchdown_timer = 0.0

@@ -217,7 +217,7 @@ class MissionRunner:
             horizontal: bool = False) -> bool:  # fmt: skip
         d = state.position - target
         distance = math.hypot(d[0], d[1]) if horizontal else math.hypot(*d.tolist())
-        return distance < radius and math.hypot(*state.velocity.tolist()) < ACCEPTANCE_SPEED
+        return distance < radius and state.ground_speed < ACCEPTANCE_SPEED
 
     def _advance(self) -> None:
         plan = self.plan

@@ -38,5 +38,10 @@ class VehicleState(NamedTuple):
         return math.hypot(*self.air_velocity.tolist())
 
     @property
+    def ground_speed(self) -> float:
+        """Speed over the ground [m/s] (3-D, climb or descent included)."""
+        return math.hypot(*self.velocity.tolist())
+
+    @property
     def height(self) -> float:
         return float(self.position[2])
