@@ -295,41 +295,36 @@ def test_winch_lost_in_traction_aborts_with_its_reason_and_lands():
     assert math.isfinite(out.phase_time)
 
 
+def after_an_abort(phase: Phase, cycle: int, height: float) -> dict[str, tuple[Phase, str | None]]:
+    """Phase and abort reason after one update in ``phase`` (``cycle``), ``height`` [m] above the
+    glide's end, with the winch controller lost and, for comparison, with a land request."""
+    params = supervisor_params()
+    s = params.supervisor
+    high = (90.0, 0.0, s.landing_glide_altitude + s.glide_end_margin + height)
+    outcome = {}
+    for cause in ("winch_lost", "land_requested"):
+        sup, _, t = drive_to(phase, cycle, params)
+        fields = exit_fields(phase, params) | {"position": high}
+        fields.pop("tether_length")  # the phase not over: only the cause moves the mission
+        out = sup.update(make_inputs(t, **fields, **{cause: True}))
+        outcome[cause] = (out.phase, sup.abort_reason)
+    return outcome
+
+
 @pytest.mark.parametrize("phase", [Phase.TRACTION, Phase.REENTRY])
 def test_winch_lost_high_up_skips_the_landing_glide(phase):
     # the glide flies over the station and on, further than the braked drum's tether reaches;
     # a land request from the same state glides (the paper's landing manoeuvre)
-    params = supervisor_params()
-    s = params.supervisor
-    high = (90.0, 0.0, s.landing_glide_altitude + s.glide_end_margin + 20.0)
-    targets = {}
-    for cause in ("winch_lost", "land_requested"):
-        sup, _, t = drive_to(phase, 1, params)
-        fields = exit_fields(phase, params) | {"position": high}
-        fields.pop("tether_length")  # the phase not over: only the cause moves the mission
-        targets[cause] = sup.update(make_inputs(t, **fields, **{cause: True})).phase
-    assert targets == {
-        "winch_lost": Phase.TRANSITION_TO_HOVER,
-        "land_requested": Phase.LANDING_GLIDE,
+    assert after_an_abort(phase, 1, 20.0) == {
+        "winch_lost": (Phase.TRANSITION_TO_HOVER, WINCH_LOST),
+        "land_requested": (Phase.LANDING_GLIDE, "land requested"),
     }
 
 
 def test_winch_lost_in_the_landing_glide_cuts_it_short():
     # already on the way down, but the glide needs the winch: killed in the default mission's
     # glide it went on and snatched the slack tether taut at 986 N (docs/reliability.md)
-    params = supervisor_params()
-    s = params.supervisor
-    high = (120.0, 0.0, s.landing_glide_altitude + s.glide_end_margin + 40.0)
-    phases = {}
-    for cause in ("winch_lost", "land_requested"):
-        sup, _, t = drive_to(Phase.LANDING_GLIDE, 2, params)
-        out = sup.update(
-            make_inputs(
-                t, **exit_fields(Phase.LANDING_GLIDE, params) | {"position": high, cause: True}
-            )
-        )
-        phases[cause] = (out.phase, sup.abort_reason)
-    assert phases == {
+    assert after_an_abort(Phase.LANDING_GLIDE, 2, 40.0) == {
         "winch_lost": (Phase.TRANSITION_TO_HOVER, WINCH_LOST),
         "land_requested": (Phase.LANDING_GLIDE, None),
     }
