@@ -579,6 +579,20 @@ class Supervisor:
     traction_end_length: float = spec(
         360.0, "m", "traction ends when the tether reaches this length", gt=0
     )
+    traction_end_sink_rate: float = spec(
+        0.0,
+        "m/s",
+        "traction ends (at traction_end_length) only while the drone sinks no faster than this: "
+        "not in the dive of a down-loop, out of which the slack-tether reentry cannot pull up",
+        ge=0,
+    )
+    traction_end_overrun: float = spec(
+        15.0,
+        "m",
+        "traction ends at traction_end_length plus this whatever the sink rate, so that a drone "
+        "that keeps sinking does not hold the traction (one dive reels out 6 m at 7 m/s)",
+        ge=0,
+    )
     reentry_end_length: float = spec(
         280.0, "m", "reentry ends when the tether is back to this length", gt=0
     )

@@ -87,6 +87,7 @@ class Gate(IntFlag):
     GLIDE_ALTITUDE_REACHED = 1 << 12  # z <= landing_glide_altitude + glide_end_margin
     ABOVE_PAD = 1 << 13  # horizontal distance <= pad_radius and |v| <= hold_max_speed
     TOUCHED_DOWN = 1 << 14  # the drone reports landed
+    OUT_OF_DIVE = 1 << 15  # vz >= -traction_end_sink_rate, or L >= traction end + overrun
 
 
 #: Every gate bit (for iteration in logs and tests).
@@ -266,7 +267,7 @@ _FORWARD: dict[Phase, tuple[Phase, Gate]] = {
         _G.AT_START_POINT | _G.TETHER_SLACK_OK | _G.WIND_IN_WINDOW,
     ),
     Phase.TRANSITION_TO_GENERATION: (Phase.TRACTION, _G.AIRSPEED_OK | _G.TETHER_TAUT),
-    Phase.TRACTION: (Phase.REENTRY, _G.TETHER_AT_MAX_LENGTH),
+    Phase.TRACTION: (Phase.REENTRY, _G.TETHER_AT_MAX_LENGTH | _G.OUT_OF_DIVE),
     Phase.TRANSITION_TO_TRACTION: (
         Phase.TRACTION,
         _G.TETHERED_FLIGHT | _G.AIRSPEED_OK | _G.TETHER_TAUT,
@@ -505,6 +506,8 @@ def evaluate_gates(
         Gate.GLIDE_ALTITUDE_REACHED: p[2] <= s.landing_glide_altitude + s.glide_end_margin,
         Gate.ABOVE_PAD: math.hypot(p[0], p[1]) <= s.pad_radius and speed <= s.hold_max_speed,
         Gate.TOUCHED_DOWN: inputs.landed,
+        Gate.OUT_OF_DIVE: v[2] >= -s.traction_end_sink_rate
+        or inputs.tether_length >= s.traction_end_length + s.traction_end_overrun,
     }
     mask = 0  # on the int: an IntFlag's | costs ~1 us
     for gate, ok in conditions.items():

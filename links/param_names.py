@@ -46,6 +46,8 @@ ABBREVIATIONS = {
     "ground_speed": "GSPD",
     "reel_in": "RIN",
     "side_force": "SF",
+    "sink_rate": "SNK",
+    "overrun": "OVR",
     "time_constant": "TC",
     "yaw_rate": "YAWR",
     "airspeed": "ASPD",

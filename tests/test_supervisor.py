@@ -211,7 +211,7 @@ REQUIRED: dict[Phase, Gate] = {
     P.TAKEOFF: G.ALTITUDE_REACHED | G.HOVER_ENGAGED,
     P.HOVER_TO_START: G.AT_START_POINT | G.TETHER_SLACK_OK | G.WIND_IN_WINDOW,
     P.TRANSITION_TO_GENERATION: G.AIRSPEED_OK | G.TETHER_TAUT,
-    P.TRACTION: G.TETHER_AT_MAX_LENGTH,
+    P.TRACTION: G.TETHER_AT_MAX_LENGTH | G.OUT_OF_DIVE,
     P.REENTRY: G.TETHER_AT_START_LENGTH,
     P.TRANSITION_TO_TRACTION: G.TETHERED_FLIGHT | G.AIRSPEED_OK | G.TETHER_TAUT,
     P.LANDING_GLIDE: G.GLIDE_ALTITUDE_REACHED,
@@ -341,6 +341,13 @@ BREAKERS: list[tuple[Gate, str, Breaker]] = [
     (G.ABOVE_PAD, "off-by-5m", lambda f, p: {"position": _moved(f, 5.0, 0, 0)}),
     (G.ABOVE_PAD, "moving", lambda f, p: {"velocity": (2.0, 0.0, 0.0)}),
     (G.TOUCHED_DOWN, "airborne", lambda f, p: {"landed": False}),
+    (
+        G.OUT_OF_DIVE,
+        "diving",  # the bottom half of a down-loop
+        lambda f, p: {
+            "velocity": (f["velocity"][0], 20.0, -p.supervisor.traction_end_sink_rate - 1)
+        },
+    ),
 ]
 
 BLOCKED_CASES = [
@@ -544,6 +551,16 @@ def _above_pad(p: Params) -> dict[str, Any]:
     return {"position": (0.0, 0.0, 30.0), "tether_length": 30.0 + p.low_force.extra_length}
 
 
+def _end_of_traction(p: Params) -> dict[str, Any]:
+    """In the dive of a down-loop at the traction's end length (30 m/s along y, 10 m/s down)."""
+    x, y, z = 300.0, 0.0, 100.0
+    return {
+        "position": (x, y, z),
+        "velocity": (0.0, 30.0, -10.0),
+        "tether_length": p.supervisor.traction_end_length,
+    }
+
+
 def _up(p: Params, dz: float) -> dict[str, Any]:
     x, y, z = start_point(p)
     return {"position": (x, y, z + dz)}
@@ -571,6 +588,12 @@ THRESHOLDS = [
     ("glide_end_margin", G.GLIDE_ALTITUDE_REACHED, _above_pad,
      lambda p, v: {"position": (0.0, 0.0, p.supervisor.landing_glide_altitude + v)},
      lambda p, v: {"position": (0.0, 0.0, p.supervisor.landing_glide_altitude + v + 0.01)}),
+    ("traction_end_sink_rate", G.OUT_OF_DIVE, _end_of_traction,
+     lambda p, v: {"velocity": (0.0, 30.0, -v)},
+     lambda p, v: {"velocity": (0.0, 30.0, -v - 0.01)}),
+    ("traction_end_overrun", G.OUT_OF_DIVE, _end_of_traction,
+     lambda p, v: {"tether_length": p.supervisor.traction_end_length + v},
+     lambda p, v: {"tether_length": p.supervisor.traction_end_length + v - 0.01}),
     ("pad_radius", G.ABOVE_PAD, _above_pad,
      lambda p, v: {"position": (v - 0.01, 0.0, 30.0)},
      lambda p, v: {"position": (v + 0.01, 0.0, 30.0)}),
@@ -585,7 +608,8 @@ THRESHOLDS = [
 @pytest.mark.parametrize("scale", [1.0, 1.7], ids=["default", "changed"])
 def test_each_gate_threshold_is_a_parameter(name, gate, held, at, past, scale):
     default = getattr(SupervisorParams(), name)
-    params = load_params(overrides=(f"supervisor.{name}={default * scale}",))
+    value = default * scale if default else scale - 1.0  # a zero default: changed to 0.7
+    params = load_params(overrides=(f"supervisor.{name}={value}",))
     v = getattr(params.supervisor, name)
     for moved, holds in ((at(params, v), True), (past(params, v), False)):
         inputs = make_inputs(0.0, **(held(params) | moved))
@@ -799,6 +823,7 @@ def test_gate_mask_is_complete_in_every_phase():
         | G.GLIDE_ALTITUDE_REACHED
         | G.ABOVE_PAD
         | G.TOUCHED_DOWN
+        | G.OUT_OF_DIVE  # at rest
     )
     assert out.gates == expected
     assert out.required == REQUIRED[P.IDLE]
