@@ -429,10 +429,10 @@ class Tethered:
         ge=0,
     )
     down_loop_min_height: float = spec(
-        90.0,
+        120.0,
         "m",
-        "a down-loop needs this height above the ground station (about twice the smallest turn "
-        "radius); lower, the loop turns upwards",
+        "a down-loop needs this height above the ground station: its drop (about twice the "
+        "smallest turn radius, 95 m median) and room below it; lower, the loop turns upwards",
         ge=0,
     )
     thrust: float = spec(
