@@ -590,7 +590,7 @@ class Supervisor:
         15.0,
         "m",
         "traction ends at traction_end_length plus this whatever the sink rate, so that a drone "
-        "that keeps sinking does not hold the traction (one dive reels out 6 m at 7 m/s)",
+        "that keeps sinking does not hold the traction (a dive reeled out at most 9.5 m, 4-14 m/s)",
         ge=0,
     )
     reentry_end_length: float = spec(
