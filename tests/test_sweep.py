@@ -5,6 +5,7 @@ and duplicates no row. Every process started here is stopped by its id."""
 from __future__ import annotations
 
 import contextlib
+import csv
 import json
 import os
 import signal
@@ -15,9 +16,18 @@ from pathlib import Path
 
 import pytest
 
-from awe_core.params import Params
+from awe_core.params import ConfigError, Params
 from tests.test_stack import OVERRIDES
-from tools.sweep import MONTE_CARLO, TRUNCATION, apply_overrides, parse_values, plan_runs
+from tools.sweep import (
+    MONTE_CARLO,
+    TRUNCATION,
+    apply_overrides,
+    parse_values,
+    parse_vary,
+    plan_runs,
+    power_curve,
+    report_markdown,
+)
 
 REPO = Path(__file__).resolve().parents[1]
 SETS = [a for o in OVERRIDES for a in ("--set", o)]
@@ -54,6 +64,69 @@ def test_monte_carlo_is_reproducible_and_truncated():
     params = apply_overrides(Params(), a[0].overrides)  # a valid tree
     assert params.plant_errors.mass_scale == mass[0]
     assert params.wind.turbulence_seed == a[0].overrides["wind.turbulence_seed"]
+
+
+def test_a_varied_parameter_is_one_more_axis_of_the_grid():
+    varied = [("tethered.target_elevation", [0.45, 0.55]), ("supervisor.cycles", [1, 2])]
+    runs = plan_runs([6.0, 8.0], ["free-flight", "rotation"], varied=varied)
+    assert len(runs) == 16 and len({r.run_id for r in runs}) == 16
+    combos = {
+        (r.strategy, r.wind, r.point["tethered.target_elevation"], r.point["supervisor.cycles"])
+        for r in runs
+    }
+    assert len(combos) == 16  # every combination once
+    for r in runs:  # the point is what the run flies
+        params = apply_overrides(Params(), r.overrides)
+        assert params.tethered.target_elevation == r.point["tethered.target_elevation"]
+        assert params.supervisor.cycles == r.point["supervisor.cycles"]
+        assert params.wind.speed == r.wind and params.supervisor.strategy == r.strategy
+    # without --vary the plan is the plain grid's, run ids and Monte Carlo draws alike
+    plain = plan_runs([6.0, 8.0], ["rotation"], samples=3, seed=4)
+    assert plan_runs([6.0, 8.0], ["rotation"], samples=3, seed=4, varied=()) == plain
+    assert all(r.point == {} for r in plain)
+
+
+def test_the_power_curve_and_report_have_a_line_per_varied_value():
+    rows = [
+        {"run_id": f"r{i:04d}", "strategy": "free-flight", "wind": w, "wind_speed": w,
+         "tethered.target_elevation": e, "mean_cycle_power_w": p, "completed": True,
+         "run_folder": f"runs/r{i:04d}"}
+        for i, (w, e, p) in enumerate([(7.0, 0.45, 250.0), (7.0, 0.55, 225.0), (10.0, 0.45, 440.0)])
+    ]  # fmt: skip
+    curve = power_curve(rows, varied=["tethered.target_elevation"])
+    assert curve == {
+        "free-flight, tethered.target_elevation=0.45": [(7.0, 250.0), (10.0, 440.0)],
+        "free-flight, tethered.target_elevation=0.55": [(7.0, 225.0)],
+    }
+    report = report_markdown(rows, {}, "t", varied=["tethered.target_elevation"])
+    assert "| free-flight, tethered.target_elevation=0.55 | 225 | - |" in report
+    assert "| r0001 | free-flight, tethered.target_elevation=0.55 | 7.00 | yes |" in report
+
+
+def test_vary_parses_numbers_integers_and_choices_and_refuses_bad_input():
+    base = Params()
+    assert parse_vary("tethered.target_elevation=0.4:0.55:0.05", base) == (
+        "tethered.target_elevation",
+        [0.4, 0.45, 0.5, 0.55],
+    )
+    _, values = parse_vary("supervisor.cycles=1,3", base)
+    assert values == [1, 3] and all(type(v) is int for v in values)
+    assert parse_vary("tethered.loops=down,up", base) == ("tethered.loops", ["down", "up"])
+    bad = {
+        "tethered.target_elevation": "expected GROUP.NAME=",
+        "wind.speed=5,7": "use --wind",
+        "supervisor.strategy=rotation": "use --strategy",
+        "tethered.no_such=1": "unknown parameter",
+        "no_such.group=1": "unknown parameter",
+        "tethered.target_elevation=-1,0.5": "tethered.target_elevation: must be > 0",
+        "supervisor.cycles=1.5": "an integer parameter",
+        "tethered.loops=down,sideways": "tethered.loops",
+        "tethered.target_elevation=0.5,0.5": "listed twice",
+        "drone.tether_attachment=1": "only a number or a choice",
+    }
+    for text, message in bad.items():
+        with pytest.raises(ConfigError, match=message):
+            parse_vary(text, base)
 
 
 def sweep_cli(out: Path, *extra: str) -> subprocess.CompletedProcess:
@@ -129,6 +202,23 @@ def test_local_cluster_and_existing_scheduler_give_the_same_table(tmp_path):
         assert run["strategy"] == "rotation" and cycles["met"] is False
     info = json.loads((tmp_path / "remote" / "sweep.json").read_text())
     assert info["scheduler"] == address and info["runs"] == 2
+
+
+def test_a_sweep_over_a_varied_parameter_writes_its_column_and_a_line_per_value(tmp_path):
+    out = tmp_path / "vary"
+    done = sweep_cli(out, "--wind", "6", "--vary", "tethered.target_elevation=0.5,0.55")
+    assert done.returncode == 0, done.stderr
+    with (out / "sweep.csv").open() as f:
+        rows = list(csv.DictReader(f))
+    assert [float(r["tethered.target_elevation"]) for r in rows] == [0.5, 0.55]
+    for r in rows:  # each run folder's tree has its value
+        flown = (out / r["run_folder"] / "params.toml").read_text()
+        assert f"target_elevation = {r['tethered.target_elevation']}" in flown
+    info = json.loads((out / "sweep.json").read_text())
+    assert info["varied"] == {"tethered.target_elevation": [0.5, 0.55]} and info["runs"] == 2
+    bad = sweep_cli(tmp_path / "bad", "--vary", "plant_errors.lift_scale=0.9,1.1")
+    assert bad.returncode == 2 and "the Monte Carlo draws it" in bad.stderr
+    assert not (tmp_path / "bad").exists()
 
 
 def kill_scenario(out: str) -> None:

@@ -245,6 +245,14 @@ def _sweep_parser(sub) -> None:
         default=0,
         help="Monte Carlo: N draws per grid point of the model errors and the wind (0: grid only)",
     )
+    sweep.add_argument(
+        "--vary",
+        action="append",
+        default=[],
+        metavar="GROUP.NAME=LO:HI:STEP|V,V,..",
+        help="a parameter as one more axis of the grid (repeatable: every combination), e.g. "
+        "tethered.target_elevation=0.45:0.6:0.05",
+    )
     sweep.add_argument("--seed", type=int, default=0, help="Monte Carlo seed (reproducible)")
     sweep.add_argument(
         "--turbulence",

@@ -1,6 +1,7 @@
 """What a sweep flies and what it makes of the results, as pure functions: the grid (wind speeds x
-reentry strategies), the Monte Carlo draws of model errors and wind around each grid point, one
-table row per run, the power curve's points and the Markdown score report.
+reentry strategies x the values of any parameters varied with ``--vary``), the Monte Carlo draws
+of model errors and wind around each grid point, one table row per run, the power curve's points
+and the Markdown score report.
 
 Monte Carlo draws are truncated normal distributions, cut at ``TRUNCATION`` standard deviations
 as Makani's crosswind Monte Carlo did (DESIGN notes §1.7); each run's draws come from its own
@@ -13,11 +14,12 @@ from __future__ import annotations
 import math
 from collections.abc import Mapping, Sequence
 from dataclasses import dataclass, field
+from itertools import product
 from typing import Any
 
 import numpy as np
 
-from awe_core.params import Params, params_from_dict, params_to_dict
+from awe_core.params import ConfigError, Params, params_from_dict, params_to_dict
 
 STRATEGIES = ("free-flight", "rotation", "climb-descend")
 #: Draws are cut at this many standard deviations.
@@ -95,6 +97,58 @@ def parse_values(text: str) -> list[float]:
         raise ValueError(f"{text!r}: expected LO:HI:STEP with STEP > 0, or V,V,...") from None
 
 
+#: Parameters that ``--vary`` may not name: the grid's own axes (--wind, --strategy).
+GRID_AXES = {"wind.speed": "--wind", "supervisor.strategy": "--strategy"}
+
+
+def drawn_keys() -> set[str]:
+    """The parameters a Monte Carlo draw sets (so that a ``--vary`` of one would be drawn over)."""
+    keys = {k.split("[")[0] for k in MONTE_CARLO}
+    return keys | {
+        "wind.turbulence_intensity",
+        "wind.turbulence_seed",
+        "plant_errors.rotor_pitch_scale",
+    }
+
+
+def parse_vary(text: str, base: Params) -> tuple[str, list[Any]]:
+    """``GROUP.NAME=VALUES`` -> (``GROUP.NAME``, the values). VALUES as :func:`parse_values` for a
+    number (whole numbers for an integer parameter), ``A,B,...`` for a choice; each value is
+    checked in the tree ``base`` (ConfigError naming the key and the bad value)."""
+    key, sep, values_text = (part.strip() for part in text.partition("="))
+    group, dot, name = key.partition(".")
+    if not sep or not dot or not values_text:
+        raise ConfigError(f"--vary {text!r}: expected GROUP.NAME=LO:HI:STEP or GROUP.NAME=V,V,...")
+    if key in GRID_AXES:
+        raise ConfigError(f"--vary {key}: the grid's own axis, use {GRID_AXES[key]}")
+    tree = params_to_dict(base)
+    if group not in tree or name not in tree[group]:
+        known = ", ".join(tree) if group not in tree else ", ".join(tree[group])
+        raise ConfigError(f"--vary {key}: unknown parameter (known: {known})")
+    current = tree[group][name]
+    if isinstance(current, bool) or not isinstance(current, int | float | str):
+        raise ConfigError(f"--vary {key}: only a number or a choice can be varied")
+    if isinstance(current, str):
+        values: list[Any] = [v.strip() for v in values_text.split(",")]
+    else:
+        try:
+            values = parse_values(values_text)
+        except ValueError as exc:
+            raise ConfigError(f"--vary {key}: {exc}") from None
+        if isinstance(current, int):
+            if any(v != int(v) for v in values):
+                raise ConfigError(f"--vary {key}: an integer parameter, got {values_text!r}")
+            values = [int(v) for v in values]
+    if len(set(values)) != len(values):
+        raise ConfigError(f"--vary {key}: a value is listed twice in {values_text!r}")
+    for v in values:
+        try:
+            apply_overrides(base, {key: v})
+        except ConfigError as exc:  # a value out of range
+            raise ConfigError(f"--vary {exc}") from None
+    return key, values
+
+
 def parse_strategies(text: str) -> list[str]:
     """``all`` or a comma-separated list of reentry strategies."""
     if text == "all":
@@ -111,13 +165,22 @@ def parse_strategies(text: str) -> list[str]:
 @dataclass(frozen=True)
 class RunSpec:
     """One run of a sweep: its id, grid point, sample number and parameter overrides
-    (``{"group.name": value}``, vectors whole)."""
+    (``{"group.name": value}``, vectors whole); ``point``: the varied parameters' values of its
+    grid point (``{"group.name": value}``, empty without ``--vary``)."""
 
     run_id: str
     strategy: str
     wind: float
     sample: int
     overrides: Mapping[str, Any] = field(default_factory=dict)
+    point: Mapping[str, Any] = field(default_factory=dict)
+
+
+def point_label(strategy: str, point: Mapping[str, Any]) -> str:
+    """A grid point's name in the power curve and the report: the strategy, then each varied
+    parameter, e.g. ``free-flight, tethered.target_elevation=0.45``."""
+    return ", ".join([strategy, *(f"{k}={v:g}" if isinstance(v, float) else f"{k}={v}"
+                                  for k, v in point.items())])  # fmt: skip
 
 
 def truncated_normal(rng: np.random.Generator, d: Normal) -> float:
@@ -164,19 +227,29 @@ def plan_runs(
     seed: int = 0,
     turbulence: float = 0.05,
     base: Params | None = None,
+    varied: Sequence[tuple[str, Sequence[Any]]] = (),
 ) -> list[RunSpec]:
-    """The runs of a sweep: every (strategy, wind) of the grid once (``samples`` = 0), or
-    ``samples`` Monte Carlo draws around each."""
+    """The runs of a sweep: every (strategy, wind, varied values) of the grid once (``samples``
+    = 0), or ``samples`` Monte Carlo draws around each. ``varied``: (``group.name``, values)
+    pairs (:func:`parse_vary`); the grid takes every combination of their values. Without them
+    the run ids and draws are those of a plain (strategy, wind) grid."""
     base = Params() if base is None else base
+    keys = [k for k, _ in varied]
+    points = [dict(zip(keys, combo, strict=True)) for combo in product(*(v for _, v in varied))]
     runs: list[RunSpec] = []
     for strategy in strategies:
         for wind in winds:
-            for sample in range(max(samples, 1)):
-                index = len(runs)
-                overrides: dict[str, Any] = {"supervisor.strategy": strategy, "wind.speed": wind}
-                if samples > 0:
-                    overrides.update(draw(seed, index, wind, turbulence, base))
-                runs.append(RunSpec(f"r{index:04d}", strategy, wind, sample, overrides))
+            for point in points:
+                for sample in range(max(samples, 1)):
+                    index = len(runs)
+                    overrides: dict[str, Any] = {
+                        "supervisor.strategy": strategy,
+                        "wind.speed": wind,
+                        **point,
+                    }
+                    if samples > 0:
+                        overrides.update(draw(seed, index, wind, turbulence, base))
+                    runs.append(RunSpec(f"r{index:04d}", strategy, wind, sample, overrides, point))
     return runs
 
 
@@ -219,6 +292,7 @@ def table_row(
         "run_id": spec.run_id,
         "strategy": spec.strategy,
         "wind": float(spec.wind),
+        **spec.point,
         "sample": spec.sample,
     }
     row.update(factors(params))
@@ -240,17 +314,25 @@ def _num(v: Any) -> float:
     return math.nan if v is None else float(v)
 
 
+def row_label(row: Mapping[str, Any], varied: Sequence[str] = ()) -> str:
+    """:func:`point_label` of a table row, whose ``varied`` columns hold its grid point."""
+    return point_label(row["strategy"], {k: row[k] for k in varied})
+
+
 def power_curve(
-    rows: Sequence[Mapping[str, Any]], key: str = "mean_cycle_power_w"
+    rows: Sequence[Mapping[str, Any]],
+    key: str = "mean_cycle_power_w",
+    varied: Sequence[str] = (),
 ) -> dict[str, list[tuple[float, float]]]:
-    """Per strategy: (wind, mean of ``key`` over that wind's runs where it is a number) points
-    [m/s, W]; by default the mean cycle power (runs with a cycle)."""
+    """Per strategy, or per strategy and values of the ``varied`` columns (:func:`row_label`):
+    (wind, mean of ``key`` over that wind's runs where it is a number) points [m/s, W]; by
+    default the mean cycle power (runs with a cycle)."""
     curve: dict[str, dict[float, list[float]]] = {}
     for r in rows:
         p = r.get(key)
         if p is None or not math.isfinite(p):
             continue
-        curve.setdefault(r["strategy"], {}).setdefault(r["wind"], []).append(p)
+        curve.setdefault(row_label(r, varied), {}).setdefault(r["wind"], []).append(p)
     return {
         s: sorted((w, float(np.mean(ps))) for w, ps in by_wind.items())
         for s, by_wind in curve.items()
@@ -268,14 +350,19 @@ def run_badness(row: Mapping[str, Any], severities: Mapping[str, int]) -> float:
 
 
 def report_markdown(
-    rows: Sequence[Mapping[str, Any]], severities: Mapping[str, int], title: str, n_worst: int = 5
+    rows: Sequence[Mapping[str, Any]],
+    severities: Mapping[str, int],
+    title: str,
+    n_worst: int = 5,
+    varied: Sequence[str] = (),
 ) -> str:
-    """The sweep's score report: counts, the power curve table, failures per score and the
-    worst runs with their worst scores."""
+    """The sweep's score report: counts, the power curve table (a line per strategy and values
+    of the ``varied`` parameters), failures per score and the worst runs with their worst
+    scores."""
     n = len(rows)
     done = sum(1 for r in rows if r.get("completed"))
     lines = [f"# {title}", "", f"{n} runs, {done} completed the mission.", ""]
-    curve = power_curve(rows)
+    curve = power_curve(rows, varied=varied)
     if curve:
         winds = sorted({w for pts in curve.values() for w, _ in pts})
         lines += ["## Mean cycle power [W]", ""]
@@ -299,14 +386,15 @@ def report_markdown(
     ranked = sorted(rows, key=lambda r: (-run_badness(r, severities), r["run_id"]))[:n_worst]
     lines += ["", f"## The {len(ranked)} worst runs", ""]
     lines += [
-        "| run | strategy | wind [m/s] | completed | worst score | score | failed scores | folder |",
+        f"| run | {'grid point' if varied else 'strategy'} | wind [m/s] | completed | worst score "
+        "| score | failed scores | folder |",
         "|---|---|---|---|---|---|---|---|",
     ]
     for r in ranked:
         w = r.get("worst_score")
         s = r.get(f"score_{w}") if w else None
         lines.append(
-            f"| {r['run_id']} | {r['strategy']} | {r['wind_speed']:.2f} | "
+            f"| {r['run_id']} | {row_label(r, varied)} | {r['wind_speed']:.2f} | "
             f"{'yes' if r.get('completed') else 'no: ' + str(r.get('failure'))} | {w or '-'} | "
             f"{'-' if s is None or not math.isfinite(s) else f'{s:.2f}'} | "
             f"{r.get('failed_scores') or '-'} | {r['run_folder']} |"

@@ -31,9 +31,12 @@ from tools.calibration import calibrate_flown
 from tools.scoring import SCORES
 from tools.sweep import (
     RunSpec,
+    drawn_keys,
     parse_strategies,
     parse_values,
+    parse_vary,
     plan_runs,
+    point_label,
     power_curve,
     report_markdown,
 )
@@ -168,17 +171,20 @@ def _cell(v: Any) -> Any:
     return v
 
 
-def plot_power_curve(rows: Sequence[Row], path: Path) -> Path:
-    """Mean cycle power vs wind speed, one line per strategy (a marker per run behind it)."""
+def plot_power_curve(rows: Sequence[Row], path: Path, varied: Sequence[str] = ()) -> Path:
+    """Mean cycle power vs wind speed, one line per strategy, or per strategy and values of the
+    ``varied`` parameters (a marker per run behind it)."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
+
+    from tools.sweep import row_label
 
     fig = Figure(figsize=(8, 5))
     FigureCanvasAgg(fig)
     ax = fig.subplots()
-    for strategy, points in power_curve(rows).items():
-        (line,) = ax.plot(*zip(*points, strict=True), "o-", label=strategy)
-        runs = [r for r in rows if r["strategy"] == strategy]
+    for label, points in power_curve(rows, varied=varied).items():
+        (line,) = ax.plot(*zip(*points, strict=True), "o-", label=label)
+        runs = [r for r in rows if row_label(r, varied) == label]
         ax.plot(
             [r["wind_speed"] for r in runs], [r["mean_cycle_power_w"] for r in runs], ".",
             color=line.get_color(), alpha=0.4, ms=4,
@@ -189,7 +195,7 @@ def plot_power_curve(rows: Sequence[Row], path: Path) -> Path:
     ax.set_title("Power curve (line: mean per grid wind; dots: runs)")
     ax.grid(True, alpha=0.3)
     if ax.get_legend_handles_labels()[0]:
-        ax.legend()
+        ax.legend(fontsize="small")
     fig.tight_layout()
     fig.savefig(path, dpi=100)
     return path
@@ -217,8 +223,17 @@ def sweep_command(args: argparse.Namespace, params: Params) -> int:
     try:
         winds = parse_values(args.wind_grid)
         strategies = parse_strategies(args.strategies)
+        varied = [parse_vary(text, params) for text in args.vary]
     except ValueError as exc:
         raise ConfigError(f"sweep: {exc}") from None
+    keys = [k for k, _ in varied]
+    if len(set(keys)) != len(keys):
+        raise ConfigError(f"sweep: --vary: a parameter is varied twice ({', '.join(keys)})")
+    if args.samples > 0 and (drawn := sorted(set(keys) & drawn_keys())):
+        raise ConfigError(
+            f"sweep: --vary {', '.join(drawn)}: the Monte Carlo draws it (--samples); vary it "
+            "in a grid without --samples"
+        )
     if args.samples < 0:
         raise ConfigError(f"sweep: --samples: must be >= 0, got {args.samples}")
     if args.workers < 1:
@@ -235,7 +250,7 @@ def sweep_command(args: argparse.Namespace, params: Params) -> int:
         print(f"awe-sitl sweep: warning: {warning}", file=sys.stderr)
     if args.mission == "hover-demo":
         strategies = strategies[:1]  # no reentry: one strategy is enough
-    runs = plan_runs(winds, strategies, args.samples, args.seed, turbulence, params)
+    runs = plan_runs(winds, strategies, args.samples, args.seed, turbulence, params, varied)
     bar = ProgressBar(len(runs), not args.quiet)
     start = time.monotonic()
     with dask_client(args.scheduler, args.workers) as client:
@@ -246,30 +261,34 @@ def sweep_command(args: argparse.Namespace, params: Params) -> int:
             print(f"awe-sitl sweep: {len(runs)} runs on {where} into {out}", file=sys.stderr)
         rows = run_sweep(
             client, runs, params, out, args.mission, args.max_time, args.plots,
-            on_row=lambda n, row: bar.update(n, f"{row['run_id']} {row['strategy']} "
+            on_row=lambda n, row: bar.update(n, f"{row['run_id']} "
+                                             f"{point_label(row['strategy'], {k: row[k] for k in keys})} "
                                              f"{row['wind_speed']:.1f} m/s"),
         )  # fmt: skip
     wall = time.monotonic() - start
     write_table(rows, out)
-    plot_power_curve(rows, out / "power_curve.png")
+    plot_power_curve(rows, out / "power_curve.png", keys)
     if args.mission == "pumping":  # the paper's targets against wind speed, every run
         calibrate_flown([out / "runs" / r["run_id"] for r in rows], out)
     severities = {s.name: s.severity for s in SCORES}
     title = f"Sweep: {args.mission}, {len(runs)} runs" + (
         f", Monte Carlo seed {args.seed}" if args.samples else ""
     )
-    (out / "report.md").write_text(report_markdown(rows, severities, title))
+    (out / "report.md").write_text(report_markdown(rows, severities, title, varied=keys))
     info = {
         "mission": args.mission,
         "winds": winds,
         "strategies": strategies,
+        "varied": dict(varied),
         "samples": args.samples,
         "seed": args.seed,
         "runs": len(runs),
         "completed": sum(1 for r in rows if r["completed"]),
         "wall_time_s": wall,
         "scheduler": args.scheduler or f"local:{args.workers}",
-        "power_curve": {s: [list(p) for p in pts] for s, pts in power_curve(rows).items()},
+        "power_curve": {
+            s: [list(p) for p in pts] for s, pts in power_curve(rows, varied=keys).items()
+        },
     }
     write_json(out / "sweep.json", info)
     if args.json:
