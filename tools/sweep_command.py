@@ -36,9 +36,9 @@ from tools.sweep import (
     parse_values,
     parse_vary,
     plan_runs,
-    point_label,
     power_curve,
     report_markdown,
+    row_label,
 )
 from tools.sweep_runner import fly_one
 
@@ -177,8 +177,6 @@ def plot_power_curve(rows: Sequence[Row], path: Path, varied: Sequence[str] = ()
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    from tools.sweep import row_label
-
     fig = Figure(figsize=(8, 5))
     FigureCanvasAgg(fig)
     ax = fig.subplots()
@@ -261,8 +259,7 @@ def sweep_command(args: argparse.Namespace, params: Params) -> int:
             print(f"awe-sitl sweep: {len(runs)} runs on {where} into {out}", file=sys.stderr)
         rows = run_sweep(
             client, runs, params, out, args.mission, args.max_time, args.plots,
-            on_row=lambda n, row: bar.update(n, f"{row['run_id']} "
-                                             f"{point_label(row['strategy'], {k: row[k] for k in keys})} "
+            on_row=lambda n, row: bar.update(n, f"{row['run_id']} {row_label(row, keys)} "
                                              f"{row['wind_speed']:.1f} m/s"),
         )  # fmt: skip
     wall = time.monotonic() - start
