@@ -17,11 +17,13 @@ from pathlib import Path
 import pytest
 
 from awe_core.params import ConfigError, Params
+from tests.conftest import make_params
 from tests.test_stack import OVERRIDES
 from tools.sweep import (
     MONTE_CARLO,
     TRUNCATION,
     apply_overrides,
+    drawn_keys,
     parse_values,
     parse_vary,
     plan_runs,
@@ -101,6 +103,17 @@ def test_the_power_curve_and_report_have_a_line_per_varied_value():
     report = report_markdown(rows, {}, "t", varied=["tethered.target_elevation"])
     assert "| free-flight, tethered.target_elevation=0.55 | 225 | - |" in report
     assert "| r0001 | free-flight, tethered.target_elevation=0.55 | 7.00 | yes |" in report
+
+
+def test_the_parameters_a_draw_sets_are_the_draws_own():
+    """What --vary may not name with --samples: the rotor pitch only with the inflow law on."""
+    paper = drawn_keys(Params())
+    inflow = drawn_keys(
+        make_params("propellers.zero_thrust_pitch=0.3", "propellers.zero_torque_pitch=0.6")
+    )
+    assert {"plant_errors.lift_scale", "plant_errors.cg_offset", "wind.turbulence_seed"} <= paper
+    assert "plant_errors.rotor_pitch_scale" not in paper
+    assert inflow - paper == {"plant_errors.rotor_pitch_scale"}
 
 
 def test_vary_parses_numbers_integers_and_choices_and_refuses_bad_input():

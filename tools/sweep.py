@@ -101,14 +101,10 @@ def parse_values(text: str) -> list[float]:
 GRID_AXES = {"wind.speed": "--wind", "supervisor.strategy": "--strategy"}
 
 
-def drawn_keys() -> set[str]:
-    """The parameters a Monte Carlo draw sets (so that a ``--vary`` of one would be drawn over)."""
-    keys = {k.split("[")[0] for k in MONTE_CARLO}
-    return keys | {
-        "wind.turbulence_intensity",
-        "wind.turbulence_seed",
-        "plant_errors.rotor_pitch_scale",
-    }
+def drawn_keys(base: Params) -> set[str]:
+    """The parameters a Monte Carlo draw around ``base`` sets (so that a ``--vary`` of one would
+    be drawn over): the keys of :func:`draw` itself."""
+    return set(draw(0, 0, 0.0, 0.0, base))
 
 
 def parse_vary(text: str, base: Params) -> tuple[str, list[Any]]:

@@ -227,7 +227,7 @@ def sweep_command(args: argparse.Namespace, params: Params) -> int:
     keys = [k for k, _ in varied]
     if len(set(keys)) != len(keys):
         raise ConfigError(f"sweep: --vary: a parameter is varied twice ({', '.join(keys)})")
-    if args.samples > 0 and (drawn := sorted(set(keys) & drawn_keys())):
+    if args.samples > 0 and (drawn := sorted(set(keys) & drawn_keys(params))):
         raise ConfigError(
             f"sweep: --vary {', '.join(drawn)}: the Monte Carlo draws it (--samples); vary it "
             "in a grid without --samples"
