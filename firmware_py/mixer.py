@@ -182,7 +182,7 @@ class ControlAllocator:
                 # it to make the most z moment ran the hover at 2.9 g for 2 % of a yaw demand.)
                 lo, hi = self._thrust_interval(m_tilt, w2_max)
                 if lo <= hi:
-                    thrust = min(max(thrust, lo), hi)
+                    thrust = clip(thrust, lo, hi)
                     yaw_scale = self._largest_feasible_scale(m_tilt, m_yaw, thrust, w2_max)
             m = [a + yaw_scale * b for a, b in zip(m_tilt, m_yaw, strict=True)]
             scale = yaw_scale if mz != 0.0 else 1.0

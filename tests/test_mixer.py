@@ -74,7 +74,7 @@ def test_thrust_raised_for_tilt_moments_only_as_far_as_they_need():
     a = ALLOCATOR.allocate(5.0, np.array([*tilt, 30.0]), 0.0)
     # oracle: the lowest thrust at which every rotor's w^2 for [U1, tilt, 0] is >= 0
     A_inv = np.linalg.inv(paper_allocation_matrix())
-    per_thrust, per_tilt = A_inv[:, 0], A_inv[:, 1:3] @ tilt[:2]
+    per_thrust, per_tilt = A_inv[:, 0], A_inv[:, 1:3] @ tilt
     lowest = max(-per_tilt / per_thrust)
     assert lowest > 5.0
     wrench = plant_wrench(a.rotor_speeds)
