@@ -323,6 +323,13 @@ ABORTABLE_PHASES: frozenset[Phase] = frozenset(
 )
 
 
+def glide_end_altitude(params: Params) -> float:
+    """Height [m] below which a landing glide is over (gate GLIDE_ALTITUDE_REACHED), and below
+    which an abort from flight skips the glide: landing_glide_altitude + glide_end_margin."""
+    s = params.supervisor
+    return s.landing_glide_altitude + s.glide_end_margin
+
+
 def abort_target(phase: Phase, inputs: SupervisorInputs, params: Params) -> Phase | None:
     """Where an abort leads from ``phase`` (None: not abortable, nothing to do). No gates.
 
@@ -348,9 +355,7 @@ def abort_target(phase: Phase, inputs: SupervisorInputs, params: Params) -> Phas
         return Phase.HOVER_TO_PAD
     if phase is Phase.TRANSITION_TO_GENERATION:
         return Phase.HOVER_TO_PAD if inputs.hovering else Phase.TRANSITION_TO_HOVER
-    s = params.supervisor
-    glide_end = s.landing_glide_altitude + s.glide_end_margin
-    glide = inputs.position[2] > glide_end and not inputs.winch_lost
+    glide = inputs.position[2] > glide_end_altitude(params) and not inputs.winch_lost
     return Phase.LANDING_GLIDE if glide else Phase.TRANSITION_TO_HOVER
 
 
@@ -503,7 +508,7 @@ def evaluate_gates(
         Gate.TETHERED_FLIGHT: inputs.in_tethered_flight,
         Gate.TETHER_AT_MAX_LENGTH: inputs.tether_length >= s.traction_end_length,
         Gate.TETHER_AT_START_LENGTH: inputs.tether_length <= s.reentry_end_length,
-        Gate.GLIDE_ALTITUDE_REACHED: p[2] <= s.landing_glide_altitude + s.glide_end_margin,
+        Gate.GLIDE_ALTITUDE_REACHED: p[2] <= glide_end_altitude(params),
         Gate.ABOVE_PAD: math.hypot(p[0], p[1]) <= s.pad_radius and speed <= s.hold_max_speed,
         Gate.TOUCHED_DOWN: inputs.landed,
         Gate.OUT_OF_DIVE: v[2] >= -s.traction_end_sink_rate
